@@ -15,10 +15,22 @@ from .exceptions import (
     SolverError,
     VlinkError,
 )
+from .robot import Robot, bundled_robot_names, load_robot
+from .sensor import Measurement, OcclusionTest, SimulatedCamera
+from .virtual_link import Chain, VirtualLink, attach_virtual_link
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Chain",
+    "Measurement",
+    "OcclusionTest",
+    "Robot",
+    "SimulatedCamera",
+    "VirtualLink",
+    "attach_virtual_link",
+    "bundled_robot_names",
+    "load_robot",
     "BackendNotFound",
     "FrameNotFound",
     "InfeasibleProblem",
