@@ -18,11 +18,16 @@ from .exceptions import (
 from .robot import Robot, bundled_robot_names, load_robot
 from .sensor import Measurement, OcclusionTest, SimulatedCamera
 from .virtual_link import Chain, VirtualLink, attach_virtual_link
+from .solvers import HierarchicalQP, Level, PrioritySolver, Solution, solve_levels
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Chain",
+    "HierarchicalQP",
+    "Level",
+    "PrioritySolver",
+    "Solution",
     "Measurement",
     "OcclusionTest",
     "Robot",
@@ -31,6 +36,7 @@ __all__ = [
     "attach_virtual_link",
     "bundled_robot_names",
     "load_robot",
+    "solve_levels",
     "BackendNotFound",
     "FrameNotFound",
     "InfeasibleProblem",

@@ -1,0 +1,271 @@
+r"""QP backends by name: ProxSuite (default) and any backend of qpsolvers.
+
+Every backend solves the same dense problem
+
+.. math::
+
+    \min_y \tfrac12 y^T H y + g^T y \quad\text{s.t.}\quad l \le D y \le u
+
+(:class:`QPProblem`; :math:`\pm\infty` in ``l``/``u`` for one-sided rows) and is a
+small stateful object: it keeps what it needs to warm-start the next solve of the
+same size (ProxSuite keeps its ``proxqp.dense.QP`` object, qpsolvers backends the last
+primal solution). :func:`make_backend` builds one by name; an unknown or missing name
+raises :class:`~vlink.BackendNotFound` with the installed names and how to install it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from ..exceptions import BackendNotFound
+
+try:  # the registry is filled by what imports
+    import proxsuite as _proxsuite
+
+    _PROXSUITE = hasattr(_proxsuite, "proxqp")
+except ImportError:  # pragma: no cover - proxsuite is a dependency
+    _proxsuite = None
+    _PROXSUITE = False
+
+try:
+    import qpsolvers as _qpsolvers
+except ImportError:  # pragma: no cover - qpsolvers is a dependency
+    _qpsolvers = None
+
+DEFAULT_BACKEND = "proxsuite"
+
+# ProxSuite stops at ||primal|| and ||dual residual|| <= EPS_ABS; the hqp then polishes
+# the active set it finds, so this only has to be tight enough to find that set.
+PROXSUITE_EPS_ABS = 1e-10
+PROXSUITE_MAX_ITER = 10_000
+
+# Backends that factor H need it positive definite; a level's H is only semidefinite
+# (free directions), so they get this much times max(1, max diag H) added. The
+# polishing step removes its (tiny) bias.
+QPSOLVERS_REGULARIZATION = 1e-10
+
+# Tolerance options per qpsolvers backend (names as qpsolvers takes them).
+_QPSOLVERS_OPTIONS: dict[str, dict[str, Any]] = {
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
+    "osqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "polish": True, "max_iter": 100_000},
+    "clarabel": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10},
+    "piqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
+}
+
+
+class QPProblem(NamedTuple):
+    r"""Dense QP :math:`\min \tfrac12 y^T H y + g^T y` s.t. :math:`l \le D y \le u`."""
+
+    H: np.ndarray
+    g: np.ndarray
+    D: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
+class QPResult(NamedTuple):
+    """What a backend found.
+
+    Attributes:
+        y: The primal solution, or ``None`` when the backend found none.
+        status: ``"solved"``, ``"max_iter"`` or ``"failed"``.
+        iterations: Iterations the backend reports (0 if it reports none).
+        message: The backend's own status or error text.
+        z: Multipliers of the rows of ``D`` if the backend gives them (> 0 for a row
+            pushing on its upper bound, < 0 on its lower bound), else ``None``.
+    """
+
+    y: np.ndarray | None
+    status: str
+    iterations: int = 0
+    message: str = ""
+    z: np.ndarray | None = None
+
+
+class QPBackend(Protocol):
+    """A stateful QP solver of :class:`QPProblem`."""
+
+    name: str
+
+    def solve(self, problem: QPProblem) -> QPResult:  # pragma: no cover - protocol
+        ...
+
+
+def qpsolvers_names() -> tuple[str, ...]:
+    """Every backend name qpsolvers knows, installed or not."""
+    if _qpsolvers is None:  # pragma: no cover
+        return ()
+    names = {key[: -len("_solve_problem")] for key in dir(_qpsolvers.solvers) if key.endswith("_solve_problem")}
+    return tuple(sorted(names))
+
+
+def available_backends() -> tuple[str, ...]:
+    """Names accepted by :func:`make_backend` on this install, sorted."""
+    names = set() if _qpsolvers is None else set(_qpsolvers.available_solvers)
+    if _PROXSUITE:
+        names.add("proxsuite")
+    return tuple(sorted(names))
+
+
+class ProxSuiteBackend:
+    """``proxsuite.proxqp.dense`` with one QP object kept for warm starts.
+
+    Args:
+        eps_abs: Absolute stopping tolerance (default :data:`PROXSUITE_EPS_ABS`).
+        max_iter: Iteration limit (default :data:`PROXSUITE_MAX_ITER`).
+        preconditioner: Let ProxSuite equilibrate the problem (default ``False``).
+            The hqp hands it problems it has scaled itself (diagonal Hessian, unit
+            constraint rows), and ProxSuite's tolerances then hold in the original
+            units; with its own Ruiz scaling they hold in the scaled ones and the
+            answer is several decades less accurate.
+    """
+
+    name = "proxsuite"
+
+    def __init__(
+        self, eps_abs: float = PROXSUITE_EPS_ABS, max_iter: int = PROXSUITE_MAX_ITER, preconditioner: bool = False
+    ) -> None:
+        self.eps_abs = eps_abs
+        self.max_iter = max_iter
+        self.preconditioner = preconditioner
+        self._qp: Any = None
+        self._shape: tuple[int, int] | None = None
+
+    def solve(self, problem: QPProblem) -> QPResult:
+        dense = _proxsuite.proxqp.dense
+        n, n_in = problem.H.shape[0], problem.D.shape[0]
+        D = problem.D if n_in else None
+        lower = problem.lower if n_in else None
+        upper = problem.upper if n_in else None
+        try:
+            if self._qp is not None and self._shape == (n, n_in):
+                # Same sizes as last call: keep the object, start from its last result.
+                self._qp.settings.initial_guess = _proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                self._qp.update(
+                    H=problem.H, g=problem.g, C=D, l=lower, u=upper, update_preconditioner=self.preconditioner
+                )
+            else:
+                self._qp = dense.QP(n, 0, n_in)
+                self._shape = (n, n_in)
+                self._qp.settings.eps_abs = self.eps_abs
+                self._qp.settings.eps_rel = 0.0
+                self._qp.settings.max_iter = self.max_iter
+                self._qp.settings.verbose = False
+                # Without the gap test ProxSuite may stop at a point that meets the
+                # primal and dual tolerances while ~1e-6 interior of its active rows.
+                self._qp.settings.check_duality_gap = True
+                self._qp.settings.eps_duality_gap_abs = self.eps_abs
+                self._qp.settings.eps_duality_gap_rel = 0.0
+                self._qp.init(
+                    problem.H, problem.g, None, None, D, lower, upper, compute_preconditioner=self.preconditioner
+                )
+            self._qp.solve()
+        except Exception as error:  # ProxSuite errors must not leak raw
+            self._qp, self._shape = None, None
+            return QPResult(None, "failed", 0, f"proxsuite: {error}")
+        results = self._qp.results
+        status = results.info.status
+        outputs = _proxsuite.proxqp.QPSolverOutput
+        y = np.array(results.x, dtype=float)
+        z = np.array(results.z, dtype=float) if n_in else np.zeros(0)
+        iterations = int(results.info.iter)
+        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
+            return QPResult(None, "failed", iterations, f"proxsuite: {status} (non-finite)")
+        if status == outputs.PROXQP_SOLVED:
+            return QPResult(y, "solved", iterations, str(status), z)
+        if status == outputs.PROXQP_MAX_ITER_REACHED:
+            return QPResult(y, "max_iter", iterations, str(status), z)
+        return QPResult(y, "failed", iterations, str(status), z)
+
+
+class QpsolversBackend:
+    """Any installed qpsolvers backend, warm-started from its last primal solution.
+
+    Args:
+        name: The qpsolvers name (``"quadprog"``, ``"proxqp"``, ``"osqp"``, ...).
+        options: Keyword options passed to that solver (default: tight tolerances for
+            the solvers vlink knows, see ``_QPSOLVERS_OPTIONS``).
+    """
+
+    def __init__(self, name: str, options: dict[str, Any] | None = None) -> None:
+        self.name = name
+        self.options = dict(_QPSOLVERS_OPTIONS.get(name, {}) if options is None else options)
+        self._last: np.ndarray | None = None
+
+    def solve(self, problem: QPProblem) -> QPResult:
+        H, g, D = problem.H, problem.g, problem.D
+        n = H.shape[0]
+        # Two-sided rows become G y <= h rows (qpsolvers' form).
+        has_upper = np.isfinite(problem.upper)
+        has_lower = np.isfinite(problem.lower)
+        G = np.vstack([D[has_upper], -D[has_lower]]) if D.shape[0] else np.zeros((0, n))
+        h = np.concatenate([problem.upper[has_upper], -problem.lower[has_lower]]) if D.shape[0] else np.zeros(0)
+        P = H + QPSOLVERS_REGULARIZATION * max(1.0, float(np.max(np.diag(H), initial=0.0))) * np.eye(n)
+        initvals = self._last if self._last is not None and self._last.shape == (n,) else None
+        try:
+            qp = _qpsolvers.Problem(P, g, G if G.shape[0] else None, h if G.shape[0] else None)
+            solution = _qpsolvers.solve_problem(qp, solver=self.name, initvals=initvals, **self.options)
+        except Exception as error:  # e.g. quadprog's ValueError on a degenerate problem
+            return QPResult(None, "failed", 0, f"{self.name}: {error}")
+        y = solution.x
+        if y is None or not solution.found or not np.all(np.isfinite(y)):
+            return QPResult(None, "failed", 0, f"{self.name}: no solution found")
+        self._last = np.array(y, dtype=float)
+        z = None
+        if solution.z is not None and np.shape(solution.z) == (G.shape[0],) and np.all(np.isfinite(solution.z)):
+            # Back from G y <= h rows to the two-sided rows of D.
+            z = np.zeros(D.shape[0])
+            count = int(has_upper.sum())
+            z[has_upper] += solution.z[:count]
+            z[has_lower] -= solution.z[count:]
+        return QPResult(self._last.copy(), "solved", _iterations(solution.extras), "found", z)
+
+
+def _iterations(extras: Any) -> int:
+    """Best-effort iteration count from a qpsolvers ``Solution.extras``."""
+    if not isinstance(extras, dict):
+        return 0
+    for key in ("iterations", "iter", "num_iter"):
+        value = extras.get(key)
+        if isinstance(value, (int, np.integer)):
+            return int(value)
+        if isinstance(value, np.ndarray) and value.size:
+            return int(value.flat[0])
+    info = extras.get("info")
+    for attribute in ("iter", "iterations"):
+        value = getattr(info, attribute, None)
+        if isinstance(value, (int, np.integer)):
+            return int(value)
+    return 0
+
+
+def make_backend(name: str, options: dict[str, Any] | None = None) -> ProxSuiteBackend | QpsolversBackend:
+    """Build a fresh backend by name.
+
+    Args:
+        name: ``"proxsuite"`` (``proxsuite.proxqp.dense``, the default) or any name in
+            ``qpsolvers.available_solvers``.
+        options: Backend options: for ``"proxsuite"`` the keywords of
+            :class:`ProxSuiteBackend`, for qpsolvers the solver's keyword options.
+
+    Raises:
+        BackendNotFound: the name is unknown or its package is not installed; the
+            message lists the installed names and the ``pip install`` that adds it.
+    """
+    available = available_backends()
+    if isinstance(name, str) and name in available:
+        if name == "proxsuite":
+            return ProxSuiteBackend(**(options or {}))
+        return QpsolversBackend(name, options)
+    if name == "proxsuite":
+        hint = "install it with: pip install proxsuite"
+    elif isinstance(name, str) and name in qpsolvers_names():
+        hint = f"{name!r} is a qpsolvers backend that is not installed; install it with: pip install qpsolvers[{name}]"
+    else:
+        hint = (
+            "use 'proxsuite' or a qpsolvers backend name; a missing one installs with "
+            "pip install qpsolvers[NAME], e.g. pip install qpsolvers[quadprog]"
+        )
+    raise BackendNotFound("QP backend", str(name), available, hint=hint)

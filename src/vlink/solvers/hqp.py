@@ -1,0 +1,495 @@
+r"""Lexicographic hierarchical QP (DESIGN.md section 3), method ``hqp``.
+
+Level :math:`k` solves
+
+.. math::
+
+    \min_{x, w_k} \|A_k x - b_k\|^2 + \|w_k\|^2 \quad\text{s.t.}\quad
+    C_k x \le d_k + w_k,\ \ l \le x \le u,\ \ \text{every higher level kept at its optimum},
+
+and after the user's levels one more level makes the answer unique: the weighted
+minimum norm :math:`x^T W^{-1} x` (the QP counterpart of eq. 5).
+
+How the higher optima are kept, and why each QP stays small and well conditioned:
+
+- Equalities: the optimal :math:`A_j x` is unique, so it is kept by the null-space
+  parametrization :math:`x = x_{k-1} + Z_{k-1} z`, with :math:`Z` an orthonormal basis
+  of the directions that none of the higher equalities sees. :math:`Z` comes from the
+  SVD of :math:`A_k Z_{k-1}`, whose rank is decided against the level's own
+  :math:`\|A_k\|`: a level in the span of higher ones adds nothing, and duplicate or
+  conflicting rows cannot make a level infeasible.
+- Inequalities: the optimal slack :math:`w_j^*` is unique too, so higher rows stay as
+  constraints :math:`C_j x \le d_j + w_j^*`.
+- In the SVD basis the equality part of the Hessian is diagonal, and the hard rows
+  are relaxed just enough that :math:`z = 0` is feasible, so every QP is feasible.
+- A QP backend (ProxSuite by default) finds the active set; the level is then
+  *polished*: re-solved in closed form as a least-squares problem with the active
+  rows as equalities, which gives near machine precision where the interior-point or
+  augmented-Lagrangian iterate would stop at its tolerance. If the polished point is
+  not feasible (a wrong guess of the active set) the backend's iterate is kept.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._checks import as_float
+from ..exceptions import InfeasibleProblem, InvalidInput, SolverError
+from .backends import DEFAULT_BACKEND, QPBackend, QPProblem, make_backend
+from .levels import Level, LevelResult, Solution, Status
+from .priority import _check_levels
+from .pseudo_inverse import RCOND, null_space_basis, weight_factor
+
+# A level whose inequality violation ||max(0, C x - d)|| exceeds this is infeasible.
+FEASIBILITY_TOL = 1e-8
+# Rows within this (times 1 + |bound|) of a bound are taken as active when polishing.
+ACTIVE_SET_TOL = 1e-7
+# A polished point may violate a row by this (times 1 + |bound|) at most.
+POLISH_TOL = 1e-10
+# Rows of the reduced constraint matrix smaller than this are constant: dropped.
+ZERO_ROW = 1e-14
+# KKT multipliers more negative than this (times max(1, ||R^T c||)) are wrong-signed.
+DUAL_TOL = 1e-9
+# Rows whose multiplier exceeds this (same scale) are active on the whole optimal set
+# and become equalities for the lower levels.
+STRONG_TOL = 1e-7
+
+
+def check_bounds(bounds: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
+    r"""Return ``(lower, upper)`` as float vectors of length ``n`` (``None`` -> :math:`\mp\infty`).
+
+    Infinite entries are allowed (no bound), NaN is not. ``lower > upper`` is *not*
+    rejected here: the solver reports it as ``"bounds_infeasible"``.
+
+    Raises:
+        InvalidInput: not a pair, wrong length, NaN, ``-inf`` upper or ``+inf`` lower.
+    """
+    if bounds is None:
+        return np.full(n, -np.inf), np.full(n, np.inf)
+    if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
+        raise InvalidInput("bounds", bounds, "None or a pair (lower, upper) of vectors of length n")
+    vectors = []
+    for side, value, default in (("lower", bounds[0], -np.inf), ("upper", bounds[1], np.inf)):
+        name = f"bounds.{side}"
+        if value is None:
+            vectors.append(np.full(n, default))
+            continue
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidInput(name, value, f"a vector of {n} numbers (+-inf for no bound)") from None
+        if array.ndim == 0:
+            array = np.full(n, float(array))
+        if array.shape != (n,):
+            raise InvalidInput(name, f"array of shape {array.shape}", f"a vector of length {n}")
+        if np.any(np.isnan(array)):
+            raise InvalidInput(name, value, "numbers or +-inf, no NaN")
+        if np.any(array == -default):
+            raise InvalidInput(name, value, f"no {-default} in the {side} bound")
+        vectors.append(array.copy())
+    return vectors[0], vectors[1]
+
+
+def _relative(value: np.ndarray) -> np.ndarray:
+    return 1.0 + np.where(np.isfinite(value), np.abs(value), 0.0)
+
+
+def _least_squares(R: np.ndarray, c: np.ndarray, E: np.ndarray, f: np.ndarray) -> np.ndarray:
+    r"""Minimum-norm solution of :math:`\min \|R y - c\|` s.t. :math:`E y = f` (in the least-squares sense)."""
+    if E.shape[0] == 0:
+        return np.linalg.lstsq(R, c, rcond=None)[0] if R.shape[0] else np.zeros(R.shape[1])
+    particular = np.linalg.lstsq(E, f, rcond=None)[0]
+    basis = null_space_basis(E, rcond=1e-12)
+    if basis.shape[1] == 0 or R.shape[0] == 0:
+        return particular
+    t = np.linalg.lstsq(R @ basis, c - R @ particular, rcond=None)[0]
+    return particular + basis @ t
+
+
+def _violation(D: np.ndarray, lower: np.ndarray, upper: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Per row violation of ``lower <= D y <= upper``, relative to ``1 + |bound|``."""
+    value = D @ y
+    above = np.where(np.isfinite(upper), (value - upper) / _relative(upper), 0.0)
+    below = np.where(np.isfinite(lower), (lower - value) / _relative(lower), 0.0)
+    return np.maximum(np.maximum(above, below), 0.0)
+
+
+class Polished(NamedTuple):
+    """A level's QP re-solved exactly on its active set.
+
+    Attributes:
+        y: The solution.
+        active: Per constraint row, True if held as an equality.
+        multipliers: Per row; > 0 holds the row at its upper bound, < 0 at its
+            lower bound, 0 for inactive rows.
+    """
+
+    y: np.ndarray
+    active: np.ndarray
+    multipliers: np.ndarray
+
+
+def polish(
+    R: np.ndarray,
+    c: np.ndarray,
+    D: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray | None = None,
+    rounds: int = 25,
+) -> Polished | None:
+    r"""Re-solve :math:`\min \tfrac12\|R y - c\|^2` s.t. :math:`l \le D y \le u` on the active set of ``y``.
+
+    Rows within :data:`ACTIVE_SET_TOL` of a bound at ``y``, or with a multiplier in
+    ``z`` (the backend's, if it gives them) above :data:`STRONG_TOL`, are held as equalities and
+    the least-squares problem is solved in closed form; then KKT is checked: rows the
+    result violates join the active set, and a row whose multiplier has the wrong sign
+    leaves it (a few active-set steps from the backend's guess, which is near).
+
+    Returns:
+        A :class:`Polished` point that satisfies KKT to tolerance, or ``None``.
+    """
+    value = D @ y
+    at_upper = np.isfinite(upper) & (value >= upper - ACTIVE_SET_TOL * _relative(upper))
+    at_lower = np.isfinite(lower) & (value <= lower + ACTIVE_SET_TOL * _relative(lower)) & ~at_upper
+    dual_tol = DUAL_TOL * max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
+    if z is not None and z.shape == (D.shape[0],):
+        pushed = STRONG_TOL * max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
+        at_upper |= np.isfinite(upper) & (z > pushed)
+        at_lower |= np.isfinite(lower) & (z < -pushed) & ~at_upper
+    for _ in range(rounds):
+        index = np.flatnonzero(at_upper | at_lower)
+        E = D[index]
+        f = np.where(at_upper[index], upper[index], lower[index])
+        candidate = _least_squares(R, c, E, f)
+        value = D @ candidate
+        over = np.isfinite(upper) & ((value - upper) / _relative(upper) > POLISH_TOL)
+        under = np.isfinite(lower) & ((lower - value) / _relative(lower) > POLISH_TOL)
+        if over.any() or under.any():
+            at_upper |= over
+            at_lower |= under & ~at_upper
+            continue
+        gradient = R.T @ (R @ candidate - c)
+        mu = np.linalg.lstsq(E.T, -gradient, rcond=None)[0] if index.size else np.zeros(0)
+        signed = np.where(at_upper[index], mu, -mu)  # >= 0 at a KKT point
+        if index.size and signed.min() < -dual_tol:
+            worst = index[int(np.argmin(signed))]
+            at_upper[worst] = at_lower[worst] = False
+            continue
+        multipliers = np.zeros(D.shape[0])
+        multipliers[index] = mu
+        return Polished(candidate, at_upper | at_lower, multipliers)
+    return None
+
+
+class _LevelOutcome:
+    """Internal: the result of one level solve."""
+
+    __slots__ = ("x", "Z", "status", "iterations")
+
+    def __init__(self, x: np.ndarray, Z: np.ndarray, status: Status, iterations: int) -> None:
+        self.x, self.Z, self.status, self.iterations = x, Z, status, iterations
+
+
+class HierarchicalQP:
+    r"""Stateful lexicographic QP solver, warm-started across calls.
+
+    Keep one per control loop: it holds one backend object per level (for ProxSuite a
+    ``proxqp.dense.QP``) and reuses it, warm-started from its last result, whenever
+    that level's QP has the same size as in the previous call.
+
+    Args:
+        backend: ``"proxsuite"`` (default, ``proxsuite.proxqp.dense``) or any installed
+            qpsolvers backend name, e.g. ``"quadprog"``.
+        weights: :math:`W` of the last, minimum-norm level :math:`x^T W^{-1} x`: ``None``
+            (identity), ``n`` positive numbers (diagonal) or an SPD matrix.
+        strict: Raise instead of returning a degraded answer with a status: an
+            :class:`~vlink.InfeasibleProblem` for ``"bounds_infeasible"`` and
+            ``"level_infeasible"``, a :class:`~vlink.SolverError` for ``"max_iter"`` and
+            ``"solver_failed"``. Default ``False``.
+        rcond: Relative rank threshold of each level's equalities against its own
+            :math:`\|A_k\|` (default :data:`~vlink.solvers.pseudo_inverse.RCOND`).
+        tolerance: Inequality violation above which a level is infeasible, in the
+            rows' units (default :data:`FEASIBILITY_TOL`).
+        backend_options: Options for the backend (see :func:`~vlink.solvers.backends.make_backend`).
+
+    Raises:
+        BackendNotFound: unknown or missing backend.
+    """
+
+    method = "hqp"
+
+    def __init__(
+        self,
+        backend: str = DEFAULT_BACKEND,
+        *,
+        weights: Any = None,
+        strict: bool = False,
+        rcond: float = RCOND,
+        tolerance: float = FEASIBILITY_TOL,
+        backend_options: dict[str, Any] | None = None,
+    ) -> None:
+        make_backend(backend, backend_options)  # fail now on a bad name
+        self.backend = backend
+        self.backend_options = backend_options
+        self.weights = weights
+        if not isinstance(strict, bool):
+            raise InvalidInput("strict", strict, "True or False")
+        self.strict = strict
+        self.rcond = as_float("rcond", rcond, nonnegative=True)
+        self.tolerance = as_float("tolerance", tolerance, positive=True)
+        self._backends: list[QPBackend] = []
+
+    def reset(self) -> None:
+        """Forget the warm-start state (the next solve starts cold)."""
+        self._backends = []
+
+    def _backend(self, k: int) -> QPBackend:
+        while len(self._backends) <= k:
+            self._backends.append(make_backend(self.backend, self.backend_options))
+        return self._backends[k]
+
+    def solve(
+        self,
+        levels: Sequence[Level],
+        *,
+        bounds: Any = None,
+        weights: Any = None,
+        n: int | None = None,
+        strict: bool | None = None,
+    ) -> Solution:
+        r"""Solve a stack, highest priority first.
+
+        Args:
+            levels: :class:`Level` list.
+            bounds: Hard bounds ``(lower, upper)`` met at every level, vectors of length
+                ``n`` (``+-inf`` or ``None`` for none); ``None`` for no bounds.
+            weights: :math:`W`, overriding the constructor's if given.
+            n: Number of variables, needed only for an empty stack.
+            strict: Overrides the constructor's ``strict`` if given.
+
+        Returns:
+            A :class:`Solution` (``solution.x`` is always finite and within feasible
+            bounds). An empty stack gives the point of least :math:`x^T W^{-1} x` in
+            the bounds (zero without bounds).
+
+        Raises:
+            InvalidInput: malformed levels, bounds or weights.
+            InfeasibleProblem: in strict mode, for infeasible bounds or levels.
+            SolverError: in strict mode, when a backend failed or hit its limit.
+        """
+        start = time.perf_counter()
+        size = _check_levels(levels, n)
+        L = weight_factor(self.weights if weights is None else weights, size)
+        lower, upper = check_bounds(bounds, size)
+        status = Status.OPTIMAL
+        crossed = lower > upper
+        if crossed.any():
+            # Least violation of crossed bounds, in the max and the 2-norm: the midpoint.
+            middle = 0.5 * (lower[crossed] + upper[crossed])
+            lower, upper = lower.copy(), upper.copy()
+            lower[crossed] = upper[crossed] = middle
+            status = Status.BOUNDS_INFEASIBLE
+        # The last level: x^T W^-1 x = ||L^-1 x||^2.
+        minimum_norm = Level(A=np.linalg.solve(L, np.eye(size)), b=np.zeros(size), name="minimum norm")
+        stack = list(levels) + [minimum_norm]
+
+        x = np.clip(np.zeros(size), lower, upper)
+        Z = np.eye(size)
+        kept_C: list[np.ndarray] = []
+        kept_d: list[np.ndarray] = []
+        level_status: list[Status] = []
+        iterations = 0
+        stopped = False
+        for k, level in enumerate(stack):
+            if stopped:
+                level_status.append(Status.SOLVER_FAILED)
+                continue
+            G = np.vstack(kept_C) if kept_C else np.zeros((0, size))
+            h = np.concatenate(kept_d) if kept_d else np.zeros(0)
+            outcome = self._solve_level(k, level, x, Z, G, h, lower, upper)
+            iterations += outcome.iterations
+            if outcome.status == Status.SOLVER_FAILED:
+                stopped = True
+                level_status.append(Status.SOLVER_FAILED)
+                continue
+            x, Z = outcome.x, outcome.Z
+            if level.n_in:
+                # Keep the optimal slack w* = max(0, C x - d): unique at the optimum.
+                kept_C.append(level.C)
+                kept_d.append(level.d + np.maximum(level.C @ x - level.d, 0.0))
+            level_status.append(outcome.status)
+
+        # Round-off may leave x a hair (<= solver tolerance) outside: never return that.
+        x = np.clip(x, lower, upper)
+        bounds_violation = 0.0
+        if status == Status.BOUNDS_INFEASIBLE:
+            original_lower, original_upper = check_bounds(bounds, size)
+            bounds_violation = float(np.max(np.maximum(original_lower - x, x - original_upper).clip(min=0.0)))
+        results = []
+        for k, level in enumerate(levels):
+            own = level_status[k]
+            violation = level.inequality_violation(x)
+            if own == Status.OPTIMAL and violation > self.tolerance:
+                own = Status.LEVEL_INFEASIBLE
+            results.append(
+                LevelResult(level.name, level.equality_residual(x), violation, level.active_set(x), own, 0)
+            )
+        if status == Status.OPTIMAL:
+            for candidate in (Status.SOLVER_FAILED, Status.MAX_ITER, Status.LEVEL_INFEASIBLE):
+                if candidate in level_status[: len(levels) + 1] or any(r.status == candidate for r in results):
+                    status = candidate
+                    break
+        at_bound = (np.isfinite(lower) & (x <= lower + 1e-9 * _relative(lower))) | (
+            np.isfinite(upper) & (x >= upper - 1e-9 * _relative(upper))
+        )
+        solution = Solution(
+            x=x,
+            status=status,
+            method=self.method,
+            levels=tuple(results),
+            solve_time=time.perf_counter() - start,
+            iterations=iterations,
+            backend=self.backend,
+            bounds_violation=bounds_violation,
+            active_bounds=np.flatnonzero(at_bound),
+        )
+        if self.strict if strict is None else strict:
+            _raise_for(solution)
+        return solution
+
+    def _solve_level(
+        self,
+        k: int,
+        level: Level,
+        x0: np.ndarray,
+        Z: np.ndarray,
+        G: np.ndarray,
+        h: np.ndarray,
+        lower: np.ndarray,
+        upper: np.ndarray,
+    ) -> _LevelOutcome:
+        """One level in the null-space coordinates ``x = x0 + Z z`` of the higher optima."""
+        p = Z.shape[1]
+        m_in = level.n_in
+        if p == 0:  # nothing left to move: the level only gets its residual reported
+            return _LevelOutcome(x0, Z, Status.OPTIMAL, 0)
+        rank = 0
+        basis = Z
+        R_eq = np.zeros((0, p))
+        c_eq = np.zeros(0)
+        if level.n_eq:
+            M = level.A @ Z
+            residual = level.b - level.A @ x0
+            # Rank against the level's own ||A||, not against ||A Z|| (DESIGN.md section 3).
+            scale = float(np.linalg.norm(level.A, 2))
+            U, sigma, Vt = np.linalg.svd(M, full_matrices=True)
+            rank = int(np.count_nonzero(sigma > self.rcond * scale)) if scale > 0.0 else 0
+            # Rotate z into M's right singular vectors: the Hessian becomes diagonal.
+            basis = Z @ Vt.T
+            R_eq = np.hstack([np.diag(sigma[:rank]), np.zeros((rank, p - rank))])
+            c_eq = U[:, :rank].T @ residual
+        # Variables y = (z, w): z in `basis`, w the slacks of this level's inequalities;
+        # objective ||R y - c||^2 = ||A x - b||^2 + ||w||^2 up to a constant.
+        R = np.zeros((rank + m_in, p + m_in))
+        R[:rank, :p] = R_eq
+        R[rank:, p:] = np.eye(m_in)
+        c = np.concatenate([c_eq, np.zeros(m_in)])
+
+        # Constraint rows, each a row of x-space (kept to fix strongly active ones).
+        x_rows: list[np.ndarray] = []
+        slack_rows: list[np.ndarray] = []
+        row_lower: list[np.ndarray] = []
+        row_upper: list[np.ndarray] = []
+        if m_in:
+            # C (x0 + basis z) - w <= d
+            x_rows.append(level.C)
+            slack_rows.append(-np.eye(m_in))
+            row_lower.append(np.full(m_in, -np.inf))
+            row_upper.append(level.d - level.C @ x0)
+        if G.shape[0]:
+            # Higher inequalities with their optimal slacks, relaxed so that z = 0 is feasible.
+            x_rows.append(G)
+            slack_rows.append(np.zeros((G.shape[0], m_in)))
+            row_lower.append(np.full(G.shape[0], -np.inf))
+            row_upper.append(np.maximum(h - G @ x0, 0.0))
+        bounded = np.flatnonzero(np.isfinite(lower) | np.isfinite(upper))
+        if bounded.size:
+            x_rows.append(np.eye(x0.size)[bounded])
+            slack_rows.append(np.zeros((bounded.size, m_in)))
+            row_lower.append(np.minimum(lower[bounded] - x0[bounded], 0.0))
+            row_upper.append(np.maximum(upper[bounded] - x0[bounded], 0.0))
+        if x_rows:
+            X = np.vstack(x_rows)
+            D = np.hstack([X @ basis, np.vstack(slack_rows)])
+            d_lower, d_upper = np.concatenate(row_lower), np.concatenate(row_upper)
+            # Rows that z cannot change (and no slack) are constant, met at z = 0: drop.
+            keep = np.linalg.norm(D, axis=1) > ZERO_ROW
+            X, D, d_lower, d_upper = X[keep], D[keep], d_lower[keep], d_upper[keep]
+        else:
+            X = np.zeros((0, x0.size))
+            D = np.zeros((0, p + m_in))
+            d_lower = d_upper = np.zeros(0)
+
+        if D.shape[0]:
+            # Unit rows: the backends' tolerances then mean the same on every row.
+            norms = np.linalg.norm(D, axis=1)
+            D, d_lower, d_upper = D / norms[:, None], d_lower / norms, d_upper / norms
+
+        status = Status.OPTIMAL
+        iterations = 0
+        strong = np.zeros(0, dtype=bool)
+        if D.shape[0] == 0:
+            y = _least_squares(R, c, np.zeros((0, p + m_in)), np.zeros(0))
+        else:
+            H = R.T @ R
+            g = -R.T @ c
+            found = self._backend(k).solve(QPProblem(H, g, D, d_lower, d_upper))
+            iterations = found.iterations
+            polished = polish(R, c, D, d_lower, d_upper, found.y, found.z) if found.y is not None else None
+            if polished is None and found.status != "solved":
+                # The backend gave up (e.g. a false infeasibility on a thin feasible
+                # set); z = 0 is feasible by construction, so try its active set.
+                polished = polish(R, c, D, d_lower, d_upper, np.zeros(p + m_in))
+            if polished is not None:
+                # A KKT point of a convex QP: the optimum, exact on its active set.
+                y = polished.y
+                gradient_scale = max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
+                strong = np.abs(polished.multipliers) > STRONG_TOL * gradient_scale
+            elif found.y is not None and found.status in ("solved", "max_iter"):
+                y = found.y
+                if found.status == "max_iter":
+                    status = Status.MAX_ITER
+            else:
+                return _LevelOutcome(x0, Z, Status.SOLVER_FAILED, iterations)
+        z = y[:p]
+        x = x0 + basis @ z
+        Z_next = basis[:, rank:]
+        if strong.any() and Z_next.shape[1]:
+            # A row with a positive multiplier is active on the whole optimal set
+            # (complementarity holds for every primal-dual optimal pair), so it is an
+            # equality for the lower levels: remove its direction from Z as well. This
+            # keeps their QPs free of degenerate, "implicit equality" inequalities.
+            F = X[strong]
+            F = F / np.linalg.norm(F, axis=1, keepdims=True)
+            Z_next = Z_next @ null_space_basis(F @ Z_next, rcond=self.rcond, scale=1.0)
+        return _LevelOutcome(x, Z_next, status, iterations)
+
+
+def _raise_for(solution: Solution) -> None:
+    """Strict mode: turn a degraded status into the typed error."""
+    if solution.status == Status.BOUNDS_INFEASIBLE:
+        raise InfeasibleProblem(None, solution.bounds_violation, solution)
+    if solution.status == Status.LEVEL_INFEASIBLE:
+        for k, level in enumerate(solution.levels):
+            if level.status == Status.LEVEL_INFEASIBLE:
+                raise InfeasibleProblem(k, level.inequality_violation, solution)
+    if solution.status in (Status.MAX_ITER, Status.SOLVER_FAILED):
+        error = SolverError(f"hqp with backend {solution.backend!r} ended with status {solution.status.value!r}")
+        error.solution = solution  # type: ignore[attr-defined]
+        raise error

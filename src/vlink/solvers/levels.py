@@ -1,0 +1,232 @@
+r"""Priority levels in, :class:`Solution` out: the plain types of the solver core.
+
+A :class:`Level` is one priority level of a stack, with equalities
+:math:`A x = b` and/or inequalities :math:`C x \le d` over the same variables
+:math:`x` (for vlink, the extended velocity :math:`\dot\Phi`, DESIGN.md section 2).
+A :class:`Solution` is what every solver returns: the command, one
+:class:`LevelResult` per level (residuals, active set), a :class:`Status` and timing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+import numpy as np
+
+from .._checks import as_matrix, as_vector
+from ..exceptions import InvalidInput
+
+# Rows of C x <= d with C x - d above -ACTIVE_TOL count as active (at or past the bound).
+ACTIVE_TOL = 1e-7
+
+
+class Status(StrEnum):
+    r"""How a solve ended. Members are strings, so ``status == "optimal"`` works.
+
+    Attributes:
+        OPTIMAL: Every level was solved to tolerance. Equality rows that conflict
+            with higher levels are not a failure: they show in the residuals.
+        LEVEL_INFEASIBLE: The inequalities :math:`C x \le d` of some level could
+            not all be met under the hard bounds and the higher levels' optima. The
+            answer minimizes that level's violation (its slack :math:`\|w\|^2`) and
+            lower levels are still served in what freedom is left. Raised as
+            :class:`~vlink.InfeasibleProblem` in strict mode.
+        BOUNDS_INFEASIBLE: The hard bounds have ``lower > upper`` somewhere. Those
+            variables are set to the midpoint of their bounds (the least violation in
+            both the max and the 2-norm) and the stack is solved for the rest. Raised
+            as :class:`~vlink.InfeasibleProblem` (``level=None``) in strict mode.
+        MAX_ITER: A QP backend stopped at its iteration limit and its iterate could
+            not be polished to an optimum; the best iterate found is kept.
+        SOLVER_FAILED: A QP backend returned no solution at some level; the answer
+            is the optimum of the levels above it (lower levels are left unsolved).
+            Raised as :class:`~vlink.SolverError` in strict mode.
+    """
+
+    OPTIMAL = "optimal"
+    LEVEL_INFEASIBLE = "level_infeasible"
+    BOUNDS_INFEASIBLE = "bounds_infeasible"
+    MAX_ITER = "max_iter"
+    SOLVER_FAILED = "solver_failed"
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True, eq=False)
+class Level:
+    r"""One priority level: equalities :math:`A x = b` and/or inequalities :math:`C x \le d`.
+
+    Equalities are met in the least-squares sense, inequalities through slacks
+    :math:`C x \le d + w` with :math:`\|w\|^2` minimized (DESIGN.md section 3).
+    The arrays are copied and made read-only.
+
+    Args:
+        A: Equality matrix, shape ``(m, n)`` (a 1-D array is one row).
+        b: Equality right-hand side, shape ``(m,)``; required with ``A``.
+        C: Inequality matrix, shape ``(p, n)`` (a 1-D array is one row).
+        d: Inequality right-hand side, shape ``(p,)``; required with ``C``.
+        name: Optional label, used in results and error messages.
+
+    Raises:
+        InvalidInput: a matrix without its right-hand side (or the reverse), a level
+            with neither part, shapes that disagree, or NaN/inf anywhere.
+    """
+
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    C: np.ndarray | None = None
+    d: np.ndarray | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        label = f"Level {self.name!r}" if self.name else "Level"
+        if not isinstance(self.name, str):
+            raise InvalidInput(f"{label}.name", self.name, "a string")
+        if self.A is None and self.C is None:
+            raise InvalidInput(f"{label}.A/C", None, "at least one of A (with b) or C (with d)")
+        n = None
+        parts: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        for mat_name, vec_name in (("A", "b"), ("C", "d")):
+            mat, vec = getattr(self, mat_name), getattr(self, vec_name)
+            if mat is None and vec is None:
+                continue
+            if mat is None or vec is None:
+                missing = mat_name if mat is None else vec_name
+                raise InvalidInput(f"{label}.{missing}", None, f"an array: {mat_name} and {vec_name} go together")
+            matrix = np.asarray(mat, dtype=float) if _is_numeric(mat) else mat
+            if isinstance(matrix, np.ndarray) and matrix.ndim == 1:
+                matrix = matrix.reshape(1, -1)
+            matrix = as_matrix(f"{label}.{mat_name}", matrix)
+            vector = as_vector(f"{label}.{vec_name}", vec, matrix.shape[0])
+            if n is not None and matrix.shape[1] != n:
+                raise InvalidInput(
+                    f"{label}.{mat_name}",
+                    f"array of shape {matrix.shape}",
+                    f"{n} columns, as many as A has",
+                )
+            n = matrix.shape[1]
+            parts[mat_name] = (matrix, vector)
+        assert n is not None  # one part at least, checked above
+        for mat_name, vec_name in (("A", "b"), ("C", "d")):
+            matrix, vector = parts.get(mat_name, (np.zeros((0, n)), np.zeros(0)))
+            object.__setattr__(self, mat_name, _read_only(matrix))
+            object.__setattr__(self, vec_name, _read_only(vector))
+
+    @property
+    def n(self) -> int:
+        """Number of variables (columns)."""
+        return int(self.A.shape[1])  # type: ignore[union-attr]
+
+    @property
+    def n_eq(self) -> int:
+        """Number of equality rows."""
+        return int(self.A.shape[0])  # type: ignore[union-attr]
+
+    @property
+    def n_in(self) -> int:
+        """Number of inequality rows."""
+        return int(self.C.shape[0])  # type: ignore[union-attr]
+
+    def equality_residual(self, x: np.ndarray) -> float:
+        r""":math:`\|A x - b\|_2` (0 without equalities)."""
+        return float(np.linalg.norm(self.A @ x - self.b))  # type: ignore[operator]
+
+    def inequality_violation(self, x: np.ndarray) -> float:
+        r""":math:`\|\max(0, C x - d)\|_2` (0 without inequalities)."""
+        return float(np.linalg.norm(np.maximum(self.C @ x - self.d, 0.0)))  # type: ignore[operator]
+
+    def active_set(self, x: np.ndarray, tol: float = ACTIVE_TOL) -> np.ndarray:
+        r"""Indices of the inequality rows at or past their bound: :math:`C_i x - d_i \ge -tol`."""
+        return np.flatnonzero(self.C @ x - self.d >= -tol)  # type: ignore[operator]
+
+
+def _is_numeric(value: Any) -> bool:
+    try:
+        np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class LevelResult:
+    r"""How one level ended up at the returned command.
+
+    Attributes:
+        name: The level's name ("" if it has none).
+        equality_residual: :math:`\|A x - b\|_2`.
+        inequality_violation: :math:`\|\max(0, C x - d)\|_2`.
+        active_set: Indices of the inequality rows at or past their bound.
+        status: This level's own :class:`Status`.
+        iterations: Backend iterations spent on it (0 in closed form).
+    """
+
+    name: str
+    equality_residual: float
+    inequality_violation: float
+    active_set: np.ndarray
+    status: Status = Status.OPTIMAL
+    iterations: int = 0
+
+    @property
+    def residual(self) -> float:
+        r"""The level's objective at the command, as a norm:
+        :math:`\sqrt{\|A x - b\|^2 + \|\max(0, C x - d)\|^2}`."""
+        return float(np.hypot(self.equality_residual, self.inequality_violation))
+
+
+@dataclass(frozen=True)
+class Solution:
+    r"""What a solver returns; :func:`vlink.solve_levels` gives ``(solution.x, solution)``.
+
+    Attributes:
+        x: The command, shape ``(n,)``; always finite.
+        status: How the solve ended (:class:`Status`; compare with strings).
+        method: ``"priority"`` or ``"hqp"``.
+        levels: One :class:`LevelResult` per input level, highest priority first.
+        solve_time: Wall-clock time of the solve in [s].
+        iterations: Backend iterations over all levels (0 for closed forms).
+        backend: QP backend name (``None`` for ``priority``).
+        bounds_violation: :math:`\max(0, \max(l - x, x - u))`, non-zero only when the
+            hard bounds are infeasible.
+        active_bounds: Indices of variables at their lower or upper bound.
+    """
+
+    x: np.ndarray
+    status: Status
+    method: str
+    levels: tuple[LevelResult, ...] = ()
+    solve_time: float = 0.0
+    iterations: int = 0
+    backend: str | None = None
+    bounds_violation: float = 0.0
+    active_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+
+    @property
+    def success(self) -> bool:
+        """True when ``status == "optimal"``."""
+        return self.status == Status.OPTIMAL
+
+    @property
+    def equality_residuals(self) -> np.ndarray:
+        r"""Per level :math:`\|A x - b\|_2`."""
+        return np.array([level.equality_residual for level in self.levels])
+
+    @property
+    def inequality_violations(self) -> np.ndarray:
+        r"""Per level :math:`\|\max(0, C x - d)\|_2`."""
+        return np.array([level.inequality_violation for level in self.levels])
+
+    @property
+    def residuals(self) -> np.ndarray:
+        """Per level objective norm (see :attr:`LevelResult.residual`)."""
+        return np.array([level.residual for level in self.levels])
+
+    @property
+    def active_sets(self) -> tuple[np.ndarray, ...]:
+        """Per level indices of the inequality rows at or past their bound."""
+        return tuple(level.active_set for level in self.levels)

@@ -1,0 +1,264 @@
+r"""Pseudo-inverses for redundancy control: Moore-Penrose, weighted (eq. 5), damped.
+
+All of them come from one SVD. With a positive definite weight :math:`W = L L^T`,
+
+.. math::
+
+    J^\# = L\,(J L)^+ \quad\text{which for full row rank is}\quad
+    J^\# = W J^T (J W J^T)^{-1} \qquad \text{(eq. 5)},
+
+the solution of :math:`J \dot\Phi = \dot X` of least weighted norm
+:math:`\dot\Phi^T W^{-1} \dot\Phi` (large :math:`W_{ii}` = joint ``i`` moves more).
+Damped least squares replaces :math:`(J W J^T)^{-1}` by
+:math:`(J W J^T + \lambda^2 I)^{-1}`, i.e. each singular value :math:`\sigma` of
+:math:`J L` is inverted as :math:`\sigma / (\sigma^2 + \lambda^2)`.
+
+Rank is decided by a threshold ``rcond * scale``: singular values below it count as
+zero. ``scale`` defaults to the largest singular value of the matrix itself; the
+priority law passes the scale of the *unprojected* task Jacobian instead (DESIGN.md
+section 3), so a task lying wholly in the span of higher ones adds nothing instead of
+a huge correction from inverting round-off.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .._checks import as_float, as_matrix, as_vector
+from ..exceptions import InvalidInput
+
+# Singular values below RCOND times the matrix's scale count as zero. Round-off of a
+# projected dependent row is ~1e-15 times the scale times the conditioning of the
+# higher levels, so 1e-9 leaves six decades of margin; a genuine singular value this
+# small would amplify round-off by 1e9 anyway.
+RCOND = 1e-9
+
+
+class PseudoInverse(NamedTuple):
+    r"""A pseudo-inverse with what was decided to build it.
+
+    Attributes:
+        matrix: :math:`J^\#`, shape ``(n, m)``.
+        rank: Number of singular values kept (above ``rcond * scale``).
+        singular_values: Singular values of :math:`J L` (:math:`L = I` unweighted),
+            descending.
+        damping: The damping :math:`\lambda` actually used (0 when undamped).
+    """
+
+    matrix: np.ndarray
+    rank: int
+    singular_values: np.ndarray
+    damping: float
+
+
+def weight_factor(weights: Any, n: int, name: str = "weights") -> np.ndarray:
+    r"""Return :math:`L` with :math:`W = L L^T` for a weight given as a vector or a matrix.
+
+    Args:
+        weights: ``None`` (:math:`W = I`), a vector of ``n`` positive numbers (diagonal
+            :math:`W`) or a symmetric positive definite ``(n, n)`` matrix.
+        n: Number of variables.
+        name: Argument name for error messages.
+
+    Returns:
+        :math:`L`, lower triangular ``(n, n)`` (diagonal for a vector).
+
+    Raises:
+        InvalidInput: wrong shape, NaN/inf, non-positive entries, not symmetric or not
+            positive definite.
+    """
+    if weights is None:
+        return np.eye(n)
+    array = np.asarray(weights, dtype=float) if _numeric(weights) else weights
+    if isinstance(array, np.ndarray) and array.ndim <= 1:
+        vector = as_vector(name, array, n)
+        if np.any(vector <= 0.0):
+            raise InvalidInput(name, weights, "positive numbers (a diagonal positive definite W)")
+        return np.diag(np.sqrt(vector))
+    matrix = as_matrix(name, array, cols=n, rows=n)
+    if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12 * np.abs(matrix).max()):
+        raise InvalidInput(name, f"({n}, {n}) matrix that is not symmetric", "a symmetric positive definite matrix")
+    try:
+        return np.linalg.cholesky(0.5 * (matrix + matrix.T))
+    except np.linalg.LinAlgError:
+        eig = float(np.linalg.eigvalsh(matrix).min())
+        raise InvalidInput(
+            name, f"({n}, {n}) matrix with smallest eigenvalue {eig:.3g}", "a symmetric positive definite matrix"
+        ) from None
+
+
+def _numeric(value: Any) -> bool:
+    try:
+        np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def adaptive_damping(sigma_min: float, damping: float, threshold: float) -> float:
+    r"""Singular-value-dependent damping (Nakamura & Hanafusa 1986; Chiaverini 1997).
+
+    .. math::
+
+        \lambda^2 = \begin{cases} 0 & \sigma_{min} \ge \epsilon \\
+        \lambda_{max}^2 \left(1 - (\sigma_{min}/\epsilon)^2\right) & \sigma_{min} < \epsilon
+        \end{cases}
+
+    so there is no damping (no tracking error) away from singularities and the full
+    ``damping`` at one.
+
+    Args:
+        sigma_min: Smallest kept singular value :math:`\sigma_{min}` (0 if none).
+        damping: :math:`\lambda_{max}`, in the task's units.
+        threshold: :math:`\epsilon > 0`, where damping starts, same units as :math:`\sigma`.
+
+    Returns:
+        :math:`\lambda`.
+    """
+    if sigma_min >= threshold:
+        return 0.0
+    return float(damping * np.sqrt(1.0 - (sigma_min / threshold) ** 2))
+
+
+def compute_pseudo_inverse(
+    J: Any,
+    weights: Any = None,
+    damping: float = 0.0,
+    *,
+    damping_threshold: float | None = None,
+    rcond: float = RCOND,
+    scale: float | None = None,
+    factor: np.ndarray | None = None,
+) -> PseudoInverse:
+    r"""Pseudo-inverse of ``J`` with its rank and singular values; see :func:`pseudo_inverse`.
+
+    Args:
+        J: Matrix, shape ``(m, n)``.
+        weights: :math:`W` as a positive vector (diagonal) or SPD matrix; ``None`` is
+            :math:`I` (Moore-Penrose).
+        damping: :math:`\lambda \ge 0` of damped least squares, in the units of the
+            rows of ``J``; 0 is no damping.
+        damping_threshold: If given, :math:`\epsilon > 0` of singular-value-dependent
+            damping (:func:`adaptive_damping`): ``damping`` becomes the maximum
+            :math:`\lambda_{max}`, used fully only at a singularity.
+        rcond: Relative rank threshold; singular values below ``rcond * scale`` are
+            zero (default :data:`RCOND`).
+        scale: Reference size for the threshold; default the largest singular value of
+            :math:`J L`. Pass the unprojected task's norm when ``J`` is projected.
+        factor: Precomputed :math:`L` (from :func:`weight_factor`); overrides ``weights``.
+
+    Returns:
+        A :class:`PseudoInverse`.
+    """
+    J = as_matrix("J", J)
+    m, n = J.shape
+    L = factor if factor is not None else weight_factor(weights, n)
+    damping = as_float("damping", damping, nonnegative=True)
+    rcond = as_float("rcond", rcond, nonnegative=True)
+    if m == 0 or n == 0:
+        return PseudoInverse(np.zeros((n, m)), 0, np.zeros(0), 0.0)
+    JL = J @ L
+    U, sigma, Vt = np.linalg.svd(JL, full_matrices=False)
+    reference = float(sigma[0]) if scale is None else as_float("scale", scale, nonnegative=True)
+    keep = sigma > rcond * reference
+    if reference == 0.0:
+        keep[:] = False
+    rank = int(np.count_nonzero(keep))
+    lam = damping
+    if damping_threshold is not None:
+        threshold = as_float("damping_threshold", damping_threshold, positive=True)
+        lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, threshold)
+    inverse = np.zeros_like(sigma)
+    # sigma / (sigma^2 + lambda^2): plain 1/sigma when undamped (eq. 4, 5).
+    inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
+    matrix = L @ (Vt.T * inverse) @ U.T
+    return PseudoInverse(matrix, rank, sigma, lam)
+
+
+def pseudo_inverse(
+    J: Any,
+    weights: Any = None,
+    damping: float = 0.0,
+    *,
+    damping_threshold: float | None = None,
+    rcond: float = RCOND,
+    scale: float | None = None,
+) -> np.ndarray:
+    r"""Weighted, optionally damped, rank-revealing pseudo-inverse :math:`J^\#`.
+
+    .. math::
+
+        J^\# = W J^T (J W J^T + \lambda^2 I)^{-1} \qquad \text{(eq. 5, with damping)}
+
+    computed as :math:`L (J L)^+` from an SVD (:math:`W = L L^T`), which stays defined
+    when ``J`` loses rank. With ``weights=None`` and ``damping=0`` it is the
+    Moore-Penrose inverse of eq. (4).
+
+    Args:
+        J: Matrix, shape ``(m, n)``.
+        weights: :math:`W`: ``None`` (identity), ``n`` positive numbers (diagonal) or
+            an SPD ``(n, n)`` matrix.
+        damping: :math:`\lambda \ge 0`, in the units of the rows of ``J`` (default 0).
+        damping_threshold: :math:`\epsilon` of singular-value-dependent damping
+            (default ``None``: constant damping).
+        rcond: Relative rank threshold (default :data:`RCOND`).
+        scale: Reference for the rank threshold (default: :math:`\sigma_{max}(J L)`).
+
+    Returns:
+        :math:`J^\#`, shape ``(n, m)``.
+
+    Raises:
+        InvalidInput: NaN/inf, bad weights, negative damping.
+    """
+    return compute_pseudo_inverse(
+        J, weights, damping, damping_threshold=damping_threshold, rcond=rcond, scale=scale
+    ).matrix
+
+
+def null_space_projector(
+    J: Any,
+    weights: Any = None,
+    *,
+    rcond: float = RCOND,
+    scale: float | None = None,
+) -> np.ndarray:
+    r"""Null-space projector :math:`N = I - J^\# J` (eq. 4), undamped.
+
+    With weights it is the :math:`W^{-1}`-orthogonal projector onto the null space of
+    ``J``: idempotent, :math:`J N = 0`, symmetric only for :math:`W = I`.
+
+    Args:
+        J: Matrix, shape ``(m, n)``.
+        weights: :math:`W` as in :func:`pseudo_inverse`.
+        rcond: Relative rank threshold (default :data:`RCOND`).
+        scale: Reference for the rank threshold.
+
+    Returns:
+        :math:`N`, shape ``(n, n)``.
+    """
+    J = as_matrix("J", J)
+    return np.eye(J.shape[1]) - pseudo_inverse(J, weights, rcond=rcond, scale=scale) @ J
+
+
+def null_space_basis(A: Any, *, rcond: float = RCOND, scale: float | None = None) -> np.ndarray:
+    r"""Orthonormal basis :math:`Z` of the null space of ``A`` (SVD, rank by ``rcond * scale``).
+
+    Args:
+        A: Matrix, shape ``(m, n)``.
+        rcond: Relative rank threshold (default :data:`RCOND`).
+        scale: Reference for the threshold (default :math:`\sigma_{max}(A)`).
+
+    Returns:
+        :math:`Z`, shape ``(n, n - rank)``, with :math:`Z^T Z = I` and
+        :math:`\|A Z\| \le` ``rcond * scale``.
+    """
+    A = as_matrix("A", A)
+    m, n = A.shape
+    if m == 0:
+        return np.eye(n)
+    _, sigma, Vt = np.linalg.svd(A, full_matrices=True)
+    reference = float(sigma[0]) if scale is None else float(scale)
+    rank = int(np.count_nonzero(sigma > rcond * reference)) if reference > 0.0 else 0
+    return Vt[rank:].T.copy()
