@@ -2,6 +2,7 @@
 
 from .exceptions import (
     BackendNotFound,
+    CollisionError,
     FrameNotFound,
     InfeasibleProblem,
     InvalidInput,
@@ -18,11 +19,19 @@ from .exceptions import (
 from .robot import Robot, bundled_robot_names, load_robot
 from .sensor import Measurement, OcclusionTest, SimulatedCamera
 from .virtual_link import Chain, VirtualLink, attach_virtual_link
+from .obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
 from .solvers import HierarchicalQP, Level, PrioritySolver, Solution, solve_levels
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Box",
+    "Capsule",
+    "CollisionError",
+    "ConvexMesh",
+    "Cylinder",
+    "Sphere",
+    "World",
     "Chain",
     "HierarchicalQP",
     "Level",

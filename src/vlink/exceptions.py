@@ -173,3 +173,19 @@ class OutputExists(VlinkError, FileExistsError):
 
     def __str__(self) -> str:
         return str(self.args[0])
+
+
+class CollisionError(VlinkError, RuntimeError):
+    """Coal could not compute a distance between two shapes (every fallback failed).
+
+    Attributes:
+        body: Name of the first shape (robot geometry or line of sight).
+        obstacle: Name of the second shape.
+        reason: What went wrong.
+    """
+
+    def __init__(self, body: str, obstacle: str, reason: str) -> None:
+        self.body = body
+        self.obstacle = obstacle
+        self.reason = reason
+        super().__init__(f"distance between {body!r} and {obstacle!r} failed: {reason}")
