@@ -51,21 +51,28 @@ import sys
 import tempfile
 import threading
 import time
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import coal
-import meshcat
-import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 import umsgpack
 import zmq
-from meshcat.animation import Animation
-from meshcat.servers.tree import SceneTree, find_node, walk
-from meshcat.visualizer import ViewerWindow
-from pinocchio.visualize import MeshcatVisualizer
+
+with warnings.catch_warnings():
+    # meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since pyzmq 17.
+    warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
+    warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.animation import Animation
+    from meshcat.servers import zmqserver
+    from meshcat.servers.tree import SceneTree, find_node, walk
+    from meshcat.visualizer import ViewerWindow
+    from pinocchio.visualize import MeshcatVisualizer
 
 from .exceptions import InvalidInput, VlinkError
 from .virtual_link import Chain, VirtualLink
@@ -271,8 +278,8 @@ def _convex_hull(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     points = coal.StdVec_Vec3s()
     for vertex in vertices:
         points.append(np.asarray(vertex, dtype=float))
-    hull = coal.ConvexBase.convexHull(points, True, "")
-    hull_vertices = np.array([hull.points(i) for i in range(hull.num_points)], dtype=float)
+    hull = coal.ConvexBase.convexHull(points, True, "Qt")  # Qt: triangulated facets
+    hull_vertices = np.asarray(hull.points(), dtype=float).reshape(-1, 3)
     faces = np.array([[hull.polygons(i)[k] for k in range(3)] for i in range(hull.num_polygons)], dtype=np.int64)
     return hull_vertices, faces
 
@@ -696,7 +703,7 @@ class _Window(ViewerWindow):
         with contextlib.redirect_stdout(io.StringIO()):  # ViewerWindow prints its URL; vlink prints its own
             try:
                 super().__init__(zmq_url=zmq_url, start_server=False, server_args=[])
-            except zmq.Again as error:
+            except zmq.ZMQError as error:
                 self.close()
                 raise ViewerError(f"no MeshCat server answered at {zmq_url} within {timeout} s") from error
 
@@ -860,6 +867,8 @@ class LiveViewer:
         print_url: Whether to print the URL to open.
         realtime: If true, :meth:`update` waits so that simulated time runs no faster
             than the wall clock.
+        timeout: Time in [s] to wait for the server's answer to one command; past
+            it, :class:`ViewerError`.
 
     Attributes:
         url: The page to open in a browser.
@@ -879,6 +888,7 @@ class LiveViewer:
         frustum: bool = True,
         print_url: bool = True,
         realtime: bool = False,
+        timeout: float = REQUEST_TIMEOUT,
     ) -> None:
         self._server: _Server | None = None
         self._window: _Window | None = None
@@ -892,7 +902,7 @@ class LiveViewer:
             if zmq_url is None:
                 self._server = _Server(host=host, port=port)
                 zmq_url = self._server.zmq_url
-            self._window = _Window(zmq_url)
+            self._window = _Window(zmq_url, timeout=float(timeout))
             self.zmq_url = zmq_url
             self.url = str(self._window.web_url)
             self.scene = Scene(chain, world, viewer=meshcat.Visualizer(window=self._window), frustum=frustum)
@@ -962,7 +972,6 @@ def _serve(host: str, port: int | None, parent: int | None) -> None:
     """Run MeshCat's ZeroMQ/websocket bridge with every port bound to ``host``."""
     import tornado.ioloop
     import tornado.web
-    from meshcat.servers import zmqserver
 
     class HostApplication(tornado.web.Application):
         bind_host = host
