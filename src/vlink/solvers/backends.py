@@ -134,13 +134,24 @@ class ProxSuiteBackend:
         self._shape: tuple[int, int] | None = None
 
     def solve(self, problem: QPProblem) -> QPResult:
+        n, n_in = problem.H.shape[0], problem.D.shape[0]
+        warm = self._qp is not None and self._shape == (n, n_in)
+        result = self._solve(problem, warm)
+        if warm and result.status != "solved":
+            # A warm start from a different problem can mislead ProxSuite (e.g. into a
+            # false infeasibility); it must never cost correctness: retry cold.
+            cold = self._solve(problem, False)
+            result = cold._replace(iterations=cold.iterations + result.iterations)
+        return result
+
+    def _solve(self, problem: QPProblem, warm: bool) -> QPResult:
         dense = _proxsuite.proxqp.dense
         n, n_in = problem.H.shape[0], problem.D.shape[0]
         D = problem.D if n_in else None
         lower = problem.lower if n_in else None
         upper = problem.upper if n_in else None
         try:
-            if self._qp is not None and self._shape == (n, n_in):
+            if warm:
                 # Same sizes as last call: keep the object, start from its last result.
                 self._qp.settings.initial_guess = _proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
                 self._qp.update(
@@ -149,15 +160,16 @@ class ProxSuiteBackend:
             else:
                 self._qp = dense.QP(n, 0, n_in)
                 self._shape = (n, n_in)
-                self._qp.settings.eps_abs = self.eps_abs
-                self._qp.settings.eps_rel = 0.0
-                self._qp.settings.max_iter = self.max_iter
-                self._qp.settings.verbose = False
+                settings = self._qp.settings
+                settings.eps_abs = self.eps_abs
+                settings.eps_rel = 0.0
+                settings.max_iter = self.max_iter
+                settings.verbose = False
                 # Without the gap test ProxSuite may stop at a point that meets the
                 # primal and dual tolerances while ~1e-6 interior of its active rows.
-                self._qp.settings.check_duality_gap = True
-                self._qp.settings.eps_duality_gap_abs = self.eps_abs
-                self._qp.settings.eps_duality_gap_rel = 0.0
+                settings.check_duality_gap = True
+                settings.eps_duality_gap_abs = self.eps_abs
+                settings.eps_duality_gap_rel = 0.0
                 self._qp.init(
                     problem.H, problem.g, None, None, D, lower, upper, compute_preconditioner=self.preconditioner
                 )
@@ -172,6 +184,7 @@ class ProxSuiteBackend:
         z = np.array(results.z, dtype=float) if n_in else np.zeros(0)
         iterations = int(results.info.iter)
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
+            self._qp, self._shape = None, None
             return QPResult(None, "failed", iterations, f"proxsuite: {status} (non-finite)")
         if status == outputs.PROXQP_SOLVED:
             return QPResult(y, "solved", iterations, str(status), z)

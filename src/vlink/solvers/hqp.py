@@ -110,14 +110,6 @@ def _least_squares(R: np.ndarray, c: np.ndarray, E: np.ndarray, f: np.ndarray) -
     return particular + basis @ t
 
 
-def _violation(D: np.ndarray, lower: np.ndarray, upper: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Per row violation of ``lower <= D y <= upper``, relative to ``1 + |bound|``."""
-    value = D @ y
-    above = np.where(np.isfinite(upper), (value - upper) / _relative(upper), 0.0)
-    below = np.where(np.isfinite(lower), (lower - value) / _relative(lower), 0.0)
-    return np.maximum(np.maximum(above, below), 0.0)
-
-
 class Polished(NamedTuple):
     """A level's QP re-solved exactly on its active set.
 
@@ -184,6 +176,77 @@ def polish(
         multipliers = np.zeros(D.shape[0])
         multipliers[index] = mu
         return Polished(candidate, at_upper | at_lower, multipliers)
+    return None
+
+
+def active_set_solve(
+    R: np.ndarray,
+    c: np.ndarray,
+    D: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    y: np.ndarray,
+    max_iter: int | None = None,
+) -> Polished | None:
+    r"""Primal active-set method for :math:`\min \tfrac12\|R y - c\|^2` s.t. :math:`l \le D y \le u`.
+
+    The fallback when a backend fails: it starts from a feasible ``y`` (the hqp always
+    has one, :math:`z = 0`), keeps every iterate feasible (ratio test), adds the
+    blocking row, drops the row of most wrong-signed multiplier, and ends at a KKT
+    point. Slower than a backend on big problems, but it cannot report a false
+    infeasibility.
+
+    Returns:
+        A :class:`Polished` KKT point, or ``None`` after ``max_iter`` steps
+        (default ``10 * (rows + columns)``).
+    """
+    rows = D.shape[0]
+    max_iter = 10 * (rows + D.shape[1]) if max_iter is None else max_iter
+    value = D @ y
+    tight = ACTIVE_SET_TOL * 1e-3
+    at_upper = np.isfinite(upper) & (value >= upper - tight * _relative(upper))
+    at_lower = np.isfinite(lower) & (value <= lower + tight * _relative(lower)) & ~at_upper
+    dual_tol = DUAL_TOL * max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
+    for _ in range(max_iter):
+        index = np.flatnonzero(at_upper | at_lower)
+        E = D[index]
+        basis = null_space_basis(E, rcond=1e-12) if index.size else np.eye(D.shape[1])
+        if basis.shape[1] and R.shape[0]:
+            t = np.linalg.lstsq(R @ basis, c - R @ y, rcond=None)[0]
+            step = basis @ t
+        else:
+            step = np.zeros_like(y)
+        if np.linalg.norm(step) > 1e-14 * (1.0 + np.linalg.norm(y)):
+            # Ratio test: the longest feasible part of the step.
+            change = D @ step
+            value = D @ y
+            alpha, blocking, to_upper = 1.0, -1, True
+            for i in np.flatnonzero(~(at_upper | at_lower)):
+                if change[i] > 0 and np.isfinite(upper[i]):
+                    ratio = max(upper[i] - value[i], 0.0) / change[i]
+                    if ratio < alpha:
+                        alpha, blocking, to_upper = ratio, i, True
+                elif change[i] < 0 and np.isfinite(lower[i]):
+                    ratio = max(value[i] - lower[i], 0.0) / -change[i]
+                    if ratio < alpha:
+                        alpha, blocking, to_upper = ratio, i, False
+            y = y + alpha * step
+            if blocking >= 0:
+                if to_upper:
+                    at_upper[blocking] = True
+                else:
+                    at_lower[blocking] = True
+                continue
+        gradient = R.T @ (R @ y - c)
+        mu = np.linalg.lstsq(E.T, -gradient, rcond=None)[0] if index.size else np.zeros(0)
+        signed = np.where(at_upper[index], mu, -mu)
+        if index.size and signed.min() < -dual_tol:
+            worst = index[int(np.argmin(signed))]
+            at_upper[worst] = at_lower[worst] = False
+            continue
+        multipliers = np.zeros(rows)
+        multipliers[index] = mu
+        return Polished(y, at_upper | at_lower, multipliers)
     return None
 
 
@@ -454,8 +517,12 @@ class HierarchicalQP:
             polished = polish(R, c, D, d_lower, d_upper, found.y, found.z) if found.y is not None else None
             if polished is None and found.status != "solved":
                 # The backend gave up (e.g. a false infeasibility on a thin feasible
-                # set); z = 0 is feasible by construction, so try its active set.
-                polished = polish(R, c, D, d_lower, d_upper, np.zeros(p + m_in))
+                # set); z = 0 with the least slacks is feasible by construction, so
+                # an active-set method from there cannot fail that way.
+                start_point = np.zeros(p + m_in)
+                if m_in:
+                    start_point[p:] = np.maximum(level.C @ x0 - level.d, 0.0)
+                polished = active_set_solve(R, c, D, d_lower, d_upper, start_point)
             if polished is not None:
                 # A KKT point of a convex QP: the optimum, exact on its active set.
                 y = polished.y

@@ -110,9 +110,8 @@ class Level:
                 )
             n = matrix.shape[1]
             parts[mat_name] = (matrix, vector)
-        assert n is not None  # one part at least, checked above
         for mat_name, vec_name in (("A", "b"), ("C", "d")):
-            matrix, vector = parts.get(mat_name, (np.zeros((0, n)), np.zeros(0)))
+            matrix, vector = parts.get(mat_name, (np.zeros((0, n or 0)), np.zeros(0)))
             object.__setattr__(self, mat_name, _read_only(matrix))
             object.__setattr__(self, vec_name, _read_only(vector))
 
