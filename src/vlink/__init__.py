@@ -20,11 +20,38 @@ from .robot import Robot, bundled_robot_names, load_robot
 from .sensor import Measurement, OcclusionTest, SimulatedCamera
 from .virtual_link import Chain, VirtualLink, attach_virtual_link
 from .obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
+from .state import State
+from .tasks import (
+    JointLimits,
+    Manipulability,
+    ObstacleAvoidance,
+    Posture,
+    RelativePose,
+    TargetClosure,
+    TaskStack,
+    Tracking,
+    Visibility,
+    make_task,
+)
+from .controller import Command, Controller
 from .solvers import HierarchicalQP, Level, PrioritySolver, Solution, solve_levels
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Command",
+    "Controller",
+    "JointLimits",
+    "Manipulability",
+    "ObstacleAvoidance",
+    "Posture",
+    "RelativePose",
+    "State",
+    "TargetClosure",
+    "TaskStack",
+    "Tracking",
+    "Visibility",
+    "make_task",
     "Box",
     "Capsule",
     "CollisionError",

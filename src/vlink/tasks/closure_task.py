@@ -1,0 +1,57 @@
+r"""The target closure (eq. 3): the chain's end follows the target."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .._checks import as_vector
+from ..state import State
+from ..virtual_link import Chain
+from .task import Equality, Task
+
+
+class TargetClosure(Task):
+    r"""Eq. (3): :math:`J_t \dot\Phi = \dot X_t`, one per virtual link.
+
+    The target velocity :math:`\dot X_t` is known (the paper's ceiling camera) or
+    estimated by the caller; set it each step with :meth:`set_target_velocity` (or at
+    construction for a constant one). The rows are exactly satisfiable while the
+    chain is not singular: the virtual joints alone can follow any target motion.
+
+    Args:
+        chain: The chain.
+        link: Index or name of the virtual link (default 0).
+        target_velocity: :math:`\dot X_t` in [m/s], (x, y) planar or (x, y, z)
+            spatial (default zeros: a static target).
+        name: Label (default ``"closure"``, ``"closure[<link>]"`` for links after the first).
+    """
+
+    def __init__(self, chain: Chain, link: int | str = 0, target_velocity: Any = None, name: str | None = None) -> None:
+        virtual_link = chain.link(link)
+        self.link_index = chain.links.index(virtual_link)
+        super().__init__(chain, name or ("closure" if self.link_index == 0 else f"closure[{virtual_link.name}]"))
+        self.dim = virtual_link.dim
+        self.target_velocity = np.zeros(self.dim)
+        if target_velocity is not None:
+            self.set_target_velocity(target_velocity)
+
+    def set_target_velocity(self, target_velocity: Any) -> None:
+        r"""Set :math:`\dot X_t` [m/s] for the next steps."""
+        velocity = as_vector("target_velocity", target_velocity)
+        if velocity.shape[0] == 3 and self.dim == 2:
+            velocity = velocity[:2]
+        self.target_velocity = as_vector("target_velocity", velocity, self.dim)
+
+    def compute_error(self, state: State, target_in_world: Any) -> np.ndarray:
+        """Closure error: the chain's end minus the true target position [m]."""
+        return state.target_position(self.link_index) - as_vector("target_in_world", target_in_world)[: self.dim]
+
+    def compute_jacobian(self, state: State) -> np.ndarray:
+        """:math:`J_t` (eq. 3)."""
+        return state.target_jacobian(self.link_index)
+
+    def compute_equality(self, state: State) -> Equality:
+        self.check_state(state)
+        return Equality(self.compute_jacobian(state), self.target_velocity.copy())

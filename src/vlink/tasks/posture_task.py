@@ -1,0 +1,46 @@
+r"""A low-priority posture task: the robot toward a reference configuration."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .._checks import as_float
+from ..state import State
+from ..virtual_link import Chain
+from .task import Equality, Task
+
+
+class Posture(Task):
+    r"""Rows :math:`\dot q = k\,(q_{ref} \ominus q)` over the robot's joints.
+
+    Uses ``pinocchio.difference`` so non-Euclidean joints (continuous wheels) work.
+    Meant as the lowest level: it only uses freedom nothing else needs.
+
+    Args:
+        chain: The chain.
+        q_ref: Reference robot configuration (size ``robot.nq``; default the neutral one).
+        gain: :math:`k` in [1/s] (default 0.5).
+        name: Label (default ``"posture"``).
+    """
+
+    def __init__(self, chain: Chain, q_ref: Any = None, gain: float = 0.5, name: str = "posture") -> None:
+        super().__init__(chain, name)
+        self.q_ref = chain.robot.neutral() if q_ref is None else chain.check_q_robot(q_ref)
+        self.gain = as_float("gain", gain, nonnegative=True)
+
+    def compute_error(self, state: State) -> np.ndarray:
+        """:math:`q \\ominus q_{ref}` over the robot's velocity coordinates."""
+        q_robot = np.array(state.q[: self.chain.robot_nq])
+        return pin.difference(self.chain.robot.model, self.q_ref, q_robot)
+
+    def compute_jacobian(self, state: State) -> np.ndarray:
+        J = np.zeros((self.chain.robot_nv, state.nv))
+        J[:, : self.chain.robot_nv] = np.eye(self.chain.robot_nv)
+        return J
+
+    def compute_equality(self, state: State) -> Equality:
+        self.check_state(state)
+        return Equality(self.compute_jacobian(state), -self.gain * self.compute_error(state))

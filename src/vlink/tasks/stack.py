@@ -1,0 +1,113 @@
+r"""The task stack: priority levels of tasks, highest first.
+
+Several tasks may share a level: their rows are stacked. The stack turns tasks into
+plain :class:`vlink.Level` objects at a state (:meth:`TaskStack.build`), which any
+solver consumes, so a test or benchmark can look at exactly what is solved.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from ..exceptions import InvalidInput, ModelMismatch, NameNotFound
+from ..solvers.levels import Level
+from ..state import State
+from .task import Task
+
+
+class TaskStack:
+    """Tasks in priority levels.
+
+    Args:
+        levels: Highest priority first; each entry a :class:`Task` or a sequence of
+            tasks sharing that level.
+
+    Raises:
+        InvalidInput: an entry that is not a task, an empty level, duplicate names.
+        ModelMismatch: tasks built for different chains.
+    """
+
+    def __init__(self, levels: Iterable[Task | Sequence[Task]]) -> None:
+        grouped: list[tuple[Task, ...]] = []
+        for index, entry in enumerate(levels):
+            tasks = (entry,) if isinstance(entry, Task) else tuple(entry) if isinstance(entry, Sequence) else None
+            if not tasks or not all(isinstance(task, Task) for task in tasks):
+                raise InvalidInput(f"levels[{index}]", entry, "a vlink task or a non-empty list of tasks")
+            grouped.append(tasks)
+        self.levels: tuple[tuple[Task, ...], ...] = tuple(grouped)
+        names = [task.name for task in self.tasks]
+        duplicates = sorted({name for name in names if names.count(name) > 1})
+        if duplicates:
+            raise InvalidInput("task names", duplicates, "distinct names (pass name=... to tell tasks apart)")
+        chains = {id(task.chain.model) for task in self.tasks}
+        if len(chains) > 1:
+            raise ModelMismatch("the tasks of a stack must be built for one chain")
+
+    @property
+    def tasks(self) -> tuple[Task, ...]:
+        """Every task, in priority order."""
+        return tuple(task for level in self.levels for task in level)
+
+    @property
+    def chain(self):
+        """The chain of the stack's tasks (None for an empty stack)."""
+        return self.tasks[0].chain if self.tasks else None
+
+    def task(self, name: str) -> Task:
+        """The task called ``name``."""
+        for task in self.tasks:
+            if task.name == name:
+                return task
+        raise NameNotFound("task", name, [task.name for task in self.tasks])
+
+    def level_names(self) -> list[str]:
+        """One label per level: its tasks' names joined by '+'."""
+        return ["+".join(task.name for task in level) for level in self.levels]
+
+    def build(self, state: State, dt: float, inequalities: bool = True) -> list[Level]:
+        """The stack at ``state`` as :class:`vlink.Level` objects, highest first.
+
+        Args:
+            state: The updated state.
+            dt: Control period [s] (inequality forms use it).
+            inequalities: Whether the solver takes inequalities (``hqp``). A task that
+                has both forms (joint limits) gives its inequality when allowed, its
+                equality otherwise; a task with only an inequality (the damper) is an
+                error without them.
+
+        Levels whose tasks give no row at this state (e.g. no close pair) become
+        levels with zero rows, so level indices stay those of the stack.
+        """
+        built = []
+        for label, level in zip(self.level_names(), self.levels):
+            A_rows, b_rows, C_rows, d_rows = [], [], [], []
+            for task in level:
+                use_inequality = task.gives_inequality and (inequalities or not task.gives_equality)
+                if use_inequality and not inequalities:
+                    raise InvalidInput(
+                        f"task {task.name!r}", "an inequality task", "equality tasks for this method; use method='hqp'"
+                    )
+                equality = None if use_inequality else task.compute_equality(state)
+                inequality = task.compute_inequality(state, dt) if use_inequality else None
+                if equality is not None:
+                    A_rows.append(equality.J)
+                    b_rows.append(equality.xdot)
+                if inequality is not None:
+                    C_rows.append(inequality.C)
+                    d_rows.append(inequality.d)
+            A = np.vstack(A_rows) if A_rows else np.zeros((0, state.nv))
+            b = np.concatenate(b_rows) if b_rows else np.zeros(0)
+            if C_rows:
+                built.append(Level(A=A, b=b, C=np.vstack(C_rows), d=np.concatenate(d_rows), name=label))
+            else:
+                built.append(Level(A=A, b=b, name=label))
+        return built
+
+    def __len__(self) -> int:
+        return len(self.levels)
+
+    def __repr__(self) -> str:
+        return f"TaskStack({self.level_names()})"
+

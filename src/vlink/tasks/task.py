@@ -1,0 +1,93 @@
+r"""What every task gives a solver: an equality :math:`J \dot\Phi = \dot x` or an
+inequality :math:`C \dot\Phi \le d`, over the extended coordinates.
+
+A task knows nothing of its priority: the :class:`~vlink.tasks.TaskStack` orders
+tasks, and the same task serves the ``paper``, ``priority`` and ``hqp`` solvers.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..exceptions import ModelMismatch
+from ..state import State
+from ..virtual_link import Chain
+
+
+class Equality(NamedTuple):
+    r"""Rows :math:`J \dot\Phi = \dot x`; ``J`` of shape (m, nv), ``xdot`` (m,)."""
+
+    J: np.ndarray
+    xdot: np.ndarray
+
+    @property
+    def inactive(self) -> bool:
+        """True when the task has no row at this step."""
+        return self.J.shape[0] == 0
+
+
+class Inequality(NamedTuple):
+    r"""Rows :math:`C \dot\Phi \le d`; ``C`` of shape (p, nv), ``d`` (p,)."""
+
+    C: np.ndarray
+    d: np.ndarray
+
+    @property
+    def inactive(self) -> bool:
+        """True when the task has no row at this step."""
+        return self.C.shape[0] == 0
+
+
+class Task:
+    """Base class of tasks over a chain's extended coordinates.
+
+    Subclasses implement :meth:`compute_equality` and/or :meth:`compute_inequality`
+    (returning ``None`` when they have no such part) and say which they give by
+    ``gives_equality`` / ``gives_inequality``.
+
+    Args:
+        chain: The chain the task is built for; solving it on a state of another
+            chain is a :class:`~vlink.ModelMismatch`.
+        name: Label used in stacks and results.
+    """
+
+    gives_equality = True
+    gives_inequality = False
+
+    def __init__(self, chain: Chain, name: str) -> None:
+        if not isinstance(chain, Chain):
+            from ..exceptions import InvalidInput
+
+            raise InvalidInput("chain", type(chain).__name__, "a vlink.Chain (vlink.attach_virtual_link)")
+        self.chain = chain
+        self.name = name
+
+    def check_state(self, state: State) -> None:
+        """Raise :class:`~vlink.ModelMismatch` if ``state`` is not of this task's chain."""
+        if state.chain is not self.chain and state.model is not self.chain.model:
+            raise ModelMismatch(
+                f"task {self.name!r} was built for {self.chain!r} but the state is of {state.chain!r}"
+            )
+
+    def compute_equality(self, state: State) -> Equality | None:
+        r"""Rows :math:`J \dot\Phi = \dot x` at ``state``; ``None`` if the task has none."""
+        return None
+
+    def compute_inequality(self, state: State, dt: float) -> Inequality | None:
+        r"""Rows :math:`C \dot\Phi \le d` at ``state`` for a step of ``dt`` [s]; ``None`` if none."""
+        return None
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r})"
+
+
+def empty_equality(nv: int) -> Equality:
+    """An equality with no rows."""
+    return Equality(np.zeros((0, nv)), np.zeros(0))
+
+
+def empty_inequality(nv: int) -> Inequality:
+    """An inequality with no rows."""
+    return Inequality(np.zeros((0, nv)), np.zeros(0))

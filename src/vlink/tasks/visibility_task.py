@@ -1,0 +1,148 @@
+r"""Task 3 of the paper: keep the target visible and avoid obstacles.
+
+The line of sight (a virtual link) and the robot's links are links like any other:
+for each close pair of the distance engine (:class:`vlink.DistanceQuery`) with
+distance :math:`L`, direction :math:`v = (H - P)/L` and point Jacobian :math:`J_H`
+(eq. 7), three forms are offered:
+
+- ``"force"``: the paper's joint-space form, eq. (6),
+  :math:`\Delta\Phi = G \sum J_H^T F_H` with eq. (8)
+  :math:`F_H = F_{max} e^{-L^2 / 2\sigma^2} v` (``profile="gaussian"``) or eq. (9)
+  :math:`F_H = F_{max} / (1 + L)\, v` (``profile="hyperbolic"``). One equality whose
+  Jacobian is the identity: as the paper writes it, it consumes every free direction.
+- ``"distance"``: one 1-D task per close pair along :math:`v`,
+  :math:`\dot L = v^T J_H \dot\Phi + \dot L_{obs} = k (L_i - L)`: it uses one free
+  direction per pair and leaves the rest to lower levels (the ``priority`` law).
+- ``"damper"``: the velocity damper (Faverjon & Tournassoud 1987) as an inequality,
+  :math:`\dot L \ge -\xi (L - L_s) / (L_i - L_s)` with :math:`\xi = k (L_i - L_s)`,
+  i.e. :math:`-v^T J_H \dot\Phi \le k (L - L_s) + \dot L_{obs}` (for ``hqp``).
+
+:math:`\dot L_{obs} = -v^T \dot P_{obs}` is the part of :math:`\dot L` due to the
+obstacle's own motion. Pairs are active while :math:`L < L_i`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._checks import as_float, one_of
+from ..exceptions import InvalidInput
+from ..state import State
+from ..virtual_link import Chain
+from .task import Equality, Inequality, Task
+
+FORMS = ("force", "distance", "damper")
+PROFILES = ("gaussian", "hyperbolic")
+
+
+class ProximityTask(Task):
+    r"""Keep close pairs of one kind apart (see the module docstring for the forms).
+
+    Args:
+        chain: The chain.
+        pair_kind: ``"line_of_sight"`` (visibility), ``"robot"`` (obstacle avoidance) or
+            ``"all"``.
+        influence: :math:`L_i` [m]: pairs closer than this are active.
+        safety: :math:`L_s` [m], :math:`0 \le L_s < L_i`: the damper never lets
+            :math:`L` below it.
+        gain: :math:`k` in [1/s] (default 1.0) for ``"distance"`` and ``"damper"``.
+        form: ``"force"``, ``"distance"`` or ``"damper"`` (default ``"distance"``).
+        profile: Force profile for ``"force"``: ``"gaussian"`` (eq. 8, default) or
+            ``"hyperbolic"`` (eq. 9).
+        f_max: :math:`F_{max}` of eqs. (8)-(9) [m/s per unit of :math:`G`] (default 1.0).
+        sigma: :math:`\sigma` of eq. (8) [m] (default ``influence / 2``).
+        G: The gain :math:`G` of eq. (6) (default 1.0).
+        name: Label.
+    """
+
+    def __init__(
+        self,
+        chain: Chain,
+        pair_kind: str,
+        influence: float = 0.4,
+        safety: float = 0.05,
+        gain: float = 1.0,
+        form: str = "distance",
+        profile: str = "gaussian",
+        f_max: float = 1.0,
+        sigma: float | None = None,
+        G: float = 1.0,
+        name: str = "proximity",
+    ) -> None:
+        super().__init__(chain, name)
+        self.pair_kind = one_of("pair_kind", pair_kind, ("line_of_sight", "robot", "all"))
+        self.influence = as_float("influence", influence, positive=True)
+        self.safety = as_float("safety", safety, nonnegative=True)
+        if not self.safety < self.influence:
+            raise InvalidInput("safety", safety, f"a distance below the influence distance {self.influence} m")
+        self.gain = as_float("gain", gain, nonnegative=True)
+        self.form = one_of("form", form, FORMS)
+        self.profile = one_of("profile", profile, PROFILES)
+        self.f_max = as_float("f_max", f_max, nonnegative=True)
+        self.sigma = self.influence / 2.0 if sigma is None else as_float("sigma", sigma, positive=True)
+        self.G = as_float("G", G, nonnegative=True)
+
+    @property
+    def gives_equality(self) -> bool:  # type: ignore[override]
+        return self.form != "damper"
+
+    @property
+    def gives_inequality(self) -> bool:  # type: ignore[override]
+        return self.form == "damper"
+
+    def active_pairs(self, state: State) -> list:
+        """Close pairs of this task's kind with :math:`L < L_i`."""
+        return [
+            pair
+            for pair in state.proximities
+            if (self.pair_kind == "all" or pair.kind == self.pair_kind) and pair.distance < self.influence
+        ]
+
+    def force(self, distance: float) -> float:
+        r"""Magnitude of :math:`F_H` at distance :math:`L` (eq. 8 or eq. 9)."""
+        if self.profile == "gaussian":
+            return self.f_max * float(np.exp(-(distance**2) / (2.0 * self.sigma**2)))  # eq. (8)
+        return self.f_max / (1.0 + max(distance, 0.0))  # eq. (9)
+
+    def compute_joint_motion(self, state: State) -> np.ndarray:
+        r"""Eq. (6): :math:`\Delta\Phi = G \sum_{pairs} J_H^T F_H`, shape (nv,)."""
+        motion = np.zeros(state.nv)
+        for pair in self.active_pairs(state):
+            motion += pair.jacobian.T @ (self.force(pair.distance) * pair.normal)
+        return self.G * motion
+
+    def compute_equality(self, state: State) -> Equality | None:
+        self.check_state(state)
+        if self.form == "damper":
+            return None
+        if self.form == "force":
+            return Equality(np.eye(state.nv), self.compute_joint_motion(state))
+        pairs = self.active_pairs(state)
+        J = np.array([pair.distance_rate_row for pair in pairs]).reshape(len(pairs), state.nv)
+        xdot = np.array([self.gain * (self.influence - pair.distance) - pair.obstacle_rate for pair in pairs])
+        return Equality(J, xdot)
+
+    def compute_inequality(self, state: State, dt: float) -> Inequality | None:
+        self.check_state(state)
+        if self.form != "damper":
+            return None
+        pairs = self.active_pairs(state)
+        C = -np.array([pair.distance_rate_row for pair in pairs]).reshape(len(pairs), state.nv)
+        d = np.array([self.gain * (pair.distance - self.safety) + pair.obstacle_rate for pair in pairs])
+        return Inequality(C, d)
+
+
+class Visibility(ProximityTask):
+    """Task 3 for the lines of sight: keep every virtual link clear of obstacles
+    (and of the robot's own links). Arguments as :class:`ProximityTask`."""
+
+    def __init__(self, chain: Chain, name: str = "visibility", **options) -> None:
+        super().__init__(chain, "line_of_sight", name=name, **options)
+
+
+class ObstacleAvoidance(ProximityTask):
+    """Task 3 for the robot's links: keep them clear of obstacles.
+    Arguments as :class:`ProximityTask`."""
+
+    def __init__(self, chain: Chain, name: str = "obstacle_avoidance", **options) -> None:
+        super().__init__(chain, "robot", name=name, **options)
