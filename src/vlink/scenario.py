@@ -989,8 +989,9 @@ def _section(raw: Any, section: str, prefix: str, ctx: dict, subtables: Sequence
             current = local.get(other, ctx.get(other))
             if current not in values:
                 if key.name in raw:
+                    other_name = other if other in local else {"kind": "virtual_link.kind"}.get(other, other)
                     raise _fail(ctx, where, raw[key.name],
-                                f"no {key.name!r} here: it applies only when {other} is "
+                                f"no {key.name!r} here: it applies only when {other_name} is "
                                 + " or ".join(repr(v) for v in values) + f" (here {current!r})")
                 local[key.name] = None
                 continue
@@ -1335,6 +1336,8 @@ _TITLES = {
     "sensor.faults": "`[sensor.faults]` (fault injection; all off by default)",
     "obstacles": "`[[obstacles]]` (any number)",
     "tasks": "`[[tasks]]`: keys of every task (highest priority first)",
+    "solver": "`[solver]`",
+    "output": "`[output]`",
 }
 
 
@@ -1383,7 +1386,3 @@ def update_reference_page(path: str | Path) -> bool:
         path.write_text(new)
     return new != text
 
-
-if __name__ == "__main__":  # python -m vlink.scenario docs/scenarios.md
-    for page in sys.argv[1:]:
-        print(page, "updated" if update_reference_page(page) else "up to date")
