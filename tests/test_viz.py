@@ -485,10 +485,20 @@ def test_signal_handlers_are_restored_after_close(samm_chain):
 
 
 @pytest.mark.skipif(not hasattr(vlink, "World"), reason="vlink.obstacles has not landed yet: the stand-ins above cover the attributes")
-def test_scene_draws_the_real_obstacles():
-    chain = vlink.attach_virtual_link(vlink.load_robot("samm"), "camera", kind="spatial")
-    world = vlink.World([vlink.Sphere(0.1, position=(1.0, 0.2, 1.0)), vlink.Cylinder(0.1, 1.5, position=(1.2, 0.3, 0.75))])
-    scene = viz.Scene(chain, world)
-    assert len(scene.obstacle_paths()) == 2
-    for path in scene.obstacle_paths():
+def test_scene_draws_the_real_obstacles(samm_chain):
+    cube = [[x, y, z] for x in (-0.1, 0.1) for y in (-0.1, 0.1) for z in (-0.1, 0.1)]
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    world = vlink.World([
+        vlink.Sphere(0.1, position=(1.0, 0.2, 1.0)),
+        vlink.Cylinder(0.1, 1.5, position=(1.2, 0.3, 0.75), name="pole"),
+        vlink.Box((0.2, 0.3, 0.4), position=(1.5, -0.4, 0.2), rpy=(0.0, 0.0, 0.5)),
+        vlink.Capsule(0.05, 0.5, position=(1.4, 0.6, 1.0), velocity=(0.0, -0.1, 0.0)),
+        vlink.ConvexMesh(cube, position=(1.8, 0.9, 0.4)),
+        vlink.ConvexMesh(cube, faces=quads, position=(1.8, -0.9, 0.4)),
+    ])
+    scene = viz.Scene(samm_chain, world)
+    assert len(set(scene.obstacle_paths())) == 6 and "obstacles/pole" in scene.obstacle_paths()
+    scene.display(samm_chain.configuration(SAMM_Q0, TARGET), [True], t=2.0)
+    for obstacle, path in zip(world.obstacles, scene.obstacle_paths()):
         assert unpacked_object(scene.viewer.window, f"meshcat/{path}/shape")["object"]["type"] == "Mesh"
+        np.testing.assert_allclose(transform(scene.viewer.window, f"meshcat/{path}"), obstacle.pose_at(2.0).homogeneous, atol=POSE_TOLERANCE)

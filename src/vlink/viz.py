@@ -302,11 +302,9 @@ def _obstacle_parts(obstacle: Any) -> list[tuple[str, Any, np.ndarray]]:
             ends.append((name, mg.Sphere(radius), placement))
         return [("shape", mg.Cylinder(2.0 * half, radius), _Y_TO_Z), *ends]
     if kind == "mesh":
-        vertices = np.asarray(obstacle.vertices, dtype=float)
-        faces = getattr(obstacle, "faces", None)
-        if faces is None:
-            vertices, faces = _convex_hull(vertices)
-        return [("shape", mg.TriangularMeshGeometry(vertices, np.asarray(faces, dtype=np.int64)), np.eye(4))]
+        # The obstacle is the convex hull of its vertices (its faces, if any, lie on the hull).
+        vertices, faces = _convex_hull(np.asarray(obstacle.vertices, dtype=float))
+        return [("shape", mg.TriangularMeshGeometry(vertices, faces), np.eye(4))]
     raise InvalidInput("obstacle.kind", kind, " | ".join(repr(k) for k in OBSTACLE_KINDS))
 
 
@@ -475,12 +473,18 @@ class Scene:
         node.set_object(mg.LineSegments(geometry, mg.LineBasicMaterial(color=_hex(SEGMENT_COLOR), linewidth=2)))
 
     def look_at(self, center: Any, offset: Any = (0.6, -3.6, 1.8)) -> None:
-        """Point the viewer's camera at ``center`` [m] from ``center + offset`` [m] (world, z up)."""
+        """Point the viewer's camera at ``center`` [m] from ``center + offset`` [m] (world, z up).
+
+        MeshCat 0.3's orbit controls always look at the page's origin, so the scene
+        (with the grid and the axes) is shifted by ``-center`` instead; the
+        coordinates of every object under ``/meshcat`` stay those of the world.
+        """
         center = np.asarray(center, dtype=float)
         offset = np.asarray(offset, dtype=float)
-        pose = np.eye(4)
-        pose[:3, 3] = center
-        self.viewer["/Cameras/default"].set_transform(pose)
+        shift = np.eye(4)
+        shift[:3, 3] = -center
+        for path in ("/meshcat", "/Grid", "/Axes"):
+            self.viewer[path].set_transform(shift)
         # MeshCat's camera lives in a y-up frame under /Cameras/default/rotated.
         self.viewer["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(offset[0]), float(offset[2]), float(-offset[1])]
@@ -498,7 +502,7 @@ class Scene:
         low, high = points.min(axis=0), points.max(axis=0)
         center = 0.5 * (low + high)
         extent = float(np.linalg.norm(high - low))
-        distance = max(2.5, 1.3 * extent)
+        distance = max(2.0, 1.0 * extent)
         direction = np.array([0.15, -1.0, 0.45])
         self.look_at(center, distance * direction / np.linalg.norm(direction))
 
@@ -893,6 +897,7 @@ class LiveViewer:
         self._server: _Server | None = None
         self._window: _Window | None = None
         self._closed = False
+        self._framed = False
         self.realtime = bool(realtime)
         self._clock: tuple[float, float] | None = None
         with _LOCK:
@@ -941,6 +946,9 @@ class LiveViewer:
                 if delay > 0.0:
                     time.sleep(delay)
         self.scene.display(q, visible, t, target)
+        if not self._framed:  # look at the run where it starts
+            self._framed = True
+            self.scene.frame_view(q, target)
 
     def close(self) -> None:
         """Disconnect and stop the server this viewer started (idempotent)."""
