@@ -20,6 +20,7 @@ from .robot import Robot, bundled_robot_names, load_robot
 from .sensor import Measurement, OcclusionTest, SimulatedCamera
 from .virtual_link import Chain, VirtualLink, attach_virtual_link
 from .obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
+from .collision import DistanceQuery, Proximity, is_occluded, line_of_sight_clearance
 from .state import State
 from .tasks import (
     JointLimits,
@@ -57,8 +58,12 @@ __all__ = [
     "CollisionError",
     "ConvexMesh",
     "Cylinder",
+    "DistanceQuery",
+    "Proximity",
     "Sphere",
     "World",
+    "is_occluded",
+    "line_of_sight_clearance",
     "Chain",
     "HierarchicalQP",
     "Level",

@@ -1,0 +1,855 @@
+r"""Distances between an extended chain and a world of obstacles (Task 3, eqs. 6-9).
+
+:class:`DistanceQuery` holds the Coal shapes of a chain's robot links, one
+line-of-sight capsule per virtual link, and a :class:`~vlink.World`. Once per
+control step, :meth:`DistanceQuery.update` places them at ``q`` (and the obstacles
+at time ``t``) and returns a :class:`Proximity` for every pair closer than the
+influence distance:
+
+- ``kind="robot"``: a robot geometry against a world obstacle;
+- ``kind="line_of_sight"``: the line of sight of a virtual link against a world
+  obstacle, or against one of the robot's own links (self-occlusion;
+  ``obstacle_on_robot=True``). The links that carry the camera (every geometry on
+  the camera frame's parent joint) are left out, and so is every name in
+  ``exclude``.
+
+For each pair, with :math:`H` the point of the chain's body and :math:`P` the
+obstacle's point, :math:`L` the signed distance, :math:`v = (H - P)/L` (from the
+obstacle to the body) and :math:`J_H` the linear Jacobian of the material point
+:math:`H` on its body (eq. 7, LOCAL_WORLD_ALIGNED, over the extended coordinates):
+
+.. math:: \dot L = v^T (J_H - J_P)\,\dot\Phi - v^T \dot P_{obstacle}
+
+``distance_rate_row`` is :math:`v^T (J_H - J_P)` (:math:`J_P = 0` for world
+obstacles) and ``obstacle_rate`` is :math:`-v^T \dot P_{obstacle}` (the obstacle's
+constant velocity; 0 for robot links, whose motion is in :math:`J_P`).
+
+**Line of sight.** A capsule of radius ``line_of_sight_radius`` around the segment
+from the camera to the target, rebuilt at every update with the current range (the
+segment starts ``min(radius, range/2)`` in front of the camera, so that the cap
+does not reach behind the camera into the links there). Its
+material point is fixed on the link after pan and tilt (planar: after theta): the
+point at the same distance from the camera. So the range joint's column of
+:math:`J_H` is 0: the controller cannot clear the line of sight by "moving the
+target" along the ray. (Where :math:`H` is on the cap at the target's end, the
+true distance does depend on the range; that column is dropped there on purpose.)
+
+**Penetration.** When two shapes overlap, :math:`L < 0` is Coal's signed distance
+(the penetration depth, EPA), :math:`H` and :math:`P` are the deepest points and
+:math:`v` still points from the obstacle's side to the body's, so that increasing
+:math:`L` separates them. At exact contact (:math:`L = 0`) :math:`v` is Coal's
+contact normal.
+
+**Accuracy.** Sphere-sphere, sphere-capsule, sphere-box and capsule-capsule are
+closed forms in Coal. A capsule (the line of sight, planar3's links, capsule
+obstacles) against a box or a cylinder is refined in vlink: the distance from the
+capsule's segment to the convex shape is convex along the segment, so its
+stationary point is found by a bracketed root search on its exact derivative,
+which gives witness points to round-off. Other pairs come from Coal's GJK/EPA
+with a tight tolerance (:data:`GJK_TOLERANCE`); if Coal fails, looser settings
+are tried before :class:`~vlink.CollisionError` is raised.
+
+**Cost.** Pairs are culled with axis-aligned boxes: an AABB gap (a lower bound
+of the distance) beyond the influence distance skips the narrow phase, so far
+obstacles cost a few vectorised numpy operations per step.
+
+**Geometry modes** (``collision=``): ``"capsules"`` fits a bounding capsule to
+every mesh (principal axis of the vertices, smallest radius and segment that
+contain them all); ``"convex"`` uses Coal's convex hull of every mesh; ``"urdf"``
+uses the shapes as they are (meshes as triangle soups: slow). Primitive shapes
+(the bundled robots) are kept as they are in every mode.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from ._checks import as_float, one_of
+from .exceptions import CollisionError, InvalidInput, ModelMismatch, NameNotFound
+from .obstacles import World, as_world
+from .virtual_link import Chain
+
+COLLISION_MODES = ("capsules", "convex", "urdf")
+KINDS = ("robot", "line_of_sight")
+DEFAULT_INFLUENCE = 0.5  # [m]
+# Coal's GJK tolerance for pairs without a closed form [m].
+GJK_TOLERANCE = 1e-12
+# Below this distance [m] from the segment, the analytic refinement hands over to Coal (EPA).
+REFINE_CONTACT = 1e-12
+# An AABB that is not finite (planes, half-spaces) gets this half-extent [m] (never culled).
+_HUGE = 1e300
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True, eq=False)
+class Proximity:
+    r"""One close pair of a :class:`DistanceQuery` at one update.
+
+    Attributes:
+        kind: ``"robot"`` (a robot geometry) or ``"line_of_sight"`` (a virtual link's
+            line-of-sight capsule).
+        body: The robot geometry's name, or the virtual link's name.
+        obstacle: The world obstacle's name, or the robot geometry's name when
+            ``obstacle_on_robot``.
+        link: Index of the virtual link for the line of sight, ``None`` for robot pairs.
+        distance: :math:`L` [m], signed: negative when the shapes overlap.
+        point_body: :math:`H` in the world [m], on the body.
+        point_obstacle: :math:`P` in the world [m], on the obstacle.
+        normal: :math:`v = (H - P) / L`, unit, pointing from the obstacle to the body.
+        jacobian: :math:`J_H` (eq. 7), 3 x nv: linear velocity of the material point
+            :math:`H` of the body, LOCAL_WORLD_ALIGNED. For the line of sight the
+            range column is 0.
+        jacobian_obstacle: :math:`J_P`, 3 x nv, of the material point :math:`P` when
+            the obstacle is a robot link; zeros for world obstacles.
+        distance_rate_row: :math:`v^T (J_H - J_P)`, shape (nv,).
+        obstacle_rate: :math:`-v^T \dot P` [m/s] from the obstacle's own velocity;
+            :math:`\dot L = ` ``distance_rate_row @ Phi_dot + obstacle_rate``.
+        obstacle_on_robot: True when the obstacle is one of the robot's links.
+        fraction: Line of sight only: where :math:`H` lies between the camera (0)
+            and the target (1), by projection on the segment; ``None`` otherwise.
+    """
+
+    kind: str
+    body: str
+    obstacle: str
+    link: int | None
+    distance: float
+    point_body: np.ndarray
+    point_obstacle: np.ndarray
+    normal: np.ndarray
+    jacobian: np.ndarray
+    jacobian_obstacle: np.ndarray
+    distance_rate_row: np.ndarray
+    obstacle_rate: float
+    obstacle_on_robot: bool = False
+    fraction: float | None = None
+
+
+# -- shapes -------------------------------------------------------------------------
+
+
+@dataclass
+class _Shape:
+    """A Coal shape with what the narrow phase and the cull need."""
+
+    name: str
+    geometry: coal.CollisionGeometry
+    kind: str  # "sphere", "box", "capsule", "cylinder" or "other"
+    params: tuple[float, ...]
+    aabb_center: np.ndarray  # in the shape's frame
+    aabb_half: np.ndarray
+
+
+def _describe(name: str, geometry: coal.CollisionGeometry) -> _Shape:
+    if isinstance(geometry, coal.Sphere):
+        kind, params = "sphere", (float(geometry.radius),)
+    elif isinstance(geometry, coal.Box):
+        kind, params = "box", tuple(float(h) for h in geometry.halfSide)
+    elif isinstance(geometry, coal.Capsule):
+        kind, params = "capsule", (float(geometry.radius), float(geometry.halfLength))
+    elif isinstance(geometry, coal.Cylinder):
+        kind, params = "cylinder", (float(geometry.radius), float(geometry.halfLength))
+    else:
+        kind, params = "other", ()
+    geometry.computeLocalAABB()
+    low = np.array(geometry.aabb_local.min_, dtype=float)
+    high = np.array(geometry.aabb_local.max_, dtype=float)
+    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+        center, half = np.zeros(3), np.full(3, _HUGE)
+    else:
+        center, half = 0.5 * (low + high), 0.5 * (high - low)
+    return _Shape(name, geometry, kind, params, center, half)
+
+
+def fit_capsule(vertices: np.ndarray) -> tuple[float, float, pin.SE3]:
+    r"""The capsule along the principal axis of ``vertices`` that contains them all.
+
+    The axis is the vertices' first principal direction through their centroid;
+    the radius is the largest distance of a vertex to that axis; the segment is the
+    shortest one along the axis such that every vertex is within the radius of it.
+
+    Returns:
+        ``(radius, length, placement)``: radius and segment length [m], and the
+        capsule's frame (centre, z along the axis) in the vertices' frame.
+    """
+    points = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    if points.shape[0] == 0:
+        raise InvalidInput("vertices", "no vertices", "a mesh with vertices")
+    centroid = points.mean(axis=0)
+    centred = points - centroid
+    if points.shape[0] > 1 and np.any(centred):
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+    else:
+        axis = np.array([0.0, 0.0, 1.0])
+    along = centred @ axis
+    radial = np.linalg.norm(centred - np.outer(along, axis), axis=1)
+    radius = float(radial.max())
+    slack = np.sqrt(np.maximum(radius * radius - radial * radial, 0.0))
+    top = float(np.max(along - slack))  # the segment must reach this far up ...
+    bottom = float(np.min(along + slack))  # ... and this far down
+    if top < bottom:  # a ball of the radius holds every vertex
+        top = bottom = 0.5 * (top + bottom)
+    center = centroid + 0.5 * (top + bottom) * axis
+    rotation = _rotation_z_to(axis)
+    return radius, float(top - bottom), pin.SE3(rotation, center)
+
+
+def _rotation_z_to(axis: np.ndarray) -> np.ndarray:
+    """A rotation whose z column is ``axis`` (unit)."""
+    z = axis / np.linalg.norm(axis)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _robot_geometry(geometry: coal.CollisionGeometry, mode: str) -> tuple[coal.CollisionGeometry, pin.SE3]:
+    """The shape used for one robot geometry in a collision mode, and its extra placement."""
+    if not isinstance(geometry, coal.BVHModelBase) or mode == "urdf":
+        return geometry, pin.SE3.Identity()
+    if mode == "capsules":
+        radius, length, placement = fit_capsule(np.asarray(geometry.vertices()))
+        return coal.Capsule(radius, length), placement
+    geometry = geometry.clone()
+    geometry.buildConvexHull(True, "Qt")
+    return geometry.convex, pin.SE3.Identity()
+
+
+# -- narrow phase -------------------------------------------------------------------
+
+
+def _requests() -> list[coal.DistanceRequest]:
+    settings = (
+        (GJK_TOLERANCE, coal.Default, coal.DefaultGJK),
+        (1e-9, coal.Default, coal.NesterovAcceleration),
+        (1e-6, coal.Default, coal.DefaultGJK),
+    )
+    requests = []
+    for tolerance, criterion, variant in settings:
+        request = coal.DistanceRequest()
+        request.enable_signed_distance = True
+        request.gjk_tolerance = tolerance
+        request.gjk_convergence_criterion = criterion
+        request.gjk_variant = variant
+        request.gjk_max_iterations = 256
+        request.epa_max_iterations = 256
+        requests.append(request)
+    return requests
+
+
+_REQUESTS = _requests()
+
+
+def _coal_distance(
+    a: _Shape, pose_a: coal.Transform3s, b: _Shape, pose_b: coal.Transform3s
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance, witness points on a and b, and the unit normal from a's side to b's."""
+    for request in _REQUESTS:
+        result = coal.DistanceResult()
+        try:
+            distance = coal.distance(a.geometry, pose_a, b.geometry, pose_b, request, result)
+        except Exception:  # noqa: BLE001 - Coal raises its own types; try looser settings
+            continue
+        point_a = np.array(result.getNearestPoint1())
+        point_b = np.array(result.getNearestPoint2())
+        normal = np.array(result.normal)
+        if not (
+            math.isfinite(distance)
+            and abs(distance) < 1e299
+            and math.isfinite(float(point_a.sum() + point_b.sum() + normal.sum()))
+            and abs(float(np.linalg.norm(point_b - point_a)) - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
+        ):
+            continue
+        gap = point_b - point_a
+        length = float(np.linalg.norm(gap))
+        if length > 1e-12:
+            normal = gap / length if distance >= 0.0 else -gap / length
+        else:
+            norm = float(np.linalg.norm(normal))
+            if norm < 1e-12:
+                continue
+            normal = normal / norm
+        return float(distance), point_a, point_b, normal
+    raise CollisionError(a.name, b.name, "Coal's GJK/EPA did not converge with any setting")
+
+
+def _project(kind: str, params: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Closest point of a solid box or cylinder (local frame) to the point (x, y, z)."""
+    if kind == "box":
+        hx, hy, hz = params
+        return (min(max(x, -hx), hx), min(max(y, -hy), hy), min(max(z, -hz), hz))
+    radius, half = params
+    rho = math.hypot(x, y)
+    qz = min(max(z, -half), half)
+    if rho <= radius:
+        return (x, y, qz)
+    scale = radius / rho
+    return (x * scale, y * scale, qz)
+
+
+def _segment_to_solid(
+    start: np.ndarray, end: np.ndarray, kind: str, params: tuple[float, ...]
+) -> tuple[float, np.ndarray, np.ndarray, float] | None:
+    r"""Closest points of a segment and a solid box/cylinder, both in the solid's frame.
+
+    :math:`g(t) = d(p(t), S)` is convex along the segment and :math:`C^1` where
+    positive, with :math:`g'(t) = (p - \pi_S(p))^T d / g`. The sign of
+    :math:`h(t) = (p - \pi_S(p))^T d` brackets the minimiser; Illinois' regula falsi
+    on :math:`h` finds it to round-off.
+
+    Returns:
+        ``(g, point_on_segment, point_on_solid, t)``, or ``None`` when the segment
+        touches or enters the solid (the caller then asks Coal for the signed depth).
+    """
+    ax, ay, az = (float(c) for c in start)
+    dx, dy, dz = (float(e) - float(s) for s, e in zip(start, end))
+
+    def evaluate(t: float) -> tuple[float, float, tuple[float, float, float], tuple[float, float, float]]:
+        px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
+        qx, qy, qz = _project(kind, params, px, py, pz)
+        wx, wy, wz = px - qx, py - qy, pz - qz
+        return wx * dx + wy * dy + wz * dz, math.sqrt(wx * wx + wy * wy + wz * wz), (px, py, pz), (qx, qy, qz)
+
+    h_low, g_low, p_low, q_low = evaluate(0.0)
+    if g_low <= REFINE_CONTACT:
+        return None
+    if h_low >= 0.0:
+        best = (g_low, p_low, q_low, 0.0)
+    else:
+        h_high, g_high, p_high, q_high = evaluate(1.0)
+        if g_high <= REFINE_CONTACT:
+            return None
+        if h_high <= 0.0:
+            best = (g_high, p_high, q_high, 1.0)
+        else:
+            low, high, side, t = 0.0, 1.0, 0, 0.0
+            best = (g_low, p_low, q_low, 0.0)
+            for _ in range(200):
+                previous = t
+                t = (low * h_high - high * h_low) / (h_high - h_low)
+                if not low < t < high:  # round-off at the bracket's end
+                    t = 0.5 * (low + high)
+                h_t, g_t, p_t, q_t = evaluate(t)
+                if g_t <= REFINE_CONTACT:
+                    return None
+                best = (g_t, p_t, q_t, t)
+                if h_t == 0.0 or abs(t - previous) <= 4e-16 or high - low <= 4e-16:
+                    break
+                if h_t < 0.0:
+                    low, h_low = t, h_t
+                    if side == -1:
+                        h_high *= 0.5
+                    side = -1
+                else:
+                    high, h_high = t, h_t
+                    if side == 1:
+                        h_low *= 0.5
+                    side = 1
+    g, p, q, t = best
+    return g, np.array(p), np.array(q), t
+
+
+def _capsule_to_solid(
+    capsule: _Shape, pose_capsule: pin.SE3, solid: _Shape, pose_solid: pin.SE3
+) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """Signed distance and witness points (world) of a capsule and a box/cylinder; None if in contact."""
+    radius, half = capsule.params
+    axis = pose_capsule.rotation[:, 2]
+    center = pose_capsule.translation
+    rotation, origin = pose_solid.rotation, pose_solid.translation
+    start = rotation.T @ (center - half * axis - origin)
+    end = rotation.T @ (center + half * axis - origin)
+    found = _segment_to_solid(start, end, solid.kind, solid.params)
+    if found is None:
+        return None
+    g, point_segment, point_solid, _ = found
+    point_segment = rotation @ point_segment + origin
+    point_solid = rotation @ point_solid + origin
+    normal = (point_segment - point_solid) / g  # from the solid to the segment
+    return g - radius, point_segment - radius * normal, point_solid
+
+
+def _pair_distance(
+    a: _Shape, pose_a: pin.SE3, b: _Shape, pose_b: pin.SE3
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance L, witness points H (on a) and P (on b), and v = (H - P)/L (from b to a)."""
+    if a.kind == "capsule" and b.kind in ("box", "cylinder"):
+        found = _capsule_to_solid(a, pose_a, b, pose_b)
+        if found is not None:
+            distance, point_a, point_b = found
+            return distance, point_a, point_b, (point_a - point_b) / distance
+    elif b.kind == "capsule" and a.kind in ("box", "cylinder"):
+        found = _capsule_to_solid(b, pose_b, a, pose_a)
+        if found is not None:
+            distance, point_b, point_a = found
+            return distance, point_a, point_b, (point_a - point_b) / distance
+    distance, point_a, point_b, normal = _coal_distance(
+        a, coal.Transform3s(pose_a.rotation, pose_a.translation), b, coal.Transform3s(pose_b.rotation, pose_b.translation)
+    )
+    return distance, point_a, point_b, -normal
+
+
+def _skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _aabb_gaps(centers_a: np.ndarray, halves_a: np.ndarray, centers_b: np.ndarray, halves_b: np.ndarray) -> np.ndarray:
+    """Euclidean gaps between every pair of AABBs (0 when they overlap): lower bounds of distances."""
+    gap = np.abs(centers_a[:, None, :] - centers_b[None, :, :]) - halves_a[:, None, :] - halves_b[None, :, :]
+    np.maximum(gap, 0.0, out=gap)
+    return np.sqrt(np.einsum("ijk,ijk->ij", gap, gap))
+
+
+def _world_aabb(shape: _Shape, pose: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
+    rotation = pose.rotation
+    return rotation @ shape.aabb_center + pose.translation, np.abs(rotation) @ shape.aabb_half
+
+
+# -- the query ----------------------------------------------------------------------
+
+
+@dataclass
+class _Body:
+    shape: _Shape
+    joint: int
+    link: str
+    placement: pin.SE3  # joint frame -> shape frame
+
+
+class DistanceQuery:
+    r"""Distances of a chain's robot links and lines of sight to a world, once per step.
+
+    Args:
+        chain: The extended chain (:func:`vlink.attach_virtual_link`).
+        world: A :class:`~vlink.World`, a sequence of obstacles, or ``None`` (only
+            self-occlusion pairs then).
+        collision: Robot geometry: ``"capsules"`` (default; a bounding capsule per
+            mesh), ``"convex"`` (Coal convex hulls of meshes) or ``"urdf"`` (as is).
+            Primitives are kept as they are in every mode.
+        line_of_sight_radius: Radius [m] of every line-of-sight capsule (e.g. the
+            target's size); 0 for the bare segment. Default 0.
+        influence: Influence distance :math:`L_i` [m]: :meth:`update` reports the
+            pairs closer than this. Default :data:`DEFAULT_INFLUENCE` (0.5 m);
+            ``math.inf`` reports every pair.
+        exclude: Names of robot links or collision geometries that never occlude a
+            line of sight (added to the links that carry each camera).
+        robot_pairs: Report robot-link x obstacle pairs (default True).
+        line_of_sight_pairs: Report line-of-sight pairs (default True).
+
+    Raises:
+        InvalidInput: bad ``collision``, radius or influence, or ``chain`` not a Chain.
+        NameNotFound: a name in ``exclude`` that is neither a link nor a geometry.
+    """
+
+    def __init__(
+        self,
+        chain: Chain,
+        world: World | Sequence[Any] | None = None,
+        collision: str = "capsules",
+        line_of_sight_radius: float = 0.0,
+        influence: float = DEFAULT_INFLUENCE,
+        exclude: Iterable[str] = (),
+        robot_pairs: bool = True,
+        line_of_sight_pairs: bool = True,
+    ) -> None:
+        if not isinstance(chain, Chain):
+            raise InvalidInput("chain", type(chain).__name__, "a vlink Chain (vlink.attach_virtual_link)")
+        self.chain = chain
+        self.model = chain.model
+        self.world = as_world(world)
+        self.collision = one_of("collision", collision, COLLISION_MODES)
+        self.line_of_sight_radius = as_float("line_of_sight_radius", line_of_sight_radius, nonnegative=True)
+        if isinstance(influence, bool) or not isinstance(influence, (int, float, np.floating, np.integer)) or not (
+            influence > 0.0
+        ):
+            raise InvalidInput("influence", influence, "a distance > 0 [m] (math.inf for every pair)")
+        self.influence = float(influence)
+        self.robot_pairs = bool(robot_pairs)
+        self.line_of_sight_pairs = bool(line_of_sight_pairs)
+        self._data = self.model.createData()
+
+        # Robot bodies.
+        self._bodies: list[_Body] = []
+        for geometry_object in chain.collision_model.geometryObjects:
+            geometry, extra = _robot_geometry(geometry_object.geometry, self.collision)
+            frame = self.model.frames[geometry_object.parentFrame] if geometry_object.parentFrame < len(
+                self.model.frames
+            ) else None
+            link = frame.name if frame is not None else self.model.names[geometry_object.parentJoint]
+            self._bodies.append(
+                _Body(
+                    _describe(geometry_object.name, geometry),
+                    int(geometry_object.parentJoint),
+                    link,
+                    geometry_object.placement * extra,
+                )
+            )
+        names = {body.shape.name for body in self._bodies} | {body.link for body in self._bodies}
+        excluded_names = []
+        for name in exclude if not isinstance(exclude, str) else [exclude]:
+            if name not in names:
+                raise NameNotFound("robot link or geometry", name, names, hint="exclude takes link or geometry names")
+            excluded_names.append(name)
+        self.exclude = tuple(excluded_names)
+
+        # Per virtual link: the joint after pan/tilt (theta), and the robot bodies it may meet.
+        self._los_mask = np.ones((len(chain.links), len(self._bodies)), dtype=bool)
+        self._los_joint = []
+        for k, link in enumerate(chain.links):
+            camera_joint = self.model.frames[link.camera_frame_id].parentJoint
+            for i, body in enumerate(self._bodies):
+                if body.joint == camera_joint or body.shape.name in self.exclude or body.link in self.exclude:
+                    self._los_mask[k, i] = False
+            self._los_joint.append(int(link.joint_ids[-2]))
+        self._los_names = [link.name for link in chain.links]
+
+        # World obstacles, with AABBs at t = 0.
+        self._obstacles = [_describe(str(obstacle.name), obstacle.make_shape()) for obstacle in self.world]
+        count = len(self._obstacles)
+        self._obstacle_rotations = np.array([obstacle.rotation for obstacle in self.world]).reshape(count, 3, 3)
+        self._obstacle_positions = np.array([obstacle.position for obstacle in self.world]).reshape(count, 3)
+        self._obstacle_velocities = np.array([obstacle.velocity for obstacle in self.world]).reshape(count, 3)
+        centers = np.zeros((count, 3))
+        halves = np.zeros((count, 3))
+        for j, shape in enumerate(self._obstacles):
+            rotation = self._obstacle_rotations[j]
+            centers[j] = rotation @ shape.aabb_center + self._obstacle_positions[j]
+            halves[j] = np.abs(rotation) @ shape.aabb_half
+        self._obstacle_centers0, self._obstacle_halves = centers, halves
+
+        self.proximities: tuple[Proximity, ...] = ()
+        self.t = 0.0
+        self._placed = False
+
+    # -- descriptions ---------------------------------------------------------------
+    @property
+    def body_names(self) -> list[str]:
+        """Names of the robot's collision geometries, in order."""
+        return [body.shape.name for body in self._bodies]
+
+    def occluders(self, link: int | str = 0) -> list[str]:
+        """Robot geometries that can occlude a virtual link's line of sight."""
+        k = self._link_index(link)
+        return [body.shape.name for i, body in enumerate(self._bodies) if self._los_mask[k, i]]
+
+    def _link_index(self, link: int | str | None) -> int:
+        virtual_link = self.chain.link(link if link is not None else 0)
+        return self.chain.links.index(virtual_link)
+
+    # -- per step -------------------------------------------------------------------
+    def place(self, q: Any, t: float = 0.0, data: pin.Data | None = None, jacobians: bool = False) -> None:
+        """Place every shape for ``q`` at time ``t`` [s] and cull pairs by AABB (no narrow phase).
+
+        Args:
+            q: Extended configuration (size ``chain.model.nq``).
+            t: Time [s] for moving obstacles.
+            data: Pinocchio data of ``chain.model`` on which ``forwardKinematics`` (and,
+                for Jacobians, ``computeJointJacobians``) already ran for ``q``; ``None``
+                computes them on the query's own data.
+            jacobians: Compute joint Jacobians too (only when ``data`` is None).
+        """
+        q = self.chain.check_q(q)
+        self.t = as_float("t", t)
+        if data is None:
+            data = self._data
+            if jacobians:
+                pin.computeJointJacobians(self.model, data, q)
+            else:
+                pin.forwardKinematics(self.model, data, q)
+        elif not isinstance(data, pin.Data) or len(data.oMi) != self.model.njoints:
+            raise ModelMismatch(f"data does not belong to chain.model ({self.model.njoints} joints)")
+        self._data_step = data
+        self._q = q
+        self._jacobian_cache: dict[int, np.ndarray] = {}
+
+        self._body_poses = [data.oMi[body.joint] * body.placement for body in self._bodies]
+        body_centers = np.zeros((len(self._bodies), 3))
+        body_halves = np.zeros((len(self._bodies), 3))
+        for i, (body, pose) in enumerate(zip(self._bodies, self._body_poses)):
+            body_centers[i], body_halves[i] = _world_aabb(body.shape, pose)
+        self._body_centers, self._body_halves = body_centers, body_halves
+
+        # Line-of-sight capsules, resized to the current range.
+        radius = self.line_of_sight_radius
+        self._los_shapes, self._los_poses, self._los_ranges, self._los_starts = [], [], [], []
+        los_centers = np.zeros((len(self.chain.links), 3))
+        los_halves = np.zeros((len(self.chain.links), 3))
+        for k, link in enumerate(self.chain.links):
+            r = max(float(q[link.q_indices[-1]]), 0.0)
+            joint_pose = data.oMi[self._los_joint[k]]
+            # The segment starts `radius` in front of the camera so that its cap does
+            # not reach behind the camera (into the links right behind it).
+            near = min(radius, 0.5 * r)
+            middle, half = 0.5 * (near + r), 0.5 * (r - near)
+            if link.kind == "spatial":
+                local = pin.SE3(np.eye(3), np.array([0.0, 0.0, middle]))
+            else:  # theta about z, r along x: turn the capsule's z onto x
+                local = pin.SE3(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]), np.array([middle, 0.0, 0.0]))
+            pose = joint_pose * local
+            shape = _Shape(link.name, coal.Capsule(radius, 2.0 * half), "capsule", (radius, half), np.zeros(3), np.zeros(3))
+            start = joint_pose.translation.copy()
+            axis = pose.rotation[:, 2]
+            los_centers[k] = pose.translation
+            los_halves[k] = half * np.abs(axis) + radius
+            self._los_shapes.append(shape)
+            self._los_poses.append(pose)
+            self._los_ranges.append(r)
+            self._los_starts.append(start)
+        self._los_centers, self._los_halves = los_centers, los_halves
+
+        # World obstacles at time t, and the AABB lower bounds of every pair.
+        self._obstacle_centers = self._obstacle_centers0 + self._obstacle_velocities * self.t
+        self._obstacle_positions_t = self._obstacle_positions + self._obstacle_velocities * self.t
+        self._gap_robot = _aabb_gaps(body_centers, body_halves, self._obstacle_centers, self._obstacle_halves)
+        self._gap_los = _aabb_gaps(los_centers, los_halves, self._obstacle_centers, self._obstacle_halves)
+        self._gap_self = _aabb_gaps(los_centers, los_halves, body_centers, body_halves)
+        self._gap_self[~self._los_mask] = np.inf
+        self._placed = True
+
+    def update(self, q: Any, t: float = 0.0, data: pin.Data | None = None) -> tuple[Proximity, ...]:
+        """Every pair closer than the influence distance, at ``q`` and time ``t`` [s].
+
+        Args:
+            q: Extended configuration.
+            t: Time [s] (moving obstacles are at ``position + velocity * t``).
+            data: Pinocchio data of ``chain.model`` on which ``computeJointJacobians``
+                (which runs forward kinematics) already ran for ``q`` (e.g.
+                :class:`vlink.State`'s); ``None`` computes it here.
+
+        Returns:
+            The :class:`Proximity` of every active pair (also kept in ``proximities``),
+            robot pairs first, then line-of-sight pairs, each sorted by distance.
+        """
+        self.place(q, t, data, jacobians=True)
+        found_robot: list[Proximity] = []
+        found_los: list[Proximity] = []
+        limit = self.influence
+        if self.robot_pairs:
+            for i, j in zip(*np.nonzero(self._gap_robot < limit)):
+                proximity = self._robot_proximity(int(i), int(j))
+                if proximity.distance < limit:
+                    found_robot.append(proximity)
+        if self.line_of_sight_pairs:
+            for k, j in zip(*np.nonzero(self._gap_los < limit)):
+                proximity = self._los_proximity(int(k), int(j), on_robot=False)
+                if proximity.distance < limit:
+                    found_los.append(proximity)
+            for k, i in zip(*np.nonzero(self._gap_self < limit)):
+                proximity = self._los_proximity(int(k), int(i), on_robot=True)
+                if proximity.distance < limit:
+                    found_los.append(proximity)
+        found_robot.sort(key=lambda p: p.distance)
+        found_los.sort(key=lambda p: p.distance)
+        self.proximities = tuple(found_robot + found_los)
+        return self.proximities
+
+    def closest(self, kind: str | None = None) -> Proximity | None:
+        """The closest pair of the last update (of one ``kind`` if given), or None."""
+        if kind is not None:
+            one_of("kind", kind, KINDS)
+        candidates = [p for p in self.proximities if kind is None or p.kind == kind]
+        return min(candidates, key=lambda p: p.distance) if candidates else None
+
+    # -- clearances (exact minima, not limited to the influence distance) -------------
+    def line_of_sight_clearance(self, link: int | str = 0) -> float:
+        """Signed distance [m] from a line of sight to the nearest obstacle or robot link.
+
+        Uses the placement of the last :meth:`place` or :meth:`update`. ``<= 0`` when
+        the line of sight is blocked; ``math.inf`` when there is nothing to meet.
+        """
+        self._require_placed()
+        k = self._link_index(link)
+        bounds = np.concatenate([self._gap_los[k], self._gap_self[k]])
+        count = len(self._obstacles)
+
+        def distance(index: int) -> float:
+            if index < count:
+                return self._narrow_los(k, index, on_robot=False)[0]
+            return self._narrow_los(k, index - count, on_robot=True)[0]
+
+        return _branch_and_bound(bounds, distance)
+
+    def robot_clearance(self) -> float:
+        """Signed distance [m] from the robot's links to the nearest world obstacle (``math.inf`` if none)."""
+        self._require_placed()
+        bounds = self._gap_robot.ravel()
+        count = max(len(self._obstacles), 1)
+        return _branch_and_bound(bounds, lambda index: self._narrow_robot(index // count, index % count)[0])
+
+    def is_occluded(self, link: int | str | None = None) -> bool:
+        """True when a line of sight (any, or the given link's) touches or enters an obstacle or robot link.
+
+        Uses the placement of the last :meth:`place` or :meth:`update`.
+        """
+        self._require_placed()
+        links = range(len(self.chain.links)) if link is None else [self._link_index(link)]
+        for k in links:
+            for j in np.nonzero(self._gap_los[k] <= 0.0)[0]:
+                if self._narrow_los(k, int(j), on_robot=False)[0] <= 0.0:
+                    return True
+            for i in np.nonzero(self._gap_self[k] <= 0.0)[0]:
+                if self._narrow_los(k, int(i), on_robot=True)[0] <= 0.0:
+                    return True
+        return False
+
+    def _require_placed(self) -> None:
+        if not self._placed:
+            raise InvalidInput("query state", "not placed", "a call to update(q) or place(q) first")
+
+    # -- pairs ----------------------------------------------------------------------
+    def _obstacle_pose(self, j: int) -> pin.SE3:
+        return pin.SE3(self._obstacle_rotations[j], self._obstacle_positions_t[j])
+
+    def _narrow_robot(self, i: int, j: int) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        return _pair_distance(self._bodies[i].shape, self._body_poses[i], self._obstacles[j], self._obstacle_pose(j))
+
+    def _narrow_los(self, k: int, index: int, on_robot: bool) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        if on_robot:
+            other, pose = self._bodies[index].shape, self._body_poses[index]
+        else:
+            other, pose = self._obstacles[index], self._obstacle_pose(index)
+        return _pair_distance(self._los_shapes[k], self._los_poses[k], other, pose)
+
+    def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
+        """Linear Jacobian (LOCAL_WORLD_ALIGNED) of the point ``point`` fixed on joint ``joint``'s body."""
+        if joint == 0:
+            return np.zeros((3, self.model.nv))
+        if joint not in self._jacobian_cache:
+            self._jacobian_cache[joint] = pin.getJointJacobian(self.model, self._data_step, joint, LWA)
+        jacobian = self._jacobian_cache[joint]
+        offset = point - self._data_step.oMi[joint].translation
+        return jacobian[:3] - _skew(offset) @ jacobian[3:]
+
+    def _robot_proximity(self, i: int, j: int) -> Proximity:
+        distance, point_body, point_obstacle, normal = self._narrow_robot(i, j)
+        body = self._bodies[i]
+        jacobian = self._point_jacobian(body.joint, point_body)
+        return Proximity(
+            kind="robot",
+            body=body.shape.name,
+            obstacle=self._obstacles[j].name,
+            link=None,
+            distance=distance,
+            point_body=point_body,
+            point_obstacle=point_obstacle,
+            normal=normal,
+            jacobian=jacobian,
+            jacobian_obstacle=np.zeros_like(jacobian),
+            distance_rate_row=normal @ jacobian,
+            obstacle_rate=-float(normal @ self._obstacle_velocities[j]),
+        )
+
+    def _los_proximity(self, k: int, index: int, on_robot: bool) -> Proximity:
+        distance, point_body, point_obstacle, normal = self._narrow_los(k, index, on_robot)
+        jacobian = self._point_jacobian(self._los_joint[k], point_body)
+        if on_robot:
+            other = self._bodies[index]
+            jacobian_obstacle = self._point_jacobian(other.joint, point_obstacle)
+            name, rate = other.shape.name, 0.0
+        else:
+            jacobian_obstacle = np.zeros_like(jacobian)
+            name, rate = self._obstacles[index].name, -float(normal @ self._obstacle_velocities[index])
+        r = self._los_ranges[k]
+        axis = self._los_poses[k].rotation[:, 2]
+        fraction = float(np.clip((point_body - self._los_starts[k]) @ axis / r, 0.0, 1.0)) if r > 0.0 else 0.0
+        return Proximity(
+            kind="line_of_sight",
+            body=self._los_names[k],
+            obstacle=name,
+            link=k,
+            distance=distance,
+            point_body=point_body,
+            point_obstacle=point_obstacle,
+            normal=normal,
+            jacobian=jacobian,
+            jacobian_obstacle=jacobian_obstacle,
+            distance_rate_row=normal @ (jacobian - jacobian_obstacle),
+            obstacle_rate=rate,
+            obstacle_on_robot=on_robot,
+            fraction=fraction,
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"DistanceQuery({self.chain.robot.name!r}, {len(self._bodies)} robot shapes, "
+            f"{len(self.chain.links)} lines of sight, {len(self.world)} obstacles, collision={self.collision!r}, "
+            f"influence={self.influence})"
+        )
+
+
+def _branch_and_bound(bounds: np.ndarray, distance: Any) -> float:
+    """Smallest ``distance(i)`` over the pairs, visiting them by increasing lower bound."""
+    best = math.inf
+    for index in np.argsort(bounds, kind="stable"):
+        if not bounds[index] < best:
+            break
+        best = min(best, distance(int(index)))
+    return best
+
+
+# -- helpers ------------------------------------------------------------------------
+
+_CACHE_SIZE = 8
+
+
+def _cached_query(chain: Chain, world: Any, radius: float) -> DistanceQuery:
+    """A query for (chain, world, radius), reused across calls when ``world`` is a World."""
+    if not isinstance(world, World):
+        return DistanceQuery(chain, world, line_of_sight_radius=radius, robot_pairs=False)
+    cache = world._query_cache
+    for entry in cache:
+        if entry[0] is chain and entry[1] == radius:
+            return entry[2]
+    query = DistanceQuery(chain, world, line_of_sight_radius=radius, robot_pairs=False)
+    cache.append((chain, radius, query))
+    del cache[:-_CACHE_SIZE]
+    return query
+
+
+def line_of_sight_clearance(
+    chain: Chain, world: World | Sequence[Any] | None, q: Any, radius: float = 0.0, link: int | str = 0, t: float = 0.0
+) -> float:
+    """Signed distance [m] from a virtual link's line of sight to the nearest obstacle or robot link.
+
+    The line of sight is the capsule of ``radius`` [m] from the camera to the target
+    (the robot links that carry the camera excluded). ``<= 0`` when it is blocked;
+    ``math.inf`` when there is nothing it could meet.
+
+    Args:
+        chain: The extended chain.
+        world: The obstacles (a :class:`~vlink.World`, a sequence, or None).
+        q: Extended configuration.
+        radius: Radius of the line-of-sight capsule [m], default 0 (the segment).
+        link: Index or name of the virtual link.
+        t: Time [s] for moving obstacles.
+    """
+    query = _cached_query(chain, world, as_float("radius", radius, nonnegative=True))
+    query.place(q, t)
+    return query.line_of_sight_clearance(link)
+
+
+def is_occluded(
+    chain: Chain,
+    world: World | Sequence[Any] | None,
+    q: Any,
+    link: int | str | None = None,
+    radius: float = 0.0,
+    t: float = 0.0,
+) -> bool:
+    """True when a line of sight (every link's, or the given one's) is blocked.
+
+    Blocked: the capsule of ``radius`` [m] from the camera to the target touches or
+    enters a world obstacle, or one of the robot's own links other than those that
+    carry the camera. Usable as :class:`vlink.SimulatedCamera`'s occlusion test:
+    ``lambda q, link: vlink.is_occluded(chain, world, q, link=link)``.
+    """
+    query = _cached_query(chain, world, as_float("radius", radius, nonnegative=True))
+    query.place(q, t)
+    return query.is_occluded(link)
