@@ -93,3 +93,16 @@ __all__ = [
     "VlinkError",
     "__version__",
 ]
+
+
+# The viewers (vlink.viz) import MeshCat, which the core never needs: they load on
+# first use of one of these names, never on `import vlink`.
+_VIZ_NAMES = ("LiveViewer", "Scene", "write_animation")
+
+
+def __getattr__(name: str):
+    if name in _VIZ_NAMES:
+        from . import viz
+
+        return getattr(viz, name)
+    raise AttributeError(f"module 'vlink' has no attribute {name!r}")
