@@ -173,6 +173,11 @@ def _rotation(rpy: Sequence[float]) -> np.ndarray:
     return pin.rpy.rpyToMatrix(*map(float, rpy))
 
 
+def _turn(o: Sequence[float], a: Sequence[float], b: Sequence[float]) -> float:
+    """z of (a - o) x (b - o): > 0 for a counter-clockwise turn."""
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
 def _hull(points: np.ndarray) -> np.ndarray:
     """Convex hull of 2-D points (monotone chain), counter-clockwise."""
     pts = sorted(map(tuple, np.round(points, 12)))
@@ -182,7 +187,7 @@ def _hull(points: np.ndarray) -> np.ndarray:
     def half(sequence: list) -> list:
         out: list = []
         for p in sequence:
-            while len(out) >= 2 and np.cross(np.subtract(out[-1], out[-2]), np.subtract(p, out[-2])) <= 0:
+            while len(out) >= 2 and _turn(out[-2], out[-1], p) <= 0:
                 out.pop()
             out.append(p)
         return out
