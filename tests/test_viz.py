@@ -351,6 +351,7 @@ def test_import_vlink_does_not_import_meshcat():
     code = "import sys, vlink; print('meshcat' in sys.modules)"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "False"
+    assert vlink.write_animation is viz.write_animation and vlink.LiveViewer is viz.LiveViewer  # lazy names
     sources = Path(viz.__file__).parent.rglob("*.py")
     importers = [p.name for p in sources if re.search(r"^\s*(import|from)\s+meshcat", p.read_text(), re.M)]
     assert importers == ["viz.py"]
@@ -412,6 +413,9 @@ def test_live_server_listens_on_loopback_only_and_is_gone_after_close(samm_chain
         assert {address for address, _ in sockets} == {"127.0.0.1"}, sockets
         live.update(samm_chain.configuration(SAMM_Q1, TARGET), [False], t=0.5)
         assert live.scene.visible == [False]
+        record = {"t": 0.6, "q": samm_chain.configuration(SAMM_Q0, TARGET), "visible": np.array([True]), "target": TARGET[None, :]}
+        live.on_step(60, record)  # the hook of Simulation.run(on_step=...)
+        assert live.scene.visible == [True]
     assert f"vlink: MeshCat viewer at {live.url}" in capsys.readouterr().out
     assert live.closed and wait_gone(pid)
     with pytest.raises(viz.ViewerError, match="closed"):

@@ -950,6 +950,15 @@ class LiveViewer:
             self._framed = True
             self.scene.frame_view(q, target)
 
+    def on_step(self, k: int, record: Mapping[str, Any]) -> None:
+        """:meth:`update` from one step's record: ``Simulation.run(on_step=viewer.on_step)``.
+
+        Args:
+            k: Step number (unused).
+            record: The step's log entries: ``q``, ``visible``, ``t``, ``target``.
+        """
+        self.update(record["q"], record.get("visible"), float(record.get("t", 0.0)), record.get("target"))
+
     def close(self) -> None:
         """Disconnect and stop the server this viewer started (idempotent)."""
         if self._closed:
