@@ -36,6 +36,8 @@ from .tasks import (
 )
 from .controller import Command, Controller
 from .solvers import HierarchicalQP, Level, PrioritySolver, Solution, solve_levels
+from .scenario import Scenario, bundled_scenarios, load_scenario, loads_scenario, target_trajectory
+from .metrics import compute_metrics
 
 __version__ = "0.1.0"
 
@@ -78,6 +80,12 @@ __all__ = [
     "bundled_robot_names",
     "load_robot",
     "solve_levels",
+    "Scenario",
+    "bundled_scenarios",
+    "compute_metrics",
+    "load_scenario",
+    "loads_scenario",
+    "target_trajectory",
     "BackendNotFound",
     "FrameNotFound",
     "InfeasibleProblem",
