@@ -83,8 +83,9 @@ __all__ = [
     "LiveViewer",
     "RecordingWindow",
     "Scene",
-    "ViewerError",
     "VISIBLE_COLOR",
+    "ViewerError",
+    "los_color",
     "write_animation",
 ]
 
@@ -758,7 +759,8 @@ class _Server:
         return int(self.process.pid)
 
     def _read_lines(self, count: int, timeout: float) -> list[str]:
-        assert self.process.stdout is not None  # noqa: S101 (Popen was given stdout=PIPE)
+        if self.process.stdout is None:
+            raise ViewerError("the MeshCat server's output is not readable")
         lines: list[str] = []
         deadline = time.monotonic() + timeout
         with selectors.DefaultSelector() as selector:
