@@ -527,3 +527,33 @@ def test_distance_benchmark_runs_in_short_mode(tmp_path):
     assert "## Distance queries against the number of obstacles" in text and "kept" in text
     for count in (1, 4, 16, 64, 256, 1024):
         assert f"| {count} |" in text
+
+
+def test_gjk_wrong_simplex_is_caught_box_vs_cylinder():
+    """Regression: at these poses Coal's default GJK returned 3 mm for a box 133 mm away
+    from a cylinder (witness points off the shapes); vlink must reject such answers."""
+    import coal
+    import pinocchio as pin
+
+    from vlink.collision import _describe, _pair_distance
+
+    box_rotation = np.array(
+        [
+            [0.7971680640463746, 0.3253341870693374, 0.5086066696264301],
+            [-0.4630711524871993, -0.2110833396882559, 0.8608187564407676],
+            [0.3874121647531633, -0.9217382982332816, -0.01761602030204609],
+        ]
+    )
+    box_pose = pin.SE3(box_rotation, np.array([1.7760248313975908, -0.30806176945656305, 1.0285327070647778]))
+    box = _describe("head", coal.Box(0.16, 0.05, 0.03))
+    cylinder = _describe("pillar", coal.Cylinder(0.12, 2.0))
+    cylinder_pose = pin.SE3(np.eye(3), np.array([1.7, 0.0, 1.0]))
+    distance = _pair_distance(box, box_pose, cylinder, cylinder_pose)[0]
+    # Brute force: the box's points are all within the cylinder's height, so the
+    # distance is the least radial gap over the box (sampled densely on its surface).
+    rng = np.random.default_rng(0)
+    local = rng.uniform(-1.0, 1.0, (200000, 3)) * np.array([0.08, 0.025, 0.015])
+    points = local @ box_rotation.T + box_pose.translation
+    radial = np.hypot(points[:, 0] - 1.7, points[:, 1]) - 0.12
+    assert distance == pytest.approx(radial.min(), abs=2e-3)
+    assert distance > 0.1

@@ -267,6 +267,12 @@ def _coal_distance(
             and abs(float(np.linalg.norm(point_b - point_a)) - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
         ):
             continue
+        if distance > 0.0 and (
+            _gap_to_solid(a, pose_a, point_a) > WITNESS_TOLERANCE or _gap_to_solid(b, pose_b, point_b) > WITNESS_TOLERANCE
+        ):
+            # GJK can stop on a wrong simplex and report points that are not on the
+            # shapes (seen: box vs cylinder, 3 mm instead of 133 mm); try the next setting.
+            continue
         gap = point_b - point_a
         length = float(np.linalg.norm(gap))
         if length > 1e-12:
@@ -278,6 +284,29 @@ def _coal_distance(
             normal = normal / norm
         return float(distance), point_a, point_b, normal
     raise CollisionError(a.name, b.name, "Coal's GJK/EPA did not converge with any setting")
+
+
+# A witness point farther than this [m] from its own shape is a GJK failure.
+WITNESS_TOLERANCE = 1e-6
+
+
+def _gap_to_solid(shape: _Shape, pose: coal.Transform3s, point: np.ndarray) -> float:
+    """Distance [m] from ``point`` (world) to the solid ``shape`` at ``pose``; 0 inside or on it.
+
+    Only primitives can be checked this way; other shapes return 0.
+    """
+    local = np.asarray(pose.getRotation()).T @ (point - np.asarray(pose.getTranslation()))
+    x, y, z = (float(c) for c in local)
+    if shape.kind == "sphere":
+        return max(math.sqrt(x * x + y * y + z * z) - shape.params[0], 0.0)
+    if shape.kind == "capsule":
+        radius, half = shape.params
+        zc = min(max(z, -half), half)
+        return max(math.sqrt(x * x + y * y + (z - zc) ** 2) - radius, 0.0)
+    if shape.kind in ("box", "cylinder"):
+        px, py, pz = _project(shape.kind, shape.params, x, y, z)
+        return math.sqrt((x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2)
+    return 0.0
 
 
 def _project(kind: str, params: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
@@ -658,15 +687,24 @@ class DistanceQuery:
         return min(candidates, key=lambda p: p.distance) if candidates else None
 
     # -- clearances (exact minima, not limited to the influence distance) -------------
-    def line_of_sight_clearance(self, link: int | str = 0) -> float:
+    def line_of_sight_clearance(self, link: int | str = 0, obstacles: bool = True, robot: bool = True) -> float:
         """Signed distance [m] from a line of sight to the nearest obstacle or robot link.
 
         Uses the placement of the last :meth:`place` or :meth:`update`. ``<= 0`` when
         the line of sight is blocked; ``math.inf`` when there is nothing to meet.
+
+        Args:
+            link: The virtual link.
+            obstacles: Count the world's obstacles (default True).
+            robot: Count the robot's own links (default True). Links right behind the
+                camera (a wrist) set this clearance to their constant distance to the
+                camera; ``robot=False`` gives the clearance to the world alone.
         """
         self._require_placed()
         k = self._link_index(link)
-        bounds = np.concatenate([self._gap_los[k], self._gap_self[k]])
+        gaps_los = self._gap_los[k] if obstacles else np.full_like(self._gap_los[k], np.inf)
+        gaps_self = self._gap_self[k] if robot else np.full_like(self._gap_self[k], np.inf)
+        bounds = np.concatenate([gaps_los, gaps_self])
         count = len(self._obstacles)
 
         def distance(index: int) -> float:
