@@ -43,3 +43,14 @@ def test_the_test_command_runs_pytest_on_this_suite():
 
 def test_vlink_entry_point_is_installed():
     assert shutil.which("vlink") or (Path(sys.executable).parent / "vlink").exists()
+
+
+def test_the_main_job_runs_as_documented(tmp_path):
+    """The README's first command after its install: `vlink demo`, in full, in a fresh folder."""
+    command = quick_start_commands()[0].split("&&", 1)[1].split()
+    assert command == ["vlink", "demo"]
+    executable = shutil.which("vlink") or str(Path(sys.executable).parent / "vlink")
+    result = subprocess.run([executable, *command[1:]], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "vlink-demo" / "fig2.png").exists()
+    assert (tmp_path / "vlink-demo" / "samm-visibility" / "animation.html").exists()

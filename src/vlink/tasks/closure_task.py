@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_vector
+from .._checks import as_float, as_vector
 from ..state import State
 from ..virtual_link import Chain
 from .task import Equality, Task
@@ -20,22 +20,46 @@ class TargetClosure(Task):
     construction for a constant one). The rows are exactly satisfiable while the
     chain is not singular: the virtual joints alone can follow any target motion.
 
+    With ``gain > 0`` and a target position given by :meth:`set_target_position`,
+    the rows become :math:`J_t \dot\Phi = \dot X_t - k (X_t(\Phi) - X_t^{est})`,
+    which pulls the chain's end back onto an estimated target (useful when the
+    virtual coordinates are not reset from a fresh measurement). With the virtual
+    coordinates reset each step the error is zero and the gain does nothing.
+
     Args:
         chain: The chain.
         link: Index or name of the virtual link (default 0).
         target_velocity: :math:`\dot X_t` in [m/s], (x, y) planar or (x, y, z)
             spatial (default zeros: a static target).
+        gain: Correction gain :math:`k` in [1/s] (default 0: pure feed-forward, eq. 3).
         name: Label (default ``"closure"``, ``"closure[<link>]"`` for links after the first).
     """
 
-    def __init__(self, chain: Chain, link: int | str = 0, target_velocity: Any = None, name: str | None = None) -> None:
+    def __init__(
+        self,
+        chain: Chain,
+        link: int | str = 0,
+        target_velocity: Any = None,
+        gain: float = 0.0,
+        name: str | None = None,
+    ) -> None:
         virtual_link = chain.link(link)
         self.link_index = chain.links.index(virtual_link)
         super().__init__(chain, name or ("closure" if self.link_index == 0 else f"closure[{virtual_link.name}]"))
         self.dim = virtual_link.dim
+        self.gain = as_float("gain", gain, nonnegative=True)
         self.target_velocity = np.zeros(self.dim)
+        self.target_position: np.ndarray | None = None
         if target_velocity is not None:
             self.set_target_velocity(target_velocity)
+
+    def set_target_position(self, target_in_world: Any) -> None:
+        """Set the estimated target position [m] used by the correction gain (None: no correction)."""
+        if target_in_world is None:
+            self.target_position = None
+            return
+        position = as_vector("target_in_world", target_in_world)
+        self.target_position = as_vector("target_in_world", position[: self.dim], self.dim)
 
     def set_target_velocity(self, target_velocity: Any) -> None:
         r"""Set :math:`\dot X_t` [m/s] for the next steps."""
@@ -54,4 +78,7 @@ class TargetClosure(Task):
 
     def compute_equality(self, state: State) -> Equality:
         self.check_state(state)
-        return Equality(self.compute_jacobian(state), self.target_velocity.copy())
+        xdot = self.target_velocity.copy()
+        if self.gain > 0.0 and self.target_position is not None:
+            xdot -= self.gain * (state.target_position(self.link_index) - self.target_position)
+        return Equality(self.compute_jacobian(state), xdot)

@@ -38,6 +38,8 @@ class VirtualCoordinateTask(Task):
         chosen = list(coordinates) if select is None else list(select)
         if isinstance(select, str):
             chosen = [select]
+        # "range" names the range coordinate of either kind (planar calls it "r").
+        chosen = [coordinates[-1] if c == "range" else c for c in chosen]
         for coordinate in chosen:
             if coordinate not in coordinates:
                 raise InvalidInput("select", list(chosen), "names among " + ", ".join(repr(c) for c in coordinates))
@@ -79,8 +81,8 @@ class Tracking(VirtualCoordinateTask):
         gain: Convergence rate :math:`k` in [1/s] (default 1.0).
         link: Index or name of the virtual link (default 0).
         select: Which coordinates to drive (the selection matrix :math:`S` of
-            eq. 15): names among ``("pan", "tilt", "range")`` or ``("theta", "r")``;
-            default all.
+            eq. 15): names among ``("pan", "tilt", "range")`` or ``("theta", "r")``
+            (``"range"`` also names planar's ``r``); default all.
         name: Label (default ``"tracking"``).
     """
 

@@ -32,6 +32,14 @@ from ..virtual_link import Chain
 from .task import Equality, Inequality, Task
 
 FORMS = ("force", "distance", "damper")
+
+# A line-of-sight pair whose nearest point H lies at the camera end of the segment
+# (fraction of the way to the target below this) measures how close something is to
+# the camera, not whether it cuts the line of sight: e.g. the wrist right behind the
+# camera, whose distance the virtual link cannot change (its row is ~0, and asking
+# for a rate along it would demand an unbounded velocity). Such pairs are left to the
+# robot's obstacle avoidance.
+CAMERA_END_FRACTION = 1e-3
 PROFILES = ("gaussian", "hyperbolic")
 
 
@@ -91,11 +99,15 @@ class ProximityTask(Task):
         return self.form == "damper"
 
     def active_pairs(self, state: State) -> list:
-        """Close pairs of this task's kind with :math:`L < L_i`."""
+        """Close pairs of this task's kind with :math:`L < L_i` (line-of-sight pairs
+        whose nearest point is at the camera end are skipped, see
+        :data:`CAMERA_END_FRACTION`)."""
         return [
             pair
             for pair in state.proximities
-            if (self.pair_kind == "all" or pair.kind == self.pair_kind) and pair.distance < self.influence
+            if (self.pair_kind == "all" or pair.kind == self.pair_kind)
+            and pair.distance < self.influence
+            and not (pair.kind == "line_of_sight" and (pair.fraction or 0.0) <= CAMERA_END_FRACTION)
         ]
 
     def force(self, distance: float) -> float:

@@ -1,0 +1,180 @@
+r"""From a validated :class:`vlink.scenario.Scenario` to the objects that run it.
+
+Building is kept apart from running so that a test or a benchmark can build a
+scenario's controller and look inside (its stack, its levels) without running it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .collision import DistanceQuery
+from .controller import Controller
+from .obstacles import World
+from .robot import Robot
+from .scenario import Scenario, build_chain, build_robot, target_trajectory
+from .sim import Simulation
+from .tasks import (
+    JointLimits,
+    Manipulability,
+    ObstacleAvoidance,
+    Posture,
+    ProximityTask,
+    RelativePose,
+    TargetClosure,
+    Task,
+    TaskStack,
+    Tracking,
+    Visibility,
+)
+from .virtual_link import Chain
+
+
+@dataclass
+class Built:
+    """Everything a scenario run needs.
+
+    Attributes:
+        scenario: The scenario (with the method actually used).
+        robot: The robot.
+        chain: The extended chain.
+        world: The obstacles.
+        stack: The task stack.
+        controller: The controller (method, solver, distances).
+        simulation: The closed loop, ready to ``run()``.
+    """
+
+    scenario: Scenario
+    robot: Robot
+    chain: Chain
+    world: World
+    stack: TaskStack
+    controller: Controller
+    simulation: Simulation
+
+
+def build_task(chain: Chain, config: Any, method: str, index: int, q0: np.ndarray) -> Task:
+    """One task from a ``[[tasks]]`` entry (``config.type``, ``config.params``)."""
+    params = dict(config.params)
+    kind = config.type
+    name = f"{kind}" if index < 0 else f"{kind}[{index}]"
+    if kind == "closure":
+        return TargetClosure(chain, gain=params.get("gain", 0.0), name=name)
+    if kind == "tracking":
+        return Tracking(chain, range_goal=params["range_goal"], gain=params["gain"], select=params.get("select"), name=name)
+    if kind == "relative_pose":
+        link = chain.links[0]
+        pan = params.get("theta", 0.0) if link.kind == "planar" else params.get("pan", 0.0)
+        return RelativePose(
+            chain, range=params["range"], pan=pan, tilt=params.get("tilt", 0.0), gain=params["gain"],
+            roll=params.get("roll"), name=name,
+        )
+    if kind in ("visibility", "obstacle_avoidance"):
+        form = config.resolved_form(method)
+        options = dict(
+            influence=params["influence"],
+            safety=params["safety"],
+            form=form,
+            profile=params["profile"],
+            f_max=params["f_max"],
+            sigma=params["sigma"],
+        )
+        # The scenario's one gain is k of the distance/damper forms, or G of eq. (6).
+        if form == "force":
+            options.update(G=params["gain"], gain=1.0)
+        else:
+            options.update(gain=params["gain"])
+        cls = Visibility if kind == "visibility" else ObstacleAvoidance
+        return cls(chain, name=name, **options)
+    if kind == "joint_limits":
+        return JointLimits(chain, gain=params["gain"], margin=params["margin"], name=name)
+    if kind == "posture":
+        q_ref = params.get("q_ref")
+        return Posture(chain, q_ref=q0 if q_ref is None else q_ref, gain=params["gain"], name=name)
+    if kind == "manipulability":
+        return Manipulability(chain, frame=params["frame"], gain=params["gain"], name=name)
+    from .exceptions import NameNotFound
+
+    raise NameNotFound("task type", kind, ["closure", "tracking", "relative_pose", "visibility",
+                                            "obstacle_avoidance", "joint_limits", "posture", "manipulability"])
+
+
+def build_stack(scenario: Scenario, chain: Chain, method: str | None = None) -> TaskStack:
+    """The scenario's tasks as a :class:`vlink.TaskStack` for ``method``."""
+    method = method or scenario.solver.method
+    q0 = np.asarray(scenario.robot.q0, dtype=float)
+    counts: dict[str, int] = {}
+    for task in scenario.tasks:
+        counts[task.type] = counts.get(task.type, 0) + 1
+    seen: dict[str, int] = {}
+    levels = []
+    for group in scenario.levels():
+        tasks = []
+        for config in group:
+            index = seen.get(config.type, 0)
+            seen[config.type] = index + 1
+            tasks.append(build_task(chain, config, method, index if counts[config.type] > 1 else -1, q0))
+        levels.append(tasks)
+    return TaskStack(levels)
+
+
+def influence_of(stack: TaskStack) -> float:
+    """The largest influence distance of the stack's proximity tasks [m] (inf if none)."""
+    values = [task.influence for task in stack.tasks if isinstance(task, ProximityTask)]
+    return max(values) if values else math.inf
+
+
+def build(scenario: Scenario, method: str | None = None) -> Built:
+    """Build a scenario's robot, chain, world, stack, controller and simulation.
+
+    Args:
+        scenario: A validated scenario.
+        method: ``"paper"``, ``"priority"`` or ``"hqp"``; default the scenario's.
+    """
+    if method is not None and method != scenario.solver.method:
+        scenario = scenario.with_overrides(method=method)
+    method = scenario.solver.method
+    robot = build_robot(scenario)
+    chain = build_chain(scenario, robot)
+    world = World.from_data(scenario.obstacle_data())
+    stack = build_stack(scenario, chain, method)
+    radius = scenario.virtual_link.line_of_sight_radius
+    distances = None
+    if any(isinstance(task, ProximityTask) for task in stack.tasks):
+        distances = DistanceQuery(chain, world, line_of_sight_radius=radius, influence=influence_of(stack))
+    weights = None if scenario.solver.weights is None else np.asarray(scenario.solver.weights, dtype=float)
+    controller = Controller(
+        chain,
+        stack,
+        method=method,
+        dt=scenario.dt,
+        distances=distances,
+        weights=weights,
+        damping=scenario.solver.damping if method != "hqp" else 0.0,
+        backend=scenario.solver.backend,
+        strict=scenario.solver.strict,
+    )
+    estimator = scenario.target.estimator
+    simulation = Simulation(
+        chain,
+        controller,
+        target_trajectory(scenario.target),
+        q0=scenario.robot.q0,
+        dt=scenario.dt,
+        duration=scenario.duration,
+        world=world if len(world) else None,
+        line_of_sight_radius=radius,
+        noise=[scenario.sensor.noise],
+        occlusion=scenario.sensor.occlusion,
+        velocity_known=scenario.target.velocity_known,
+        estimator_tau=estimator.time_constant,
+        hold_time=estimator.hold_time,
+        gate=estimator.gate if estimator.gate > 0.0 else np.inf,
+        seed=scenario.seed,
+        faults=None,
+    )
+    return Built(scenario, robot, chain, world, stack, controller, simulation)

@@ -1,0 +1,229 @@
+r"""The ``vlink`` command: ``vlink demo``, ``vlink run FILE``, ``vlink scenarios``.
+
+Errors that come from what the user gave (a bad scenario key, an existing run
+folder, an unknown robot) are printed as one line naming the value and what is
+allowed, with exit status 2; Ctrl-C stops a run cleanly (its log so far is written)
+with exit status 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .exceptions import VlinkError
+
+DEMO_SCENARIOS = ("samm-tracking", "samm-visibility")
+METHODS = ("paper", "priority", "hqp")
+
+# The metrics the demo prints side by side, with their units.
+DEMO_ROWS = (
+    ("visible_fraction", ""),
+    ("occluded_steps", "steps"),
+    ("min_los_clearance", "m"),
+    ("min_robot_clearance", "m"),
+    ("collisions", "steps"),
+    ("final_range", "m"),
+    ("final_bearing", "rad"),
+    ("range_rms_error", "m"),
+    ("bearing_rms", "rad"),
+    ("max_closure_error", "m"),
+    ("max_joint_limit_violation", "rad|m"),
+)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``vlink`` command; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "handler"):
+        parser.print_help()
+        return 2
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, _terminate)  # SIGTERM stops a run like Ctrl-C does
+    try:
+        return int(args.handler(args) or 0)
+    except VlinkError as error:
+        print(f"vlink: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("vlink: interrupted", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="vlink",
+        description="Visual servoing by redundancy control: virtual links, null-space laws and hierarchical QP.",
+    )
+    commands = parser.add_subparsers(title="commands", metavar="COMMAND")
+
+    demo = commands.add_parser(
+        "demo",
+        help="reproduce the paper's Fig. 2: Samm tracking a target past a pillar, without and with visibility",
+        description="Run samm-tracking and samm-visibility, print their key metrics side by side, and write "
+        "the plots (Fig. 2 among them) and one MeshCat animation.html per scenario.",
+    )
+    demo.add_argument("--method", choices=METHODS, help="solve both scenarios with this method (default: the files')")
+    demo.add_argument("--out", type=Path, help="output folder (default: ./vlink-demo, or the next free vlink-demo-N)")
+    demo.add_argument("--force", action="store_true", help="write into --out even if it holds an earlier run")
+    demo.add_argument("--duration", type=float, help="shorten the runs to this many seconds")
+    demo.add_argument("--no-animation", action="store_true", help="do not write animation.html")
+    demo.set_defaults(handler=_demo)
+
+    run = commands.add_parser(
+        "run",
+        help="run a scenario file (or a bundled scenario's name)",
+        description="Run one scenario and write metrics.json, log.npz, plots and animation.html to its folder.",
+    )
+    run.add_argument("file", help="a scenario .toml file, or the name of a bundled scenario (see `vlink scenarios`)")
+    run.add_argument("--method", choices=METHODS, help="override the scenario's solver.method")
+    run.add_argument("--out", type=Path, help="run folder (default: the scenario's output.folder, or the next free one)")
+    run.add_argument("--json", action="store_true", help="also print metrics.json to stdout")
+    run.add_argument("--force", action="store_true", help="write into --out even if it holds an earlier run")
+    run.add_argument("--duration", type=float, help="override the scenario's duration [s]")
+    run.add_argument("--viz", action="store_true", help="show the run live in MeshCat (a server on 127.0.0.1)")
+    run.add_argument("--zmq-url", help="with --viz: connect to this running MeshCat server instead of starting one")
+    run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    run.add_argument("--no-animation", action="store_true", help="do not write animation.html")
+    run.set_defaults(handler=_run)
+
+    scenarios = commands.add_parser("scenarios", help="list the bundled scenarios", description="List the bundled scenarios.")
+    scenarios.set_defaults(handler=_scenarios)
+    return parser
+
+
+def _load(file: str):
+    from .scenario import bundled_scenarios, load_scenario
+
+    path = Path(file)
+    bundled = bundled_scenarios()
+    if not path.exists() and file in bundled:
+        path = bundled[file]
+    return load_scenario(path)
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    from .scenario import bundled_scenarios, load_scenario
+
+    scenarios = bundled_scenarios()
+    width = max(len(name) for name in scenarios)
+    for name, path in scenarios.items():
+        scenario = load_scenario(path)
+        print(f"{name:<{width}}  {scenario.solver.method:<8}  {scenario.description}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .runner import metrics_json, run_scenario
+
+    scenario = _load(args.file)
+    if args.duration is not None:
+        scenario = scenario.with_overrides(duration=args.duration)
+    from .build import build
+
+    built = build(scenario, args.method)
+    viewer = None
+    if args.viz:
+        from .viz import LiveViewer
+
+        viewer = LiveViewer(built.chain, built.world if len(built.world) else None, zmq_url=args.zmq_url)
+    try:
+        result = run_scenario(
+            built.scenario,
+            out=args.out,
+            force=args.force,
+            plots=False if args.no_plots else None,
+            animation=False if args.no_animation else None,
+            progress=sys.stderr.isatty() and built.scenario.steps * built.scenario.dt > 3.0,
+            on_step=viewer.on_step if viewer is not None else None,
+            built=built,
+        )
+    finally:
+        if viewer is not None:
+            viewer.close()
+    if args.json:
+        print(metrics_json(result.metrics))
+    state = "interrupted after" if result.interrupted else "finished:"
+    print(f"vlink: {scenario.name} ({result.metrics['method']}) {state} {result.metrics['steps']} steps; "
+          f"outputs in {result.folder}", file=sys.stderr)
+    return 130 if result.interrupted else 0
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from .outputs import prepare_run_folder
+    from .plots import plot_fig2
+    from .runner import free_folder, run_scenario
+    from .scenario import bundled_scenario
+
+    root = prepare_run_folder(args.out, force=args.force) if args.out else prepare_run_folder(free_folder("vlink-demo"))
+    results = []
+    for name in DEMO_SCENARIOS:
+        scenario = bundled_scenario(name)
+        if args.duration is not None:
+            scenario = scenario.with_overrides(duration=args.duration)
+        print(f"vlink demo: running {name} ...", file=sys.stderr)
+        results.append(
+            run_scenario(
+                scenario,
+                method=args.method,
+                out=root / name,
+                force=args.force,
+                animation=False if args.no_animation else True,
+                progress=sys.stderr.isatty(),
+            )
+        )
+        if results[-1].interrupted:
+            print(f"vlink demo: interrupted; the log so far is in {results[-1].folder}", file=sys.stderr)
+            return 130
+    fig2 = plot_fig2(
+        results[0].log, results[1].log, results[0].built.scenario, results[1].built.scenario, root / "fig2.png",
+        titles=("target tracking only", "target tracking keeping visibility"),
+    )
+    print(_table(results))
+    print(f"\nFig. 2: {fig2}")
+    for result in results:
+        extra = "  (animation.html)" if "animation.html" in result.files else ""
+        print(f"{result.built.scenario.name}: {result.folder}{extra}")
+    return 0
+
+
+def _table(results: list[Any]) -> str:
+    """The demo's metrics side by side, one column per run."""
+    headers = [f"{r.built.scenario.name} ({r.metrics['method']})" for r in results]
+    rows = [("metric", *headers)]
+    for key, unit in DEMO_ROWS:
+        label = f"{key} [{unit}]" if unit else key
+        rows.append((label, *(_format(r.metrics.get(key)) for r in results)))
+    timing = [r.metrics.get("step_time_us") or {} for r in results]
+    rows.append(("step time median [us]", *(_format(t.get("median")) for t in timing)))
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)) for row in rows]
+    lines.insert(1, "  ".join("-" * width for width in widths))
+    return "\n".join(lines)
+
+
+def _format(value: Any) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
