@@ -29,6 +29,7 @@ import pinocchio as pin
 
 from ._checks import as_float, as_vector
 from .controller import Controller
+from .exceptions import SingularConfiguration, SolverError
 from .sensor import SimulatedCamera
 from .virtual_link import Chain
 
@@ -76,8 +77,13 @@ class TargetEstimator:
         return self.position is not None
 
     def predict(self, t: float) -> np.ndarray:
-        """Position extrapolated to ``t`` [s]."""
-        assert self.position is not None and self.velocity is not None  # only called when ready
+        """Position extrapolated to ``t`` [s].
+
+        Raises:
+            SolverError: no measurement has been accepted yet (check :attr:`ready`).
+        """
+        if self.position is None or self.velocity is None:
+            raise SolverError("the target estimator has no measurement yet; check TargetEstimator.ready first")
         return self.position + self.velocity * (t - self.t_last)
 
     def update(self, t: float, measured: np.ndarray) -> bool:
@@ -200,6 +206,7 @@ class Simulation:
         self._s_last = [None] * len(chain.links)
         self.log = SimulationLog()
         self.interrupted = False
+        self._data = chain.model.createData()  # for the target position implied by a measurement
 
     # -- occlusion through the true world's distance engine ------------------------------
     def _occluded(self, q: np.ndarray, link: int) -> bool:
@@ -296,11 +303,6 @@ class Simulation:
         pin.framesForwardKinematics(self.chain.model, self._data, q)
         return self._data.oMf[self.chain.links[link].target_frame_id].translation.copy()
 
-    @property
-    def _data(self) -> pin.Data:
-        if not hasattr(self, "_data_cache"):
-            self._data_cache = self.chain.model.createData()
-        return self._data_cache
 
     def _stand_in(self, link_index: int, t: float, link: Any) -> tuple[np.ndarray, bool]:
         """Virtual coordinates when the target is not seen: from the extrapolated
@@ -311,7 +313,7 @@ class Simulation:
             guess = estimator.predict(t) if not stale else estimator.position
             try:
                 return self.chain.virtual_coordinates(self.q_robot, guess[: 3], link_index), stale
-            except Exception:  # the estimate is at the camera: keep the last coordinates
+            except SingularConfiguration:  # the estimate is at the camera: keep the last coordinates
                 pass
         last = self._s_last[link_index]
         if last is None:
