@@ -75,3 +75,19 @@ def test_demo_writes_both_runs_fig2_and_animations(tmp_path):
         files = {p.name for p in (root / name).iterdir()}
         assert RUN_FILES | {"animation.html"} <= files
     assert "samm-tracking (hqp)" in result.stdout and "visible_fraction" in result.stdout
+
+
+def test_run_with_live_viewer_prints_a_loopback_url_and_leaves_no_server(tmp_path):
+    result = vlink("run", "planar-visibility", "--duration", "0.5", "--viz", "--no-plots", "--no-animation",
+                   "--out", "live", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "http://127.0.0.1:" in result.stdout + result.stderr
+    assert (tmp_path / "live" / "log.npz").exists()
+    servers = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            if b"vlink.viz" in cmdline.read_bytes():
+                servers.append(cmdline.parent.name)
+        except OSError:  # the process ended while we looked
+            pass
+    assert not servers
