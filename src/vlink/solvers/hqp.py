@@ -307,10 +307,23 @@ class HierarchicalQP:
         self.rcond = as_float("rcond", rcond, nonnegative=True)
         self.tolerance = as_float("tolerance", tolerance, positive=True)
         self._backends: list[QPBackend] = []
+        self._minimum_norm: tuple[Any, Level] | None = None
 
     def reset(self) -> None:
         """Forget the warm-start state (the next solve starts cold)."""
         self._backends = []
+
+    def _minimum_norm_level(self, weights: Any, size: int) -> Level:
+        r"""The last level, :math:`x^T W^{-1} x = \|L^{-1} x\|^2`; kept while ``W`` and ``n`` stay the same."""
+        key = (size, None if weights is None else _weights_key(weights))
+        cached = self._minimum_norm
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        L = weight_factor(weights, size)
+        level = Level(A=np.linalg.solve(L, np.eye(size)), b=np.zeros(size), name="minimum norm")
+        if key[1] is not False:
+            self._minimum_norm = (key, level)
+        return level
 
     def _backend(self, k: int) -> QPBackend:
         while len(self._backends) <= k:
@@ -348,7 +361,7 @@ class HierarchicalQP:
         """
         start = time.perf_counter()
         size = _check_levels(levels, n)
-        L = weight_factor(self.weights if weights is None else weights, size)
+        minimum_norm = self._minimum_norm_level(self.weights if weights is None else weights, size)
         lower, upper = check_bounds(bounds, size)
         status = Status.OPTIMAL
         crossed = lower > upper
@@ -358,8 +371,6 @@ class HierarchicalQP:
             lower, upper = lower.copy(), upper.copy()
             lower[crossed] = upper[crossed] = middle
             status = Status.BOUNDS_INFEASIBLE
-        # The last level: x^T W^-1 x = ||L^-1 x||^2.
-        minimum_norm = Level(A=np.linalg.solve(L, np.eye(size)), b=np.zeros(size), name="minimum norm")
         stack = list(levels) + [minimum_norm]
 
         x = np.clip(np.zeros(size), lower, upper)
@@ -457,6 +468,16 @@ class HierarchicalQP:
             basis = Z @ Vt.T
             R_eq = np.hstack([np.diag(sigma[:rank]), np.zeros((rank, p - rank))])
             c_eq = U[:, :rank].T @ residual
+        # The unconstrained optimum of this level over x0 + span(Z): in the SVD basis
+        # z = (c_eq / sigma, 0) and no slack (the minimum-norm least-squares solution,
+        # what the polishing step returns when no row is active). If it meets every
+        # hard row (this level's C x <= d, the higher rows with their kept slacks, the
+        # bounds), it is also the constrained optimum: the objective cannot go below
+        # its unconstrained minimum, and every multiplier is 0 (no strongly active
+        # row). Then no QP is needed.
+        x_free = x0 + basis[:, :rank] @ (c_eq / sigma[:rank]) if rank else x0
+        if _meets_hard_rows(x_free, x0, level, G, h, lower, upper):
+            return _LevelOutcome(x_free, basis[:, rank:], Status.OPTIMAL, 0)
         # Variables y = (z, w): z in `basis`, w the slacks of this level's inequalities;
         # objective ||R y - c||^2 = ||A x - b||^2 + ||w||^2 up to a constant.
         R = np.zeros((rank + m_in, p + m_in))
@@ -546,6 +567,35 @@ class HierarchicalQP:
             F = F / np.linalg.norm(F, axis=1, keepdims=True)
             Z_next = Z_next @ null_space_basis(F @ Z_next, rcond=self.rcond, scale=1.0)
         return _LevelOutcome(x, Z_next, status, iterations)
+
+
+def _weights_key(weights: Any) -> Any:
+    """A value that compares equal for equal weights (``False``: do not cache)."""
+    try:
+        array = np.asarray(weights, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return (array.shape, array.tobytes())
+
+
+def _meets_hard_rows(
+    x: np.ndarray, x0: np.ndarray, level: Level, G: np.ndarray, h: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> bool:
+    r"""Whether ``x`` meets, with zero slack, the rows the level's QP would hold.
+
+    The same rows as :meth:`HierarchicalQP._solve_level` builds, in x-space: this
+    level's :math:`C x \le d`; the higher rows relaxed so that ``x0`` is feasible,
+    :math:`G x \le \max(h, G x_0)`; the bounds relaxed likewise,
+    :math:`\min(l, x_0) \le x \le \max(u, x_0)`. No tolerance: a point on the
+    fence goes to the QP.
+    """
+    if not (np.all(x >= np.minimum(lower, x0)) and np.all(x <= np.maximum(upper, x0))):
+        return False
+    if level.n_in and not np.all(level.C @ x <= level.d):
+        return False
+    if G.shape[0] and not np.all(G @ x <= np.maximum(h, G @ x0)):
+        return False
+    return True
 
 
 def _raise_for(solution: Solution) -> None:

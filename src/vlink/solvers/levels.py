@@ -9,6 +9,7 @@ A :class:`Solution` is what every solver returns: the command, one
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -115,6 +116,45 @@ class Level:
             object.__setattr__(self, mat_name, _read_only(matrix))
             object.__setattr__(self, vec_name, _read_only(vector))
 
+    @classmethod
+    def _trusted(
+        cls,
+        A: np.ndarray,
+        b: np.ndarray,
+        C: np.ndarray | None = None,
+        d: np.ndarray | None = None,
+        name: str = "",
+    ) -> Level:
+        """Internal: a level from arrays vlink built itself (fresh, not shared).
+
+        A hot path of every control step: the arrays are taken as they are (made
+        read-only, not copied) when they are 2-D/1-D float arrays of agreeing shapes
+        and finite; anything else goes through the checked constructor, which raises
+        the same errors as ``Level(...)``. One sum per array tests finiteness: a NaN
+        or inf makes it non-finite (an overflow to inf only sends finite input to the
+        checked path, which accepts it).
+        """
+        if C is None:
+            C, d = _empty_like_rows(A), _EMPTY_VECTOR
+        if (
+            type(A) is np.ndarray and type(b) is np.ndarray and type(C) is np.ndarray and type(d) is np.ndarray
+            and A.dtype == _FLOAT and b.dtype == _FLOAT and C.dtype == _FLOAT and d.dtype == _FLOAT
+            and A.ndim == 2 and C.ndim == 2 and b.shape == (A.shape[0],) and d.shape == (C.shape[0],)
+            and A.shape[1] == C.shape[1]
+            and isinstance(name, str)
+            and math.isfinite(float(A.sum()) + float(b.sum()) + float(C.sum()) + float(d.sum()))
+        ):
+            level = object.__new__(cls)
+            for key, value in (("A", A), ("b", b), ("C", C), ("d", d)):
+                if value.flags.writeable:
+                    value.setflags(write=False)
+                object.__setattr__(level, key, value)
+            object.__setattr__(level, "name", name)
+            return level
+        if C.shape[0] == 0 and d.shape == (0,):
+            return cls(A=A, b=b, name=name)
+        return cls(A=A, b=b, C=C, d=d, name=name)
+
     @property
     def n(self) -> int:
         """Number of variables (columns)."""
@@ -141,6 +181,16 @@ class Level:
     def active_set(self, x: np.ndarray, tol: float = ACTIVE_TOL) -> np.ndarray:
         r"""Indices of the inequality rows at or past their bound: :math:`C_i x - d_i \ge -tol`."""
         return np.flatnonzero(self.C @ x - self.d >= -tol)  # type: ignore[operator]
+
+
+_FLOAT = np.dtype(float)
+_EMPTY_VECTOR = _read_only(np.zeros(0))
+
+
+def _empty_like_rows(A: np.ndarray) -> np.ndarray:
+    """A read-only (0, n) matrix with as many columns as ``A``."""
+    n = A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0
+    return _read_only(np.zeros((0, n)))
 
 
 def _is_numeric(value: Any) -> bool:

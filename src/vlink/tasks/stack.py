@@ -99,10 +99,12 @@ class TaskStack:
                     d_rows.append(inequality.d)
             A = np.vstack(A_rows) if A_rows else np.zeros((0, state.nv))
             b = np.concatenate(b_rows) if b_rows else np.zeros(0)
+            # Fresh arrays built here: the trusted path skips the copies (it still
+            # sends anything malformed or non-finite to the checked constructor).
             if C_rows:
-                built.append(Level(A=A, b=b, C=np.vstack(C_rows), d=np.concatenate(d_rows), name=label))
+                built.append(Level._trusted(A, b, np.vstack(C_rows), np.concatenate(d_rows), name=label))
             else:
-                built.append(Level(A=A, b=b, name=label))
+                built.append(Level._trusted(A, b, name=label))
         return built
 
     def __len__(self) -> int:
