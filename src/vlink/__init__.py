@@ -39,12 +39,14 @@ from .solvers import HierarchicalQP, Level, PrioritySolver, Solution, solve_leve
 from .scenario import Scenario, bundled_scenarios, load_scenario, loads_scenario, target_trajectory
 from .metrics import compute_metrics
 from .sim import Simulation
+from .faults import AppearingDistances, SensorFaults
 from .build import Built, build
 from .runner import RunResult, run_scenario
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AppearingDistances",
     "attach_virtual_link",
     "BackendNotFound",
     "Box",
@@ -93,6 +95,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "Scene",
+    "SensorFaults",
     "SimulatedCamera",
     "Simulation",
     "SingularConfiguration",

@@ -14,6 +14,7 @@ import numpy as np
 
 from .collision import DistanceQuery
 from .controller import Controller
+from .faults import AppearingDistances, SensorFaults
 from .obstacles import World
 from .robot import Robot
 from .scenario import Scenario, build_chain, build_robot, target_trajectory
@@ -32,6 +33,10 @@ from .tasks import (
     Visibility,
 )
 from .virtual_link import Chain
+
+# The fault draws use seed + this, so that they are independent of the camera noise
+# (seeded with seed + link index).
+FAULT_SEED_OFFSET = 10_007
 
 
 @dataclass
@@ -143,9 +148,15 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
     world = World.from_data(scenario.obstacle_data())
     stack = build_stack(scenario, chain, method)
     radius = scenario.virtual_link.line_of_sight_radius
+    appear_times = scenario.appear_times()
+    appearing = any(time is not None for time in appear_times)
     distances = None
     if any(isinstance(task, ProximityTask) for task in stack.tasks):
-        distances = DistanceQuery(chain, world, line_of_sight_radius=radius, influence=influence_of(stack))
+        options = dict(line_of_sight_radius=radius, influence=influence_of(stack))
+        if appearing:  # an obstacle absent before its appear_time, for the controller too
+            distances = AppearingDistances(chain, world, appear_times, **options)
+        else:
+            distances = DistanceQuery(chain, world, **options)
     weights = None if scenario.solver.weights is None else np.asarray(scenario.solver.weights, dtype=float)
     controller = Controller(
         chain,
@@ -175,6 +186,8 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         hold_time=estimator.hold_time,
         gate=estimator.gate if estimator.gate > 0.0 else np.inf,
         seed=scenario.seed,
-        faults=None,
+        faults=SensorFaults.from_config(chain, scenario.sensor.faults, seed=scenario.seed + FAULT_SEED_OFFSET)
+        if scenario.sensor.faults.active else None,
+        appear_times=appear_times if appearing else None,
     )
     return Built(scenario, robot, chain, world, stack, controller, simulation)

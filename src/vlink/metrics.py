@@ -11,9 +11,15 @@ contiguous, angles first and range last):
 
 - ``range`` = link 0's range coordinate of ``s_true``; ``bearing`` = the norm of its
   angle coordinates (planar: ``|theta|``; spatial: ``sqrt(pan^2 + tilt^2)``);
-- ``visible_fraction`` = fraction of steps on which the camera saw the target on
-  every link (``visible``), ``measured_fraction`` the same for ``measured``
-  (visible and not lost to a fault);
+- ``visible_fraction`` = fraction of steps on which the camera delivered a
+  measurement on every link (``visible``: a measurement lost to a dropout is not
+  visible), ``measured_fraction`` the same for ``measured`` (visible and accepted by
+  the estimator's gate), ``in_view_fraction`` the same for ``in_view`` (the target
+  in the field of view and the depth range, not occluded: what a faultless camera
+  would have seen; ``None`` for logs without it);
+- ``fault_counts`` = steps with each injected fault (``dropout``, ``burst``,
+  ``outlier``, ``jump``, ``appear``; the log's ``fault`` column), ``rejected_steps``
+  = steps on which the gate refused a measurement on any link;
 - ``occluded_steps`` = steps on which any link's line of sight was blocked;
 - ``min_los_clearance``, ``min_robot_clearance`` [m]: least clearance over the run;
   ``None`` when there is nothing to clear (every value >= :data:`NO_OBSTACLE`);
@@ -42,7 +48,7 @@ NO_OBSTACLE = 1e9
 LOG_KEYS = (
     "t", "q", "q_robot", "s_true", "s_measured", "measured", "visible", "occluded", "los_clearance",
     "robot_clearance", "target", "command", "phi_dot", "closure_error", "joint_limit_violation",
-    "status", "holding", "step_time", "link_sizes",
+    "status", "holding", "step_time", "link_sizes", "in_view", "rejected", "sensor_status", "fault",
 )
 # The keys compute_metrics reads.
 REQUIRED_KEYS = (
@@ -99,7 +105,8 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
 
     Returns:
         A dict holding every field of :data:`METRIC_FIELDS`, plus ``duration`` [s],
-        ``measured_fraction``, ``holding_steps`` and ``status_counts``. ``None``
+        ``measured_fraction``, ``holding_steps``, ``status_counts``, ``in_view_fraction``,
+        ``fault_counts`` and ``rejected_steps``. ``None``
         stands for "cannot be computed" (no steps, no obstacles, only NaN).
 
     Raises:
@@ -129,7 +136,8 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
     if steps == 0:
         metrics.update({field: None for field in METRIC_FIELDS[4:]})
         metrics.update(occluded_steps=0, collisions=0, step_time_us={"median": None, "p95": None},
-                       duration=0.0, measured_fraction=None, holding_steps=0, status_counts={})
+                       duration=0.0, measured_fraction=None, holding_steps=0, status_counts={},
+                       in_view_fraction=None, fault_counts={}, rejected_steps=0)
         return metrics
 
     s_true = _per_step(log["s_true"], steps, "s_true").astype(float)
@@ -164,8 +172,22 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
         measured_fraction=float(np.mean(np.all(measured, axis=1))),
         holding_steps=int(np.count_nonzero(np.asarray(log["holding"], dtype=bool))) if "holding" in log else None,
         status_counts=_status_counts(log.get("status")),
+        in_view_fraction=(float(np.mean(np.all(_per_step(log["in_view"], steps, "in_view").astype(bool)
+                                                .reshape(steps, -1), axis=1))) if "in_view" in log else None),
+        fault_counts=_fault_counts(_per_step(log["fault"], steps, "fault")) if "fault" in log else {},
+        rejected_steps=(int(np.count_nonzero(np.any(_per_step(log["rejected"], steps, "rejected").astype(bool)
+                                                     .reshape(steps, -1), axis=1))) if "rejected" in log else None),
     )
     return metrics
+
+
+def _fault_counts(fault: np.ndarray) -> dict[str, int]:
+    """Steps with each fault kind; ``fault`` holds one ``"+"``-joined string per step."""
+    counts: dict[str, int] = {}
+    for text, count in zip(*np.unique(np.asarray(fault).astype(str), return_counts=True)):
+        for kind in filter(None, str(text).split("+")):
+            counts[kind] = counts.get(kind, 0) + int(count)
+    return dict(sorted(counts.items()))
 
 
 def _status_counts(status: Any) -> dict[str, int]:

@@ -408,6 +408,9 @@ def _obstacle_keys() -> list[Key]:
            _vector(3), [0.0, 0.0, 0.0]),
         _k(s, "velocity", "list of 3 floats", "m/s", (0.0, 0.0, 0.0), "3 numbers",
            "Constant linear velocity in the world frame (moving obstacles).", _vector(3), [0.0, 0.0, 0.0]),
+        _k(s, "appear_time", "float", "s", None, "number >= 0; omitted: present from the start",
+           "Fault: the obstacle appears at this time; before it, it is absent for the camera and the "
+           "controller alike.", _number(0.0), 2.0),
         _k(s, "name", "string", "", Derived('"obstacle_<i>"', lambda ctx: f"obstacle_{ctx['index']}"),
            "a unique name", "Name of the obstacle (in logs and plots).", _name, "pillar"),
     ]
@@ -810,8 +813,14 @@ class Scenario:
         return int(round(self.duration / self.dt))
 
     def obstacle_data(self) -> list[dict[str, Any]]:
-        """The obstacles as new plain dicts (lists for vectors), for ``vlink.World.from_data``."""
-        return [{k: list(v) if isinstance(v, tuple) else v for k, v in o.items()} for o in self.obstacles]
+        """The obstacles as new plain dicts (lists for vectors), for ``vlink.World.from_data``
+        (without ``appear_time``: see :meth:`appear_times`)."""
+        return [{k: list(v) if isinstance(v, tuple) else v for k, v in o.items() if k != "appear_time"}
+                for o in self.obstacles]
+
+    def appear_times(self) -> tuple[float | None, ...]:
+        """Each obstacle's ``appear_time`` [s], ``None`` for one present from the start."""
+        return tuple(o.get("appear_time") for o in self.obstacles)
 
     def levels(self) -> list[list[TaskConfig]]:
         """The tasks grouped by level, highest priority first."""
@@ -1284,6 +1293,11 @@ class TargetTrajectory:
             else:
                 lengths = np.linalg.norm(np.diff(self._points, axis=0), axis=1)
                 self._times = np.concatenate([[0.0], np.cumsum(lengths) / config.speed])
+
+    @property
+    def jump_time(self) -> float | None:
+        """Time [s] of the target's jump (``None``: no jump)."""
+        return self._jump_time
 
     def _base_position(self, t: float) -> np.ndarray:
         if self.kind in ("static", "linear"):

@@ -24,6 +24,8 @@ from .virtual_link import Chain
 
 # Reasons a measurement is missing; "ok" when it is there.
 STATUSES = ("ok", "out_of_fov", "out_of_range", "occluded", "at_camera")
+# The status of a measurement lost to an injected fault (vlink.faults).
+DROPOUT = "dropout"
 
 
 class OcclusionTest(Protocol):
@@ -44,11 +46,15 @@ class Measurement:
             :data:`vlink.virtual_link.MIN_RANGE`).
         true_values: The noise-free pseudo-joints (``None`` only for ``"at_camera"``),
             for logs and metrics; a controller must not read them.
+        fault: The injected fault that changed this measurement (``"dropout"``,
+            ``"burst"``, ``"outlier"``; see :mod:`vlink.faults`), ``""`` for none. A
+            dropped measurement has ``values=None`` and status ``"dropout"``.
     """
 
     values: np.ndarray | None
     status: str
     true_values: np.ndarray | None
+    fault: str = ""
 
     @property
     def visible(self) -> bool:

@@ -11,6 +11,10 @@ Each step of :class:`Simulation`:
    position (extrapolated with its estimated velocity) stands in for
    ``hold_time`` seconds; after that the controller holds still. The log marks those
    steps (``holding``);
+   Sensor faults (:mod:`vlink.faults`: dropouts, bursts, outliers) act on the
+   measurement through the ``faults`` hook; the estimator's innovation gate refuses
+   outliers; obstacles may appear at a time (``appear_times``), before which they
+   are absent for the camera and the controller alike;
 4. the target velocity is known (feed-forward, the paper's ceiling camera) or
    estimated from the measurements (finite differences, first-order filter);
 5. the stack is solved by the chosen method;
@@ -29,12 +33,14 @@ import pinocchio as pin
 
 from ._checks import as_float, as_vector
 from .controller import Controller
+from .exceptions import InvalidInput
 from .exceptions import SingularConfiguration, SolverError
 from .sensor import SimulatedCamera
 from .virtual_link import Chain
 
 # robot_clearance logged when there are no obstacles (finite, so logs stay plain numbers).
 NO_OBSTACLE_CLEARANCE = 1e9
+MISSING_VALUES = object()
 
 
 class TargetTrajectory:
@@ -118,8 +124,9 @@ class SimulationLog:
 
     def arrays(self, extra: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
         arrays = {key: np.asarray(values) for key, values in self.columns.items()}
-        if "status" in arrays:
-            arrays["status"] = arrays["status"].astype(str)
+        for key in ("status", "sensor_status", "fault"):
+            if key in arrays:
+                arrays[key] = arrays[key].astype(str)
         if extra:
             arrays.update({key: np.asarray(value) for key, value in extra.items()})
         return arrays
@@ -154,8 +161,24 @@ class Simulation:
             not seen, before holding still.
         gate: Outlier gate [m] of the estimator.
         seed: Seed of the camera noise.
-        faults: Optional callable ``faults(step, t, measurement) -> measurement``
-            applied to each measurement (sensor fault injection).
+        faults: Optional callable ``faults(k, t, link_index, measurement) -> measurement``
+            applied to each measurement (sensor fault injection, e.g.
+            :class:`vlink.SensorFaults`); a changed measurement says why in its
+            ``fault`` field, which the log keeps.
+        appear_times: One time [s] or ``None`` per obstacle of ``world``: an obstacle
+            with a time is absent (for the camera and the log's clearances) before it.
+            The controller's own distance engine must be built the same way
+            (:class:`vlink.AppearingDistances`; :func:`vlink.build.build` does).
+
+    The log (LOG CONTRACT, :data:`vlink.metrics.LOG_KEYS`; N steps, L links) marks
+    the faults: ``in_view`` (N, L) the camera could see the target (field of view,
+    depth range, occlusion); ``visible`` (N, L) a measurement was delivered (not
+    lost to a fault); ``rejected`` (N, L) the estimator's gate refused it;
+    ``measured`` (N, L) it was delivered and used; ``sensor_status`` (N, L) the
+    camera's status after the faults (``"ok"``, ``"out_of_fov"``, ...,
+    ``"dropout"``); ``fault`` (N,) the faults of the step joined by ``"+"``
+    (``"dropout"``, ``"burst"``, ``"outlier"``, ``"jump"`` of the target,
+    ``"appear"`` of an obstacle; ``""`` for none).
     """
 
     def __init__(
@@ -177,6 +200,7 @@ class Simulation:
         gate: float = np.inf,
         seed: int = 0,
         faults: Callable[..., Any] | None = None,
+        appear_times: Sequence[float | None] | None = None,
     ) -> None:
         self.chain = chain
         self.controller = controller
@@ -186,11 +210,23 @@ class Simulation:
         self.duration = as_float("duration", duration, positive=True)
         self.steps = int(round(self.duration / self.dt))
         self.world = world
+        self.appear_times = tuple(appear_times) if appear_times is not None else None
+        if self.appear_times is not None and (world is None or len(self.appear_times) != len(world)):
+            raise InvalidInput("appear_times", list(self.appear_times),
+                               f"one time [s] or None per obstacle of world ({0 if world is None else len(world)})")
         if truth is None and world is not None:
-            from .collision import DistanceQuery
+            if self.appear_times is not None and any(a is not None for a in self.appear_times):
+                from .faults import AppearingDistances
 
-            truth = DistanceQuery(chain, world, line_of_sight_radius=line_of_sight_radius)
+                truth = AppearingDistances(chain, world, self.appear_times, line_of_sight_radius=line_of_sight_radius)
+            else:
+                from .collision import DistanceQuery
+
+                truth = DistanceQuery(chain, world, line_of_sight_radius=line_of_sight_radius)
         self.truth = truth
+        if faults is not None and not callable(faults):
+            raise InvalidInput("faults", faults, "a callable faults(k, t, link_index, measurement) -> measurement, or None")
+        self._events = self._world_events()
         self.velocity_known = bool(velocity_known)
         self.hold_time = as_float("hold_time", hold_time, nonnegative=True)
         self.faults = faults
@@ -260,22 +296,31 @@ class Simulation:
         s_parts, s_true_parts, s_meas_parts = [], [], []
         measured, holding = [], False
         velocities = []
+        marks: dict[str, list] = {"in_view": [], "visible": [], "rejected": [], "sensor_status": []}
+        faults = [event for time, event in self._events if t - dt < time <= t]
         for i, (camera, estimator) in enumerate(zip(self.cameras, self.estimators)):
             link = chain.links[i]
             measurement = camera.measure(self.q_robot, target[: 2] if link.kind == "planar" and target.shape[0] == 2 else target)
+            marks["in_view"].append(measurement.visible)
             if self.faults is not None:
-                measurement = self.faults(k, t, i, measurement)
+                measurement = self._checked(self.faults(k, t, i, measurement), link)
+                if measurement.fault and measurement.fault not in faults:
+                    faults.append(measurement.fault)
+            marks["visible"].append(measurement.visible)
+            marks["sensor_status"].append(measurement.status)
             true_values = measurement.true_values if measurement.true_values is not None else np.zeros(link.dim)
             s_true_parts.append(true_values)
             seen = measurement.visible
+            rejected = False
             if seen:
                 s_i = measurement.values
                 position = self._target_from(i, s_i)
                 accepted = estimator.update(t, position)
                 if not accepted:
-                    seen = False
+                    seen, rejected = False, True
                 else:
                     self._last_seen[i] = t
+            marks["rejected"].append(rejected)
             if not seen:
                 s_i, stale = self._stand_in(i, t, link)
                 holding = holding or stale
@@ -291,11 +336,35 @@ class Simulation:
         command = self.controller.step(q, t, _stack(velocities))
         q_dot = command.q_dot if not holding else np.zeros_like(command.q_dot)
         step_time = time.perf_counter() - start
-        record = self._record(k, t, q, target, s_true_parts, s_meas_parts, measured, command, q_dot, holding, step_time)
+        record = self._record(k, t, q, target, s_true_parts, s_meas_parts, measured, command, q_dot, holding, step_time,
+                              marks, "+".join(faults))
         self.q_robot = pin.integrate(chain.robot.model, self.q_robot, q_dot * dt)
         return record
 
     # -- helpers ----------------------------------------------------------------------------
+    def _world_events(self) -> list[tuple[float, str]]:
+        """Times [s] of the world's faults: the target's jump, obstacles appearing."""
+        events = []
+        jump_time = getattr(self.trajectory, "jump_time", None)
+        if jump_time is not None:
+            events.append((float(jump_time), "jump"))
+        for time in self.appear_times or ():
+            if time is not None:
+                events.append((float(time), "appear"))
+        return events
+
+    def _checked(self, measurement: Any, link: Any) -> Any:
+        """A fault hook's answer, checked: a measurement with finite values of the link's size."""
+        values = getattr(measurement, "values", MISSING_VALUES)
+        if values is MISSING_VALUES or not hasattr(measurement, "status"):
+            raise InvalidInput("faults(...) result", type(measurement).__name__, "a vlink.Measurement")
+        if values is not None:
+            values = np.asarray(values, dtype=float)
+            if values.shape != (link.dim,) or not np.all(np.isfinite(values)):
+                raise InvalidInput("faults(...) result values", values.tolist(),
+                                   f"None or {link.dim} finite pseudo-joint values")
+        return measurement
+
     def _target_from(self, link: int, s: np.ndarray) -> np.ndarray:
         """The target position in the world implied by measured coordinates (3-D)."""
         q = np.concatenate([self.q_robot, np.zeros(self.chain.model.nq - self.chain.robot_nq)])
@@ -321,7 +390,8 @@ class Simulation:
             last[-1] = link.depth_range[0]
         return np.asarray(last, dtype=float), True
 
-    def _record(self, k, t, q, target, s_true, s_meas, measured, command, q_dot, holding, step_time) -> dict[str, Any]:
+    def _record(self, k, t, q, target, s_true, s_meas, measured, command, q_dot, holding, step_time, marks,
+                fault) -> dict[str, Any]:
         chain = self.chain
         q_true = np.concatenate([self.q_robot, *s_true])
         los, occluded, robot_clearance = self._clearances(q_true, t)
@@ -341,7 +411,11 @@ class Simulation:
             s_true=np.concatenate(s_true),
             s_measured=np.concatenate(s_meas),
             measured=np.array(measured, dtype=bool),
-            visible=np.array(measured, dtype=bool),
+            visible=np.array(marks["visible"], dtype=bool),
+            in_view=np.array(marks["in_view"], dtype=bool),
+            rejected=np.array(marks["rejected"], dtype=bool),
+            sensor_status=np.array(marks["sensor_status"], dtype=str),
+            fault=fault,
             occluded=occluded,
             los_clearance=los,
             robot_clearance=robot_clearance,
