@@ -83,6 +83,9 @@ DEFAULT_INFLUENCE = 0.5  # [m]
 GJK_TOLERANCE = 1e-12
 # Below this distance [m] from the segment, the analytic refinement hands over to Coal (EPA).
 REFINE_CONTACT = 1e-12
+# The bounding-sphere cull keeps pairs whose lower bound is within this [m] beyond
+# the influence distance (round-off of the bound never drops a reported pair).
+_CULL_MARGIN = 1e-9
 # An AABB that is not finite (planes, half-spaces) gets this half-extent [m] (never culled).
 _HUGE = 1e300
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -257,35 +260,43 @@ def _coal_distance(
             distance = coal.distance(a.geometry, pose_a, b.geometry, pose_b, request, result)
         except Exception:  # noqa: BLE001 - Coal raises its own types; try looser settings
             continue
-        point_a = np.array(result.getNearestPoint1())
-        point_b = np.array(result.getNearestPoint2())
-        normal = np.array(result.normal)
+        point_a = result.getNearestPoint1()
+        point_b = result.getNearestPoint2()
+        # Scalar checks (a few numpy calls on 3-vectors cost more than the Coal call).
+        ax, ay, az = point_a.tolist()
+        gx, gy, gz = (point_b - point_a).tolist()
+        nx, ny, nz = result.normal.tolist()
+        length = math.sqrt(gx * gx + gy * gy + gz * gz)
         if not (
             math.isfinite(distance)
             and abs(distance) < 1e299
-            and math.isfinite(float(point_a.sum() + point_b.sum() + normal.sum()))
-            and abs(float(np.linalg.norm(point_b - point_a)) - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
+            and math.isfinite(ax + ay + az + gx + gy + gz + nx + ny + nz)
+            and abs(length - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
         ):
             continue
-        if distance > 0.0 and (
+        if distance > 0.0 and (a.kind, b.kind) not in _CLOSED_FORMS and (
             _gap_to_solid(a, pose_a, point_a) > WITNESS_TOLERANCE or _gap_to_solid(b, pose_b, point_b) > WITNESS_TOLERANCE
         ):
             # GJK can stop on a wrong simplex and report points that are not on the
             # shapes (seen: box vs cylinder, 3 mm instead of 133 mm); try the next setting.
             continue
-        gap = point_b - point_a
-        length = float(np.linalg.norm(gap))
         if length > 1e-12:
-            normal = gap / length if distance >= 0.0 else -gap / length
+            sign = 1.0 if distance >= 0.0 else -1.0
+            normal = np.array([sign * gx / length, sign * gy / length, sign * gz / length])
         else:
-            norm = float(np.linalg.norm(normal))
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
             if norm < 1e-12:
                 continue
-            normal = normal / norm
+            normal = np.array([nx / norm, ny / norm, nz / norm])
         return float(distance), point_a, point_b, normal
     raise CollisionError(a.name, b.name, "Coal's GJK/EPA did not converge with any setting")
 
 
+# Pairs Coal solves in closed form (no GJK): their witness points need no check.
+_CLOSED_FORMS = frozenset(
+    {("sphere", "sphere"), ("sphere", "capsule"), ("capsule", "sphere"), ("capsule", "capsule"),
+     ("sphere", "box"), ("box", "sphere")}
+)
 # A witness point farther than this [m] from its own shape is a GJK failure.
 WITNESS_TOLERANCE = 1e-6
 
@@ -295,8 +306,7 @@ def _gap_to_solid(shape: _Shape, pose: coal.Transform3s, point: np.ndarray) -> f
 
     Only primitives can be checked this way; other shapes return 0.
     """
-    local = np.asarray(pose.getRotation()).T @ (point - np.asarray(pose.getTranslation()))
-    x, y, z = (float(c) for c in local)
+    x, y, z = ((point - pose.getTranslation()) @ pose.getRotation()).tolist()  # R^T (p - t)
     if shape.kind == "sphere":
         return max(math.sqrt(x * x + y * y + z * z) - shape.params[0], 0.0)
     if shape.kind == "capsule":
@@ -436,9 +446,15 @@ def _aabb_gaps(centers_a: np.ndarray, halves_a: np.ndarray, centers_b: np.ndarra
     return np.sqrt(np.einsum("ijk,ijk->ij", gap, gap))
 
 
-def _world_aabb(shape: _Shape, pose: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
-    rotation = pose.rotation
-    return rotation @ shape.aabb_center + pose.translation, np.abs(rotation) @ shape.aabb_half
+def _bounding_radius(shape: _Shape) -> float:
+    """Radius [m] of a sphere about the shape's AABB centre that holds the shape."""
+    if shape.kind == "sphere":
+        return shape.params[0]
+    if shape.kind == "capsule":
+        return shape.params[0] + shape.params[1]
+    if shape.kind == "cylinder":
+        return math.hypot(shape.params[0], shape.params[1])
+    return float(np.linalg.norm(shape.aabb_half))  # box: its half-diagonal; others: the AABB's
 
 
 # -- the query ----------------------------------------------------------------------
@@ -553,9 +569,19 @@ class DistanceQuery:
             halves[j] = np.abs(rotation) @ shape.aabb_half
         self._obstacle_centers0, self._obstacle_halves = centers, halves
 
+        # Per shape: a bounding sphere (centre = the AABB's, in the shape's frame) for
+        # the second cull of update(); AABB centres and half-extents, stacked.
+        self._body_aabb_centers = np.array([body.shape.aabb_center for body in self._bodies]).reshape(-1, 3)
+        self._body_aabb_halves = np.array([body.shape.aabb_half for body in self._bodies]).reshape(-1, 3)
+        self._body_radii = np.array([_bounding_radius(body.shape) for body in self._bodies])
+        self._obstacle_radii = np.array([_bounding_radius(shape) for shape in self._obstacles])
+
         self.proximities: tuple[Proximity, ...] = ()
         self.t = 0.0
         self._placed = False
+        self._placed_radius = self.line_of_sight_radius
+        self._q: np.ndarray | None = None
+        self._data_step: pin.Data | None = None
 
     # -- descriptions ---------------------------------------------------------------
     @property
@@ -585,24 +611,43 @@ class DistanceQuery:
             jacobians: Compute joint Jacobians too (only when ``data`` is None).
         """
         q = self.chain.check_q(q)
-        self.t = as_float("t", t)
+        t = as_float("t", t)
+        if data is not None and (not isinstance(data, pin.Data) or len(data.oMi) != self.model.njoints):
+            raise ModelMismatch(f"data does not belong to chain.model ({self.model.njoints} joints)")
+        # The shapes' placement depends on q, t and the radius alone: placed again at
+        # the same ones (the simulator's occlusion test, then its log, at the true q),
+        # only the kinematics the Jacobians come from are brought up to date.
+        same = (
+            self._placed
+            and t == self.t
+            and self.line_of_sight_radius == self._placed_radius
+            and np.array_equal(q, self._q)
+        )
+        self.t = t
         if data is None:
             data = self._data
             if jacobians:
                 pin.computeJointJacobians(self.model, data, q)
-            else:
+            elif not same:
                 pin.forwardKinematics(self.model, data, q)
-        elif not isinstance(data, pin.Data) or len(data.oMi) != self.model.njoints:
-            raise ModelMismatch(f"data does not belong to chain.model ({self.model.njoints} joints)")
+            elif self._data_step is not data:
+                data = self._data_step  # kinematics of this q already; no Jacobian is read
         self._data_step = data
         self._q = q
         self._jacobian_cache: dict[int, np.ndarray] = {}
+        if same:
+            return
+        self._placed_radius = self.line_of_sight_radius
 
         self._body_poses = [data.oMi[body.joint] * body.placement for body in self._bodies]
-        body_centers = np.zeros((len(self._bodies), 3))
-        body_halves = np.zeros((len(self._bodies), 3))
-        for i, (body, pose) in enumerate(zip(self._bodies, self._body_poses)):
-            body_centers[i], body_halves[i] = _world_aabb(body.shape, pose)
+        if self._bodies:
+            # Every body's world AABB at once: R c + p and |R| h (c, h in the shape's frame).
+            rotations = np.array([pose.rotation for pose in self._body_poses])
+            translations = np.array([pose.translation for pose in self._body_poses])
+            body_centers = np.einsum("bij,bj->bi", rotations, self._body_aabb_centers) + translations
+            body_halves = np.einsum("bij,bj->bi", np.abs(rotations), self._body_aabb_halves)
+        else:
+            body_centers = body_halves = np.zeros((0, 3))
         self._body_centers, self._body_halves = body_centers, body_halves
 
         # Line-of-sight capsules, resized to the current range.
@@ -661,23 +706,51 @@ class DistanceQuery:
         found_los: list[Proximity] = []
         limit = self.influence
         if self.robot_pairs:
-            for i, j in zip(*np.nonzero(self._gap_robot < limit)):
-                proximity = self._robot_proximity(int(i), int(j))
-                if proximity.distance < limit:
-                    found_robot.append(proximity)
+            bodies, obstacles = np.nonzero(self._gap_robot < limit)
+            if bodies.size:
+                # Second cull, by bounding spheres: |c_a - c_b| - r_a - r_b is a lower
+                # bound of the distance too, much tighter than the AABB gap for slanted
+                # links; a pair it puts beyond the influence distance cannot be reported.
+                gaps = self._body_centers[bodies] - self._obstacle_centers[obstacles]
+                bounds = np.sqrt(np.einsum("ij,ij->i", gaps, gaps)) - self._body_radii[bodies] - self._obstacle_radii[obstacles]
+                keep = bounds < limit + _CULL_MARGIN
+                for i, j in zip(bodies[keep].tolist(), obstacles[keep].tolist()):
+                    proximity = self._robot_proximity(i, j)
+                    if proximity.distance < limit:
+                        found_robot.append(proximity)
         if self.line_of_sight_pairs:
-            for k, j in zip(*np.nonzero(self._gap_los < limit)):
-                proximity = self._los_proximity(int(k), int(j), on_robot=False)
+            for k, j in zip(*self._los_candidates(self._gap_los, self._obstacle_centers, self._obstacle_radii, limit)):
+                proximity = self._los_proximity(k, j, on_robot=False)
                 if proximity.distance < limit:
                     found_los.append(proximity)
-            for k, i in zip(*np.nonzero(self._gap_self < limit)):
-                proximity = self._los_proximity(int(k), int(i), on_robot=True)
+            for k, i in zip(*self._los_candidates(self._gap_self, self._body_centers, self._body_radii, limit)):
+                proximity = self._los_proximity(k, i, on_robot=True)
                 if proximity.distance < limit:
                     found_los.append(proximity)
         found_robot.sort(key=lambda p: p.distance)
         found_los.sort(key=lambda p: p.distance)
         self.proximities = tuple(found_robot + found_los)
         return self.proximities
+
+    def _los_candidates(
+        self, gap: np.ndarray, centers: np.ndarray, radii: np.ndarray, limit: float
+    ) -> tuple[list[int], list[int]]:
+        """Pairs (link, other) that pass the AABB cull and the bounding-sphere cull:
+        the distance from the sphere's centre to the line of sight's segment, minus
+        both radii, is a lower bound of the pair's distance."""
+        links, others = np.nonzero(gap < limit)
+        if not links.size:
+            return [], []
+        axes = np.array([pose.rotation[:, 2] for pose in self._los_poses])[links]
+        middles = self._los_centers[links]
+        halves = np.array([shape.params[1] for shape in self._los_shapes])[links]
+        radius = np.array([shape.params[0] for shape in self._los_shapes])[links]
+        offsets = centers[others] - middles
+        along = np.clip(np.einsum("ij,ij->i", offsets, axes), -halves, halves)
+        off_axis = offsets - along[:, None] * axes
+        bounds = np.sqrt(np.einsum("ij,ij->i", off_axis, off_axis)) - radius - radii[others]
+        keep = bounds < limit + _CULL_MARGIN
+        return links[keep].tolist(), others[keep].tolist()
 
     def closest(self, kind: str | None = None) -> Proximity | None:
         """The closest pair of the last update (of one ``kind`` if given), or None."""
@@ -796,7 +869,7 @@ class DistanceQuery:
             name, rate = self._obstacles[index].name, -float(normal @ self._obstacle_velocities[index])
         r = self._los_ranges[k]
         axis = self._los_poses[k].rotation[:, 2]
-        fraction = float(np.clip((point_body - self._los_starts[k]) @ axis / r, 0.0, 1.0)) if r > 0.0 else 0.0
+        fraction = min(max(float((point_body - self._los_starts[k]) @ axis) / r, 0.0), 1.0) if r > 0.0 else 0.0
         return Proximity(
             kind="line_of_sight",
             body=self._los_names[k],

@@ -116,6 +116,7 @@ class Controller:
         self.strict = bool(strict)
         self.bound_virtual_joints = bool(bound_virtual_joints)
         model = chain.model
+        self._bounded_joints: tuple[bool, np.ndarray, np.ndarray] | None = None
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
         if self.method == "hqp":
@@ -178,19 +179,25 @@ class Controller:
         chain, model, dt = self.chain, self.chain.model, self.dt
         nv = int(model.nv)
         lower, upper = np.full(nv, -np.inf), np.full(nv, np.inf)
-        for joint_id in range(1, model.njoints):
-            joint = model.joints[joint_id]
-            if joint.nq != 1 or joint.nv != 1:
-                continue
-            iq, iv = joint.idx_q, joint.idx_v
-            is_virtual = iv >= chain.robot_nv
-            if is_virtual and not self.bound_virtual_joints:
-                continue
-            low, high = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
-            if np.isfinite(low):
-                lower[iv] = min((low - q[iq]) / dt, 0.0)
-            if np.isfinite(high):
-                upper[iv] = max((high - q[iq]) / dt, 0.0)
+        # The one-coordinate joints' indices are fixed by the model: found once.
+        if self._bounded_joints is None or self._bounded_joints[0] != self.bound_virtual_joints:
+            iq, iv = [], []
+            for joint_id in range(1, model.njoints):
+                joint = model.joints[joint_id]
+                if joint.nq != 1 or joint.nv != 1:
+                    continue
+                if joint.idx_v >= chain.robot_nv and not self.bound_virtual_joints:
+                    continue
+                iq.append(joint.idx_q)
+                iv.append(joint.idx_v)
+            self._bounded_joints = (self.bound_virtual_joints, np.array(iq, dtype=int), np.array(iv, dtype=int))
+        _, iq, iv = self._bounded_joints
+        if iq.size:
+            low, high = np.asarray(model.lowerPositionLimit)[iq], np.asarray(model.upperPositionLimit)[iq]
+            values = np.asarray(q, dtype=float)[iq]
+            with np.errstate(invalid="ignore", over="ignore"):
+                lower[iv] = np.where(np.isfinite(low), np.minimum((low - values) / dt, 0.0), -np.inf)
+                upper[iv] = np.where(np.isfinite(high), np.maximum((high - values) / dt, 0.0), np.inf)
         robot = slice(0, chain.robot_nv)
         lower[robot] = np.maximum(lower[robot], -self.velocity_limit)
         upper[robot] = np.minimum(upper[robot], self.velocity_limit)

@@ -32,7 +32,7 @@ import numpy as np
 from .._checks import as_float, as_matrix, as_vector
 from ..exceptions import InvalidInput
 from .levels import Level, LevelResult, Solution, Status
-from .pseudo_inverse import RCOND, compute_pseudo_inverse, weight_factor
+from .pseudo_inverse import RCOND, adaptive_damping, weight_factor
 
 
 class PriorityResult(NamedTuple):
@@ -84,31 +84,78 @@ def recursive_priority(
         if not tasks:
             raise InvalidInput("n", None, "the number of variables, needed for an empty stack")
         n = _as_rows("tasks[0].J", tasks[0][0]).shape[1]
-    L = weight_factor(weights, n)
+    L = None if weights is None else weight_factor(weights, n)  # None: W = I
     damping = as_float("damping", damping, nonnegative=True)
-    v = np.zeros(n)
-    N = np.eye(n)
-    steps, projectors, ranks, dampings = [], [], [], []
+    rcond = as_float("rcond", rcond, nonnegative=True)
+    if damping_threshold is not None:
+        damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
+    checked = []
     for k, (J, xdot) in enumerate(tasks):
         J = _as_rows(f"tasks[{k}].J", J, n)
-        xdot = as_vector(f"tasks[{k}].xdot", xdot, J.shape[0])
-        JN = J @ N
-        # The level's own scale, not that of the projected J N (DESIGN.md section 3).
-        scale = float(np.linalg.norm(J @ L, 2)) if J.size else 0.0
-        correction = compute_pseudo_inverse(
-            JN, damping=damping, damping_threshold=damping_threshold, rcond=rcond, scale=scale, factor=L
-        )
-        v = v + correction.matrix @ (xdot - J @ v)
-        if correction.damping > 0.0:
-            exact = compute_pseudo_inverse(JN, rcond=rcond, scale=scale, factor=L).matrix
+        checked.append((J, as_vector(f"tasks[{k}].xdot", xdot, J.shape[0])))
+    return _recursion(checked, n, L, damping, damping_threshold, rcond, record=True)
+
+
+def _recursion(
+    tasks: Sequence[tuple[np.ndarray, np.ndarray]],
+    n: int,
+    L: np.ndarray | None,
+    damping: float,
+    damping_threshold: float | None,
+    rcond: float,
+    record: bool,
+) -> PriorityResult:
+    r"""The recursion on checked arrays (finite float ``J_k`` of ``n`` columns, ``xdot_k``).
+
+    ``L`` is the weight factor (``None``: :math:`W = I`, where multiplying by
+    :math:`L = I` would change nothing). Each level takes one batched SVD of
+    :math:`J_k L` (for its own scale, DESIGN.md section 3) and :math:`J_k N_{k-1} L`
+    (for the inverse), both the same shape: one call instead of two. The damped and
+    the exact inverse come from the same SVD. Without ``record`` only the command is
+    kept (no copies of every :math:`v_k` and :math:`N_k`).
+    """
+    v = np.zeros(n)
+    N: np.ndarray | None = None  # N_0 = I, not formed until a level needs J N
+    steps, projectors, ranks, dampings = [], [], [], []
+    for J, xdot in tasks:
+        if J.shape[0] == 0:  # no rows: v and N stay (what a zero-size inverse gives)
+            lam, rank = 0.0, 0
         else:
-            exact = correction.matrix
-        N = N - exact @ JN
-        steps.append(v.copy())
-        projectors.append(N.copy())
-        ranks.append(correction.rank)
-        dampings.append(correction.damping)
+            JN = J if N is None else J @ N
+            JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
+            U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
+            scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
+            U, sigma, Vt = U[1], sigma[1], Vt[1]
+            keep = sigma > rcond * scale
+            if scale == 0.0:
+                keep[:] = False
+            rank = int(np.count_nonzero(keep))
+            lam = damping
+            if damping_threshold is not None:
+                lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
+            # sigma / (sigma^2 + lambda^2): plain 1/sigma when undamped (eqs. 4, 5).
+            inverse = np.zeros_like(sigma)
+            inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
+            correction = _inverse_from_svd(L, U, Vt, inverse)
+            if lam > 0.0:  # the projector always takes the undamped inverse
+                inverse[keep] = sigma[keep] / (sigma[keep] ** 2)
+                exact = _inverse_from_svd(L, U, Vt, inverse)
+            else:
+                exact = correction
+            v = v + correction @ (xdot - J @ v)
+            N = (np.eye(n) if N is None else N) - exact @ JN
+        if record:
+            steps.append(v.copy())
+            projectors.append(np.eye(n) if N is None else N.copy())
+            ranks.append(rank)
+            dampings.append(lam)
     return PriorityResult(v, tuple(steps), tuple(projectors), tuple(ranks), tuple(dampings))
+
+
+def _inverse_from_svd(L: np.ndarray | None, U: np.ndarray, Vt: np.ndarray, inverse: np.ndarray) -> np.ndarray:
+    r""":math:`L V \Sigma^\# U^T` (as :func:`~vlink.solvers.pseudo_inverse.compute_pseudo_inverse` forms it)."""
+    scaled = Vt.T * inverse
+    return (scaled if L is None else L @ scaled) @ U.T
 
 
 def _as_rows(name: str, J: Any, cols: int | None = None) -> np.ndarray:
@@ -168,6 +215,22 @@ class PrioritySolver:
             None if damping_threshold is None else as_float("damping_threshold", damping_threshold, positive=True)
         )
         self.rcond = as_float("rcond", rcond, nonnegative=True)
+        self._factor: tuple[Any, np.ndarray] | None = None
+
+    def _weight_factor(self, weights: Any, size: int) -> np.ndarray | None:
+        """:math:`L` of :math:`W = L L^T` (``None`` for :math:`W = I`), kept while ``W`` stays the same."""
+        if weights is None:
+            return None
+        try:
+            key = (size, np.asarray(weights, dtype=float).tobytes(), np.shape(weights))
+        except (TypeError, ValueError):
+            key = None
+        if key is not None and self._factor is not None and self._factor[0] == key:
+            return self._factor[1]
+        L = weight_factor(weights, size)
+        if key is not None:
+            self._factor = (key, L)
+        return L
 
     def solve(
         self,
@@ -203,13 +266,15 @@ class PrioritySolver:
                 )
         if bounds is not None:
             raise InvalidInput("bounds", "given", "None for method 'priority'; use method='hqp' for bounds")
-        result = recursive_priority(
+        # A Level's arrays are checked finite float arrays of `size` columns already.
+        result = _recursion(
             [(level.A, level.b) for level in levels],
             size,
-            weights=self.weights if weights is None else weights,
-            damping=self.damping,
-            damping_threshold=self.damping_threshold,
-            rcond=self.rcond,
+            self._weight_factor(self.weights if weights is None else weights, size),
+            self.damping,
+            self.damping_threshold,
+            self.rcond,
+            record=False,
         )
         x = result.x
         results = tuple(
