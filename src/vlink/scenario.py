@@ -265,7 +265,8 @@ def _robot_model(value: Any, ctx: dict) -> str:
         roots = (base, PACKAGE_DIR)
         candidates = [(root / path).resolve() for root in roots]
         inside = [c for c, root in zip(candidates, roots) if c.is_relative_to(root)]
-        if not inside:
+        escaping = [c for c, root in zip(candidates, roots) if not c.is_relative_to(root) and c.is_file()]
+        if not inside or (escaping and not any(c.is_file() for c in inside)):  # "..", or a link leading out
             raise _Bad("a URDF path inside the scenario's folder or vlink's package data, or an absolute path")
         resolved = next((c for c in inside if c.is_file()), inside[0])
     if not resolved.is_file():
