@@ -1,4 +1,4 @@
-r"""The ``vlink`` command: ``vlink demo``, ``vlink run FILE``, ``vlink scenarios``.
+r"""The ``vlink`` command: ``vlink demo``, ``vlink run FILE``, ``vlink scenarios``, ``vlink bench sweep CONFIG``.
 
 Errors that come from what the user gave (a bad scenario key, an existing run
 folder, an unknown robot) are printed as one line naming the value and what is
@@ -100,7 +100,45 @@ def _parser() -> argparse.ArgumentParser:
 
     scenarios = commands.add_parser("scenarios", help="list the bundled scenarios", description="List the bundled scenarios.")
     scenarios.set_defaults(handler=_scenarios)
+
+    bench = commands.add_parser(
+        "bench", help="benchmarks: sweeps of scenarios x methods x seeds on Dask",
+        description="Benchmark tools. They need the bench extra: pip install \"vlink[bench]\".",
+    )
+    bench_commands = bench.add_subparsers(title="bench commands", metavar="BENCH_COMMAND")
+    sweep = bench_commands.add_parser(
+        "sweep",
+        help="run a grid of scenarios x methods x seeds on Dask (resumable)",
+        description="Run every run of a sweep config (TOML; its keys are listed in vlink.sweep's docstring and "
+        "benchmarks/README.md) on a Dask LocalCluster, or on an existing scheduler; one row per run is appended "
+        "to OUTPUT/results.csv (or .parquet with pyarrow) as runs finish, runs already done are skipped, and a "
+        "summary table and box plots are written at the end.",
+    )
+    sweep.add_argument("config", type=Path, help="the sweep config (.toml)")
+    sweep.add_argument("--scheduler", metavar="ADDRESS", help="use the Dask scheduler at ADDRESS (tcp://host:8786) "
+                       "instead of starting a LocalCluster")
+    sweep.add_argument("--workers", type=int, help="LocalCluster workers (default: the config's workers, 2)")
+    sweep.add_argument("--out", type=Path, help="results folder (default: the config's output)")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.add_argument("--no-plots", action="store_true", help="no box plots")
+    sweep.set_defaults(handler=_bench_sweep)
+    bench.set_defaults(handler=lambda args: (bench.print_help(), 2)[1])
     return parser
+
+
+def _bench_sweep(args: argparse.Namespace) -> int:
+    from .exceptions import InvalidInput
+    from .sweep import load_sweep_config, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInput("--workers", args.workers, "an integer >= 1")
+    config = load_sweep_config(args.config, output=args.out)
+    result = run_sweep(config, scheduler=args.scheduler, workers=args.workers,
+                       progress=not args.no_progress, plots=not args.no_plots)
+    print(result.summary)
+    print(f"vlink: sweep {config.name}: {result.ran} runs ({result.failed} failed), {result.skipped} already done; "
+          f"rows in {result.results}", file=sys.stderr)
+    return 1 if result.failed else 0
 
 
 def _load(file: str):
