@@ -560,7 +560,7 @@ def run_specs(
     if own_client:
         if scheduler is None:
             cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
-                                               processes=processes, dashboard_address=None)
+                                               processes=processes, dashboard_address=":0")  # any free port: never clash with another cluster
             client = distributed.Client(cluster)
         else:
             client = distributed.Client(scheduler)
