@@ -78,15 +78,23 @@ def test_demo_writes_both_runs_fig2_and_animations(tmp_path):
 
 
 def test_run_with_live_viewer_prints_a_loopback_url_and_leaves_no_server(tmp_path):
-    result = vlink("run", "planar-visibility", "--duration", "0.5", "--viz", "--no-plots", "--no-animation",
-                   "--out", "live", cwd=tmp_path)
-    assert result.returncode == 0, result.stderr
-    assert "http://127.0.0.1:" in result.stdout + result.stderr
+    executable = shutil.which("vlink") or str(Path(sys.executable).parent / "vlink")
+    process = subprocess.Popen(
+        [executable, "run", "planar-visibility", "--duration", "0.5", "--viz", "--no-plots", "--no-animation",
+         "--out", "live"],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    out, err = process.communicate(timeout=300)
+    assert process.returncode == 0, err
+    assert "http://127.0.0.1:" in out + err
     assert (tmp_path / "live" / "log.npz").exists()
+    # The viewer's server is started with `--parent <vlink's pid>`: none of ours may be left
+    # (other sessions' viewers on the same machine are not ours to count).
+    mark = f"--parent\0{process.pid}\0".encode()
     servers = []
     for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
         try:
-            if b"vlink.viz" in cmdline.read_bytes():
+            if b"vlink.viz" in cmdline.read_bytes() and mark in cmdline.read_bytes() + b"\0":
                 servers.append(cmdline.parent.name)
         except OSError:  # the process ended while we looked
             pass
