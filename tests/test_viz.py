@@ -506,3 +506,38 @@ def test_scene_draws_the_real_obstacles(samm_chain):
     for obstacle, path in zip(world.obstacles, scene.obstacle_paths()):
         assert unpacked_object(scene.viewer.window, f"meshcat/{path}/shape")["object"]["type"] == "Mesh"
         np.testing.assert_allclose(transform(scene.viewer.window, f"meshcat/{path}"), obstacle.pose_at(2.0).homogeneous, atol=POSE_TOLERANCE)
+
+
+def test_an_appearing_obstacle_is_hidden_until_it_appears(tmp_path, samm_chain, world, run_log):
+    """A scenario obstacle with ``appear_time`` is absent before it for the camera and the
+    controller (vlink.faults); the viewer hides it until then, live and in animation.html."""
+    count = len(world.obstacles)
+    appear = [None] * count
+    appear[0] = 0.9  # [s]
+    fps = 20.0
+    page = viz.write_animation(tmp_path, samm_chain, world, run_log, fps=fps, appear_times=appear).read_text()
+    clips = animation_clips(page)
+    path = f"/meshcat/{viz.Scene(samm_chain, world).obstacle_paths()[0]}"
+    times, shown = track(clips[path], ".visible")
+    assert step_value(times, shown, 0.0) == 0.0
+    assert step_value(times, shown, (0.9 - run_log["t"][0]) * fps - 1.0) == 0.0
+    assert step_value(times, shown, (0.9 - run_log["t"][0]) * fps) == 1.0
+    for other in viz.Scene(samm_chain, world).obstacle_paths()[1:]:
+        assert not any(t["name"] == ".visible" for t in clips.get(f"/meshcat/{other}", {"tracks": []})["tracks"])
+
+    scene = viz.Scene(samm_chain, world, appear_times=appear)
+    window = scene.viewer.window
+    q = samm_chain.configuration(SAMM_Q0, TARGET)
+
+    def visibility() -> list[bool]:
+        props = [umsgpack.unpackb(p) for p in node(window, f"meshcat/{scene.obstacle_paths()[0]}").properties]
+        return [p["value"] for p in props if p["property"] == "visible"]
+
+    scene.display(q, [True], t=0.0)
+    assert visibility() == [False]
+    scene.display(q, [True], t=0.5)
+    assert visibility() == [False]  # unchanged: nothing sent
+    scene.display(q, [True], t=1.0)
+    assert visibility() == [False, True]
+    with pytest.raises(vlink.InvalidInput, match="appear_times"):
+        viz.Scene(samm_chain, world, appear_times=[1.0] * (count + 1))

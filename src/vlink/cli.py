@@ -175,7 +175,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.viz:
         from .viz import LiveViewer
 
-        viewer = LiveViewer(built.chain, built.world if len(built.world) else None, zmq_url=args.zmq_url)
+        viewer = LiveViewer(
+            built.chain,
+            built.world if len(built.world) else None,
+            zmq_url=args.zmq_url,
+            appear_times=built.scenario.appear_times() if len(built.world) else None,
+        )
     try:
         result = run_scenario(
             built.scenario,

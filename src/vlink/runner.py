@@ -124,7 +124,9 @@ def run_scenario(
     if animation if animation is not None else scenario.output.animation:
         from .viz import write_animation
 
-        files["animation.html"] = Path(write_animation(folder / "animation.html", built.chain, built.world, log))
+        files["animation.html"] = Path(
+            write_animation(folder / "animation.html", built.chain, built.world, log, appear_times=scenario.appear_times())
+        )
     return RunResult(folder, metrics, log, files, built)
 
 

@@ -358,6 +358,9 @@ class Scene:
         frustum: Whether to draw each camera's field of view up to the far range.
         los_radius: Radius of the line-of-sight cylinders in [m].
         target_radius: Radius of the target spheres in [m].
+        appear_times: Per obstacle (in the world's order), the time [s] it appears at
+            (``appear_time`` of a scenario's obstacle), or ``None`` for one present from
+            the start; an obstacle is hidden before it appears.
 
     Attributes:
         viewer: The ``meshcat.Visualizer``.
@@ -374,11 +377,14 @@ class Scene:
         frustum: bool = True,
         los_radius: float = 0.008,
         target_radius: float = 0.04,
+        appear_times: Sequence[float | None] | None = None,
     ) -> None:
         if not isinstance(chain, Chain):
             raise InvalidInput("chain", type(chain).__name__, "a vlink.Chain (vlink.attach_virtual_link)")
         self.chain = chain
         self.obstacles = _obstacles(world)
+        self.appear_times = _appear_times(appear_times, len(self.obstacles))
+        self._obstacle_shown: dict[str, bool] = {}
         self.viewer = viewer if viewer is not None else meshcat.Visualizer(window=RecordingWindow())
         self.frustum = bool(frustum)
         self.robot_viz = MeshcatVisualizer(chain.model, None, chain.visual_model)
@@ -508,7 +514,11 @@ class Scene:
         self.look_at(center, distance * direction / np.linalg.norm(direction))
 
     def _display_obstacles(self, t: float) -> None:
-        for path, obstacle in zip(self.obstacle_paths(), self.obstacles):
+        for path, obstacle, appear in zip(self.obstacle_paths(), self.obstacles, self.appear_times):
+            shown = appear is None or t >= appear
+            if self._obstacle_shown.get(path, True) != shown:
+                self._obstacle_shown[path] = shown
+                self.viewer[path].set_property("visible", shown)
             pose = _obstacle_pose(obstacle, t)
             last = self._obstacle_poses.get(path)
             if last is None or not np.array_equal(last, pose):
@@ -584,6 +594,13 @@ class Scene:
                     frame_viewer[path].set_transform(_unscaled(matrix))
                     if path in scales:
                         frame_viewer[path].set_property("scale", "vector3", [1.0, float(np.linalg.norm(matrix[:3, 1])), 1.0])
+        for path, appear in zip(self.obstacle_paths(), self.appear_times):
+            if appear is None or appear <= t[0]:
+                continue
+            # hidden until it appears (a boolean track: three.js switches it, no blending)
+            for frame, shown in ((0.0, False), (max((appear - t[0]) * fps, 0.0), True)):
+                with animation.at_frame(self.viewer, float(frame)) as frame_viewer:
+                    frame_viewer[path].set_property("visible", "boolean", shown)
         for index, link in enumerate(self.chain.links):
             for frame, flag in _color_keys(elapsed * fps, visible[:, index]):
                 with animation.at_frame(self.viewer, frame) as frame_viewer:
@@ -619,6 +636,19 @@ class Scene:
     def static_html(self) -> str:
         """The scene (and its animation, once recorded) as one self-contained HTML page."""
         return self.viewer.static_html()
+
+
+def _appear_times(appear_times: Sequence[float | None] | None, count: int) -> tuple[float | None, ...]:
+    """Check the obstacles' appear times: ``None`` or one entry (a time [s] or None) per obstacle."""
+    if appear_times is None:
+        return (None,) * count
+    times = tuple(appear_times)
+    if len(times) != count:
+        raise InvalidInput("appear_times", list(times), f"one entry per obstacle ({count}), a time [s] or None")
+    for value in times:
+        if value is not None and not (isinstance(value, (int, float)) and math.isfinite(value)):
+            raise InvalidInput("appear_times", list(times), "finite times [s] or None")
+    return tuple(None if value is None else float(value) for value in times)
 
 
 def _unscaled(matrix: np.ndarray) -> np.ndarray:
@@ -670,6 +700,7 @@ def write_animation(
     fps: float = DEFAULT_FPS,
     *,
     frustum: bool = True,
+    appear_times: Sequence[float | None] | None = None,
 ) -> Path:
     """Write a run as ``animation.html``: one self-contained, looping MeshCat page.
 
@@ -685,17 +716,19 @@ def write_animation(
         fps: Frames per second of the animation in [1/s] (simulated time); lower it
             to shrink the file.
         frustum: Whether to draw the cameras' fields of view.
+        appear_times: Per obstacle, the time [s] it appears at (``None``: from the start).
 
     Returns:
-        The path of the written file.
+        The path of the written file (written atomically: a reader never sees half a page).
     """
+    from .outputs import write_text
+
     path = Path(path)
     if path.is_dir():
         path = path / "animation.html"
-    scene = Scene(chain, world, frustum=frustum)
+    scene = Scene(chain, world, frustum=frustum, appear_times=appear_times)
     scene.record(log, fps=fps)
-    path.write_text(scene.static_html(), encoding="utf-8")
-    return path
+    return write_text(path, scene.static_html())
 
 
 # -- the live viewer ----------------------------------------------------------------
@@ -875,6 +908,7 @@ class LiveViewer:
             than the wall clock.
         timeout: Time in [s] to wait for the server's answer to one command; past
             it, :class:`ViewerError`.
+        appear_times: Per obstacle, the time [s] it appears at (``None``: from the start).
 
     Attributes:
         url: The page to open in a browser.
@@ -895,6 +929,7 @@ class LiveViewer:
         print_url: bool = True,
         realtime: bool = False,
         timeout: float = REQUEST_TIMEOUT,
+        appear_times: Sequence[float | None] | None = None,
     ) -> None:
         self._server: _Server | None = None
         self._window: _Window | None = None
@@ -912,7 +947,9 @@ class LiveViewer:
             self._window = _Window(zmq_url, timeout=float(timeout))
             self.zmq_url = zmq_url
             self.url = str(self._window.web_url)
-            self.scene = Scene(chain, world, viewer=meshcat.Visualizer(window=self._window), frustum=frustum)
+            self.scene = Scene(
+                chain, world, viewer=meshcat.Visualizer(window=self._window), frustum=frustum, appear_times=appear_times
+            )
             self.scene.frame_view(chain.neutral())
         except BaseException:
             self.close()
