@@ -300,7 +300,7 @@ class Simulation:
         faults = [event for time, event in self._events if t - dt < time <= t]
         for i, (camera, estimator) in enumerate(zip(self.cameras, self.estimators)):
             link = chain.links[i]
-            measurement = camera.measure(self.q_robot, target[: 2] if link.kind == "planar" and target.shape[0] == 2 else target)
+            measurement = camera.measure(self.q_robot, target)
             marks["in_view"].append(measurement.visible)
             if self.faults is not None:
                 measurement = self._checked(self.faults(k, t, i, measurement), link)
