@@ -21,7 +21,8 @@ from ._checks import as_float, one_of
 from .exceptions import InvalidInput, SolverError
 from .solvers.hqp import HierarchicalQP
 from .solvers.levels import Level, LevelResult, Solution, Status
-from .solvers.paper import paper_law
+from .solvers.paper import _paper_law, paper_law
+from .solvers.pseudo_inverse import RCOND, weight_factor
 from .solvers.priority import PrioritySolver
 from .state import State
 from .tasks import ProximityTask, TargetClosure, TaskStack, VirtualCoordinateTask
@@ -125,6 +126,7 @@ class Controller:
             self._priority = PrioritySolver(weights=weights, damping=self.damping, damping_threshold=damping_threshold)
         else:
             self._check_paper_stack()
+        self._paper_factor: tuple[Any, np.ndarray, float | None] | None = None
 
     # -- the step -------------------------------------------------------------------
     def step(self, q: Any, t: float = 0.0, target_velocities: Any = None) -> Command:
@@ -261,11 +263,25 @@ class Controller:
             else:
                 xi += motion  # Task 3 (eq. 6) and other joint-space motions, eq. (12)
         J_t, xdot_t = np.vstack(J_rows), np.concatenate(x_rows)
-        result = paper_law(
-            J_t, xdot_t, xi, xi_2, weights=self.weights, damping=self.damping, damping_threshold=self.damping_threshold
-        )
+        if not np.isfinite(float(J_t.sum()) + float(xdot_t.sum()) + float(xi.sum()) + float(xi_2.sum())):
+            # Only the checked law says which input is not finite.
+            paper_law(J_t, xdot_t, xi, xi_2, weights=self.weights, damping=self.damping,
+                      damping_threshold=self.damping_threshold)
+        cached = self._paper_factor
+        if cached is None or not (
+            cached[0][0] == state.nv and cached[0][1] is self.weights and cached[0][2] is self.damping_threshold
+        ):
+            # W's factor and the threshold, checked (the first step raises what
+            # paper_law would) and kept while the attributes stay the same objects.
+            threshold = self.damping_threshold
+            if threshold is not None:
+                threshold = as_float("damping_threshold", threshold, positive=True)
+            cached = ((state.nv, self.weights, self.damping_threshold), weight_factor(self.weights, state.nv), threshold)
+            self._paper_factor = cached
+        _, L, threshold = cached
+        result = _paper_law(J_t, xdot_t, xi, xi_2, L, self.damping, threshold, RCOND)
         x = result.x
-        levels = [Level(A=J_t, b=xdot_t, name="closure"), Level(A=np.eye(state.nv), b=xi, name="eq12_xi")]
+        levels = [Level._trusted(J_t, xdot_t, name="closure"), Level._trusted(np.eye(state.nv), xi, name="eq12_xi")]
         results = tuple(
             LevelResult(level.name, level.equality_residual(x), 0.0, np.zeros(0, dtype=int)) for level in levels
         )

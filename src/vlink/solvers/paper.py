@@ -30,7 +30,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .._checks import as_float, as_matrix, as_vector
-from .pseudo_inverse import RCOND, compute_pseudo_inverse, weight_factor
+from .pseudo_inverse import RCOND, _pseudo_inverse, weight_factor
 
 
 class PaperResult(NamedTuple):
@@ -87,15 +87,35 @@ def paper_law(
     xi = np.zeros(n) if xi is None else as_vector("xi", xi, n)
     xi_2 = np.zeros(n) if xi_2 is None else as_vector("xi_2", xi_2, n)
     damping = as_float("damping", damping, nonnegative=True)
-    L = weight_factor(weights, n)
-    inverse = compute_pseudo_inverse(J_t, damping=damping, damping_threshold=damping_threshold, rcond=rcond, factor=L)
+    rcond = as_float("rcond", rcond, nonnegative=True)
+    if damping_threshold is not None:
+        damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
+    return _paper_law(J_t, xdot_t, xi, xi_2, weight_factor(weights, n), damping, damping_threshold, rcond)
+
+
+def _paper_law(
+    J_t: np.ndarray,
+    xdot_t: np.ndarray,
+    xi: np.ndarray,
+    xi_2: np.ndarray,
+    L: np.ndarray,
+    damping: float,
+    damping_threshold: float | None,
+    rcond: float,
+) -> PaperResult:
+    """Internal: :func:`paper_law` on checked arguments (finite arrays of agreeing
+    shapes, ``L`` from :func:`weight_factor`): the controller's per-step path, which
+    builds them itself and keeps ``L``."""
+    n = J_t.shape[1]
+    inverse = _pseudo_inverse(J_t, L, damping, damping_threshold, rcond, None)
     J_t_pinv = inverse.matrix
-    exact = J_t_pinv if inverse.damping == 0.0 else compute_pseudo_inverse(J_t, rcond=rcond, factor=L).matrix
+    exact = J_t_pinv if inverse.damping == 0.0 else _pseudo_inverse(J_t, L, 0.0, None, rcond, None).matrix
     N = np.eye(n) - exact @ J_t  # eq. (4)
-    N_pinv = compute_pseudo_inverse(N, rcond=rcond, factor=L).matrix
+    N_pinv = _pseudo_inverse(N, L, 0.0, None, rcond, None).matrix
     particular = J_t_pinv @ xdot_t
     x_12 = particular + N @ N_pinv @ (xi - particular)  # eq. (12)
-    J_1 = N  # eqs. (16)-(19)
-    J_1_pinv = compute_pseudo_inverse(J_1, rcond=rcond, factor=L).matrix
+    # Eqs. (16)-(19): J_1 = N, so J_1^# is N^#, already computed (the same SVD of
+    # the same matrix: bit for bit what a second call would give).
+    J_1, J_1_pinv = N, N_pinv
     task1_term = J_1 @ (np.eye(n) - J_1_pinv @ J_1) @ xi_2  # eq. (20): identically 0 (erratum)
     return PaperResult(x_12 + task1_term, x_12, J_t_pinv, N, task1_term, inverse.rank)

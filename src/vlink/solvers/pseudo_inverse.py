@@ -159,17 +159,32 @@ def compute_pseudo_inverse(
     rcond = as_float("rcond", rcond, nonnegative=True)
     if m == 0 or n == 0:
         return PseudoInverse(np.zeros((n, m)), 0, np.zeros(0), 0.0)
+    if scale is not None:
+        scale = as_float("scale", scale, nonnegative=True)
+    if damping_threshold is not None:
+        damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
+    return _pseudo_inverse(J, L, damping, damping_threshold, rcond, scale)
+
+
+def _pseudo_inverse(
+    J: np.ndarray, L: np.ndarray, damping: float, damping_threshold: float | None, rcond: float, scale: float | None
+) -> PseudoInverse:
+    """Internal: :func:`compute_pseudo_inverse` on arguments already checked (finite
+    2-D ``J``, ``L`` from :func:`weight_factor`, numbers in range): the hot path of
+    the ``paper`` law, which builds ``J`` itself each step."""
+    m, n = J.shape
+    if m == 0 or n == 0:
+        return PseudoInverse(np.zeros((n, m)), 0, np.zeros(0), 0.0)
     JL = J @ L
     U, sigma, Vt = np.linalg.svd(JL, full_matrices=False)
-    reference = float(sigma[0]) if scale is None else as_float("scale", scale, nonnegative=True)
+    reference = float(sigma[0]) if scale is None else scale
     keep = sigma > rcond * reference
     if reference == 0.0:
         keep[:] = False
     rank = int(np.count_nonzero(keep))
     lam = damping
     if damping_threshold is not None:
-        threshold = as_float("damping_threshold", damping_threshold, positive=True)
-        lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, threshold)
+        lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
     inverse = np.zeros_like(sigma)
     # sigma / (sigma^2 + lambda^2): plain 1/sigma when undamped (eq. 4, 5).
     inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
