@@ -401,7 +401,7 @@ class _recording:
 
         _backends._proxsuite = _Proxsuite()
 
-        paper_law = _controller.paper_law
+        paper_law = _controller._paper_law
 
         def timed_law(*args: Any, **kwargs: Any) -> Any:
             start = time.perf_counter()
@@ -412,7 +412,7 @@ class _recording:
                     phases = _recording._active.phases
                     phases["paper_law"] = phases.get("paper_law", 0.0) + time.perf_counter() - start
 
-        _controller.paper_law = timed_law
+        _controller._paper_law = timed_law
         solve = _backends.ProxSuiteBackend._solve
 
         def timed_solve(self: Any, problem: Any, warm: bool) -> Any:

@@ -118,7 +118,7 @@ def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.nda
         timers.wrap(controller._priority, "solve", "solve")
     elif method == "hqp":
         timers.wrap(controller._qp, "solve", "solve")
-    original_paper_law = controller_module.paper_law
+    original_paper_law = controller_module._paper_law
 
     def timed_paper_law(*args: Any, **kwargs: Any) -> Any:
         start = time.perf_counter()
@@ -127,7 +127,7 @@ def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.nda
         finally:
             timers.current["solve"] += time.perf_counter() - start
 
-    controller_module.paper_law = timed_paper_law
+    controller_module._paper_law = timed_paper_law
     try:
         totals = []
         for k in range(simulation.steps):
@@ -135,7 +135,7 @@ def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.nda
             totals.append(record["step_time"])
             timers.end_step()
     finally:
-        controller_module.paper_law = original_paper_law
+        controller_module._paper_law = original_paper_law
     parts = {name: np.array([step.get(name, 0.0) for step in timers.steps]) for name in
              ("sense", "state", "distances", "assembly", "solve")}
     total = np.array(totals)

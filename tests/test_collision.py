@@ -439,6 +439,43 @@ def test_callers_data_gives_the_same_result(samm_chain):
     assert len(state.update(q).proximities) == len(alone)
 
 
+def test_alternating_placements_give_what_a_fresh_query_gives(samm_chain):
+    # The simulator shares one query between the camera and log (true q) and the
+    # controller (measured q): placements at two q's in turn, some reused, must read
+    # exactly as a query placed once at each.
+    chain = samm_chain
+    world = vlink.World([vlink.Cylinder(0.12, 2.0, position=(1.6, 0.2, 1.0)), vlink.Sphere(0.1, position=(1.2, 0.3, 1.1))])
+    camera = chain.camera_pose(Q_LOOK_FORWARD)
+    q_true = chain.configuration(Q_LOOK_FORWARD, camera.act(np.array([0.3, 0.0, 2.0])))
+    q_measured = chain.configuration(Q_LOOK_FORWARD, camera.act(np.array([0.32, 0.01, 1.95])))
+
+    def reading(query, q, t):
+        return (query.line_of_sight_clearance(), query.line_of_sight_clearance(robot=False), query.is_occluded(),
+                query.robot_clearance())
+
+    def fresh(q, t):
+        query = DistanceQuery(chain, world, influence=1.0)
+        proximities = query.update(q, t)
+        return reading(query, q, t), [(p.body, p.obstacle, p.distance, p.distance_rate_row.tolist()) for p in proximities]
+
+    shared = DistanceQuery(chain, world, influence=1.0)
+    data = chain.model.createData()
+    for t in (0.0, 0.0, 0.5):
+        for _ in range(2):
+            shared.place(q_true, t)
+            assert reading(shared, q_true, t) == fresh(q_true, t)[0]
+            pin.computeJointJacobians(chain.model, data, q_measured)
+            proximities = shared.update(q_measured, t, data=data)
+            assert [(p.body, p.obstacle, p.distance, p.distance_rate_row.tolist()) for p in proximities] == fresh(
+                q_measured, t)[1]
+            assert reading(shared, q_measured, t) == fresh(q_measured, t)[0]
+            shared.place(q_true, t)  # the log, at the true q again
+            assert reading(shared, q_true, t) == fresh(q_true, t)[0]
+            assert shared.update(q_true, t) is not None  # Jacobians computed again for this q
+            assert [(p.body, p.obstacle, p.distance, p.distance_rate_row.tolist()) for p in shared.proximities] == \
+                fresh(q_true, t)[1]
+
+
 def test_influence_culls_far_pairs_and_clearances_are_exact(samm_chain):
     chain = samm_chain
     q = chain.configuration(Q_LOOK_FORWARD, chain.camera_pose(Q_LOOK_FORWARD).act(np.array([0.0, 0.0, 2.0])))

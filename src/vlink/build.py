@@ -178,6 +178,12 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         dt=scenario.dt,
         duration=scenario.duration,
         world=world if len(world) else None,
+        # The controller's distance engine is of the same world (the same chain,
+        # obstacles, appear times and line-of-sight radius; its influence distance
+        # only limits what update() reports), so it serves as the truth too: the
+        # camera's occlusion test then reuses the placement the controller makes at
+        # the same (q, t) instead of placing every shape again.
+        truth=distances if distances is not None and len(world) else None,
         line_of_sight_radius=radius,
         noise=[scenario.sensor.noise],
         occlusion=scenario.sensor.occlusion,

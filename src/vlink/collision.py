@@ -459,6 +459,13 @@ def _bounding_radius(shape: _Shape) -> float:
 
 # -- the query ----------------------------------------------------------------------
 
+# What DistanceQuery.place sets: one placement (its q, t and radius with it).
+_PLACEMENT = (
+    "t", "_q", "_placed_radius", "_body_poses", "_body_centers", "_body_halves", "_los_shapes", "_los_poses",
+    "_los_ranges", "_los_starts", "_los_centers", "_los_halves", "_obstacle_centers", "_obstacle_positions_t",
+    "_gap_robot", "_gap_los", "_gap_self",
+)
+
 
 @dataclass
 class _Body:
@@ -582,6 +589,7 @@ class DistanceQuery:
         self._placed_radius = self.line_of_sight_radius
         self._q: np.ndarray | None = None
         self._data_step: pin.Data | None = None
+        self._previous: dict[str, Any] | None = None
 
     # -- descriptions ---------------------------------------------------------------
     @property
@@ -623,14 +631,35 @@ class DistanceQuery:
             and self.line_of_sight_radius == self._placed_radius
             and np.array_equal(q, self._q)
         )
+        if not same and self._placed:
+            # One placement before the last is kept too: a query shared by the
+            # simulator's camera and log (at the true q) and the controller (at the
+            # measured q, which differs when there is noise) then never places the
+            # same (q, t) twice in a step.
+            previous = self._previous
+            current = {name: getattr(self, name) for name in _PLACEMENT}
+            if (
+                previous is not None
+                and t == previous["t"]
+                and self.line_of_sight_radius == previous["_placed_radius"]
+                and np.array_equal(q, previous["_q"])
+            ):
+                for name, value in previous.items():
+                    setattr(self, name, value)
+                same = True
+                # The kinematics at hand are of the other q: none for this placement
+                # (only update() reads them, and it always passes or computes them).
+                self._data_step = None
+            self._previous = current
         self.t = t
         if data is None:
-            data = self._data
             if jacobians:
+                data = self._data
                 pin.computeJointJacobians(self.model, data, q)
             elif not same:
+                data = self._data
                 pin.forwardKinematics(self.model, data, q)
-            elif self._data_step is not data:
+            else:
                 data = self._data_step  # kinematics of this q already; no Jacobian is read
         self._data_step = data
         self._q = q
