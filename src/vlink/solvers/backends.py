@@ -39,7 +39,12 @@ DEFAULT_BACKEND = "proxsuite"
 # ProxSuite stops at ||primal|| and ||dual residual|| <= EPS_ABS; the hqp then polishes
 # the active set it finds, so this only has to be tight enough to find that set.
 PROXSUITE_EPS_ABS = 1e-10
-PROXSUITE_MAX_ITER = 10_000
+# The cap is low on purpose: where ProxSuite converges it takes a few to a few dozen
+# iterations (samm with 4 virtual links: median 2, p95 15), and where it does not (near
+# duplicate line-of-sight rows at eps_abs 1e-10) it ran 10,000+ iterations, ~100 ms,
+# twice with the cold retry, to hand the same iterate to polishing and, failing that,
+# to the exact active-set fallback. Stopping at 1000 hands it over sooner.
+PROXSUITE_MAX_ITER = 1_000
 
 # Backends that factor H need it positive definite; a level's H is only semidefinite
 # (free directions), so they get this much times max(1, max diag H) added. The
