@@ -15,7 +15,7 @@ costs ~0.3 us, so the parts add up to a little more than the plain total):
 - ``distances``: ``DistanceQuery.update`` of the controller's state;
 - ``assembly``: ``TaskStack.build`` (paper: the tasks' rows inside its step);
 - ``solve``: the solver (``PrioritySolver.solve``, ``HierarchicalQP.solve``,
-  ``paper_law``);
+  ``_paper_law``, the law the controller calls);
 - ``other``: the rest of the step (estimator, controller's scaling, ...).
 
 Usage::
