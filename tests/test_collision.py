@@ -276,6 +276,58 @@ def test_rows_match_finite_differences_samm(samm_chain):
     assert compared["robot"] > 50 and compared["line_of_sight"] > 10 and compared["self"] > 10, compared
 
 
+# The batched Jacobians of update() against the one-point-at-a-time formula: products
+# reordered over a stack, so equal to round-off, not bit for bit.
+BATCHED_JACOBIAN_TOLERANCE = 1e-12
+
+
+@pytest.mark.parametrize("robot_name", ["planar3", "samm"])
+def test_batched_point_jacobians_equal_the_per_pair_ones(robot_name, planar_chain, samm_chain):
+    chain = planar_chain if robot_name == "planar3" else samm_chain
+    rng = np.random.default_rng(SEED + 11)
+    world = vlink.World([
+        vlink.Cylinder(0.12, 2.0, position=(1.6, 0.25, 1.0), rpy=(0.1, 0.0, 0.0)),
+        vlink.Sphere(0.15, position=(1.0, -0.35, 1.3)),
+        vlink.Box((0.4, 0.3, 0.2), position=(0.9, 0.1, 0.55), rpy=(0.0, 0.2, 0.5)),
+        vlink.Capsule(0.08, 0.5, position=(0.6, 0.4, 0.1), rpy=(1.2, 0.3, 0.0), velocity=(0.1, -0.2, 0.05)),
+    ])
+    query = DistanceQuery(chain, world, line_of_sight_radius=0.02, influence=math.inf)
+    kinds = set()
+    for _ in range(5):
+        q_robot = pin.randomConfiguration(chain.robot.model) if robot_name == "planar3" else (
+            Q_LOOK_FORWARD + np.r_[rng.uniform(-0.2, 0.2, 3), rng.uniform(-0.3, 0.3, 6)]
+        )
+        camera = chain.camera_pose(q_robot)
+        offset = np.r_[1.5, 0.3, 0.0] if robot_name == "planar3" else np.r_[0.2, -0.1, 2.0]
+        target = camera.act(offset)
+        q = chain.configuration(q_robot, target[:2] if robot_name == "planar3" else target)
+        for p in query.update(q, t=0.3):
+            kinds.add((p.kind, p.obstacle_on_robot))
+            if p.kind == "robot":
+                joint = next(b.joint for b in query._bodies if b.shape.name == p.body)
+                expected_obstacle = np.zeros((3, chain.model.nv))
+                velocity = next(o.velocity for o in world if o.name == p.obstacle)
+                expected_rate = -float(p.normal @ velocity)
+            else:
+                joint = query._los_joint[p.link]
+                if p.obstacle_on_robot:
+                    other = next(b.joint for b in query._bodies if b.shape.name == p.obstacle)
+                    expected_obstacle = query._point_jacobian(other, p.point_obstacle)
+                    expected_rate = 0.0
+                else:
+                    expected_obstacle = np.zeros((3, chain.model.nv))
+                    velocity = next(o.velocity for o in world if o.name == p.obstacle)
+                    expected_rate = -float(p.normal @ velocity)
+            expected = query._point_jacobian(joint, p.point_body)
+            np.testing.assert_allclose(p.jacobian, expected, rtol=0.0, atol=BATCHED_JACOBIAN_TOLERANCE)
+            np.testing.assert_allclose(p.jacobian_obstacle, expected_obstacle, rtol=0.0, atol=BATCHED_JACOBIAN_TOLERANCE)
+            np.testing.assert_allclose(p.distance_rate_row, p.normal @ (expected - expected_obstacle), rtol=0.0,
+                                       atol=BATCHED_JACOBIAN_TOLERANCE)
+            assert abs(p.obstacle_rate - expected_rate) <= BATCHED_JACOBIAN_TOLERANCE
+            assert p.jacobian.shape == (3, chain.model.nv) and np.all(np.isfinite(p.jacobian))
+    assert {("robot", False), ("line_of_sight", False), ("line_of_sight", True)} <= kinds, kinds
+
+
 def test_line_of_sight_range_column_is_zero_and_jacobian_is_a_point_on_the_link(samm_chain):
     chain = samm_chain
     link = chain.links[0]

@@ -91,7 +91,7 @@ _HUGE = 1e300
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, slots=True)
 class Proximity:
     r"""One close pair of a :class:`DistanceQuery` at one update.
 
@@ -334,18 +334,20 @@ def _project(kind: str, params: tuple[float, ...], x: float, y: float, z: float)
 
 
 def _segment_to_solid(
-    start: np.ndarray, end: np.ndarray, kind: str, params: tuple[float, ...]
-) -> tuple[float, np.ndarray, np.ndarray, float] | None:
+    start: Sequence[float], end: Sequence[float], kind: str, params: tuple[float, ...]
+) -> tuple[float, tuple[float, float, float], tuple[float, float, float], float] | None:
     r"""Closest points of a segment and a solid box/cylinder, both in the solid's frame.
 
     :math:`g(t) = d(p(t), S)` is convex along the segment and :math:`C^1` where
     positive, with :math:`g'(t) = (p - \pi_S(p))^T d / g`. The sign of
     :math:`h(t) = (p - \pi_S(p))^T d` brackets the minimiser; Illinois' regula falsi
-    on :math:`h` finds it to round-off.
+    on :math:`h` finds it to round-off. Plain floats throughout: numpy's per-call
+    overhead on 3-vectors is larger than this whole search.
 
     Returns:
-        ``(g, point_on_segment, point_on_solid, t)``, or ``None`` when the segment
-        touches or enters the solid (the caller then asks Coal for the signed depth).
+        ``(g, point_on_segment, point_on_solid, t)`` (points as float triples), or
+        ``None`` when the segment touches or enters the solid (the caller then asks
+        Coal for the signed depth).
     """
     ax, ay, az = (float(c) for c in start)
     dx, dy, dz = (float(e) - float(s) for s, e in zip(start, end))
@@ -391,28 +393,42 @@ def _segment_to_solid(
                     if side == 1:
                         h_low *= 0.5
                     side = 1
-    g, p, q, t = best
-    return g, np.array(p), np.array(q), t
+    return best
 
 
 def _capsule_to_solid(
     capsule: _Shape, pose_capsule: pin.SE3, solid: _Shape, pose_solid: pin.SE3
-) -> tuple[float, np.ndarray, np.ndarray] | None:
-    """Signed distance and witness points (world) of a capsule and a box/cylinder; None if in contact."""
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Signed distance, witness points (world) on the capsule and on the box/cylinder, and the
+    unit normal from the solid to the capsule; None if in contact.
+
+    Scalar arithmetic on the poses' entries: a handful of numpy calls on 3-vectors
+    cost more than the refinement itself.
+    """
     radius, half = capsule.params
-    axis = pose_capsule.rotation[:, 2]
-    center = pose_capsule.translation
-    rotation, origin = pose_solid.rotation, pose_solid.translation
-    start = rotation.T @ (center - half * axis - origin)
-    end = rotation.T @ (center + half * axis - origin)
+    (_, _, ax), (_, _, ay), (_, _, az) = pose_capsule.rotation.tolist()
+    cx, cy, cz = pose_capsule.translation.tolist()
+    (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = pose_solid.rotation.tolist()
+    ox, oy, oz = pose_solid.translation.tolist()
+    # The segment's ends in the solid's frame: S^T (c -/+ half axis - o).
+    ux, uy, uz = cx - half * ax - ox, cy - half * ay - oy, cz - half * az - oz
+    vx, vy, vz = cx + half * ax - ox, cy + half * ay - oy, cz + half * az - oz
+    start = (s00 * ux + s10 * uy + s20 * uz, s01 * ux + s11 * uy + s21 * uz, s02 * ux + s12 * uy + s22 * uz)
+    end = (s00 * vx + s10 * vy + s20 * vz, s01 * vx + s11 * vy + s21 * vz, s02 * vx + s12 * vy + s22 * vz)
     found = _segment_to_solid(start, end, solid.kind, solid.params)
     if found is None:
         return None
-    g, point_segment, point_solid, _ = found
-    point_segment = rotation @ point_segment + origin
-    point_solid = rotation @ point_solid + origin
-    normal = (point_segment - point_solid) / g  # from the solid to the segment
-    return g - radius, point_segment - radius * normal, point_solid
+    g, (px, py, pz), (qx, qy, qz), _ = found
+    # Back to the world: S p + o.
+    px, py, pz = s00 * px + s01 * py + s02 * pz + ox, s10 * px + s11 * py + s12 * pz + oy, s20 * px + s21 * py + s22 * pz + oz
+    qx, qy, qz = s00 * qx + s01 * qy + s02 * qz + ox, s10 * qx + s11 * qy + s12 * qz + oy, s20 * qx + s21 * qy + s22 * qz + oz
+    nx, ny, nz = (px - qx) / g, (py - qy) / g, (pz - qz) / g  # from the solid to the segment
+    return (
+        g - radius,
+        np.array((px - radius * nx, py - radius * ny, pz - radius * nz)),
+        np.array((qx, qy, qz)),
+        np.array((nx, ny, nz)),
+    )
 
 
 def _pair_distance(
@@ -422,13 +438,12 @@ def _pair_distance(
     if a.kind == "capsule" and b.kind in ("box", "cylinder"):
         found = _capsule_to_solid(a, pose_a, b, pose_b)
         if found is not None:
-            distance, point_a, point_b = found
-            return distance, point_a, point_b, (point_a - point_b) / distance
+            return found
     elif b.kind == "capsule" and a.kind in ("box", "cylinder"):
         found = _capsule_to_solid(b, pose_b, a, pose_a)
         if found is not None:
-            distance, point_b, point_a = found
-            return distance, point_a, point_b, (point_a - point_b) / distance
+            distance, point_b, point_a, normal = found
+            return distance, point_a, point_b, -normal
     distance, point_a, point_b, normal = _coal_distance(
         a, coal.Transform3s(pose_a.rotation, pose_a.translation), b, coal.Transform3s(pose_b.rotation, pose_b.translation)
     )
@@ -463,7 +478,7 @@ def _bounding_radius(shape: _Shape) -> float:
 _PLACEMENT = (
     "t", "_q", "_placed_radius", "_body_poses", "_body_centers", "_body_halves", "_los_shapes", "_los_poses",
     "_los_ranges", "_los_starts", "_los_centers", "_los_halves", "_obstacle_centers", "_obstacle_positions_t",
-    "_gap_robot", "_gap_los", "_gap_self",
+    "_gap_robot", "_gap_los", "_gap_self", "_los_axes", "_los_params",
 )
 
 
@@ -706,6 +721,9 @@ class DistanceQuery:
             self._los_ranges.append(r)
             self._los_starts.append(start)
         self._los_centers, self._los_halves = los_centers, los_halves
+        # Stacked for the culls and the fractions: axes, half-lengths, radii.
+        self._los_axes = np.array([pose.rotation[:, 2] for pose in self._los_poses]).reshape(-1, 3)
+        self._los_params = np.array([shape.params for shape in self._los_shapes]).reshape(-1, 2)
 
         # World obstacles at time t, and the AABB lower bounds of every pair.
         self._obstacle_centers = self._obstacle_centers0 + self._obstacle_velocities * self.t
@@ -731,9 +749,12 @@ class DistanceQuery:
             robot pairs first, then line-of-sight pairs, each sorted by distance.
         """
         self.place(q, t, data, jacobians=True)
-        found_robot: list[Proximity] = []
-        found_los: list[Proximity] = []
         limit = self.influence
+        # Narrow phase first, then every close pair's Jacobians at once (_proximities):
+        # one getJointJacobian per distinct joint and stacked products, instead of
+        # small numpy calls per pair.
+        # A close pair: (link or None, body index, other index, on_robot, narrow result).
+        close: list[tuple[int | None, int, int, bool, tuple[float, np.ndarray, np.ndarray, np.ndarray]]] = []
         if self.robot_pairs:
             bodies, obstacles = np.nonzero(self._gap_robot < limit)
             if bodies.size:
@@ -744,22 +765,101 @@ class DistanceQuery:
                 bounds = np.sqrt(np.einsum("ij,ij->i", gaps, gaps)) - self._body_radii[bodies] - self._obstacle_radii[obstacles]
                 keep = bounds < limit + _CULL_MARGIN
                 for i, j in zip(bodies[keep].tolist(), obstacles[keep].tolist()):
-                    proximity = self._robot_proximity(i, j)
-                    if proximity.distance < limit:
-                        found_robot.append(proximity)
+                    found = self._narrow_robot(i, j)
+                    if found[0] < limit:
+                        close.append((None, i, j, False, found))
+        robot_count = len(close)
         if self.line_of_sight_pairs:
             for k, j in zip(*self._los_candidates(self._gap_los, self._obstacle_centers, self._obstacle_radii, limit)):
-                proximity = self._los_proximity(k, j, on_robot=False)
-                if proximity.distance < limit:
-                    found_los.append(proximity)
+                found = self._narrow_los(k, j, on_robot=False)
+                if found[0] < limit:
+                    close.append((k, k, j, False, found))
             for k, i in zip(*self._los_candidates(self._gap_self, self._body_centers, self._body_radii, limit)):
-                proximity = self._los_proximity(k, i, on_robot=True)
-                if proximity.distance < limit:
-                    found_los.append(proximity)
-        found_robot.sort(key=lambda p: p.distance)
-        found_los.sort(key=lambda p: p.distance)
+                found = self._narrow_los(k, i, on_robot=True)
+                if found[0] < limit:
+                    close.append((k, k, i, True, found))
+        found_all = self._proximities(close)
+        found_robot = sorted(found_all[:robot_count], key=lambda p: p.distance)
+        found_los = sorted(found_all[robot_count:], key=lambda p: p.distance)
         self.proximities = tuple(found_robot + found_los)
         return self.proximities
+
+    def _stacked_point_jacobians(self, joints: list[int], points: np.ndarray) -> np.ndarray:
+        r"""Linear Jacobians (LOCAL_WORLD_ALIGNED) of points fixed on joints' bodies, stacked (n x 3 x nv).
+
+        The same as :meth:`_point_jacobian` per point, :math:`J_H = J_{lin} - [H - p_j]_\times J_{ang}`
+        (eq. 7), with one ``getJointJacobian`` per distinct joint and the cross
+        products written out over the stack (joint 0, the universe, gives zeros).
+        """
+        nv = self.model.nv
+        distinct = sorted(set(joints))
+        position = {joint: n for n, joint in enumerate(distinct)}
+        joint_jacobians = np.zeros((len(distinct), 6, nv))
+        origins = np.zeros((len(distinct), 3))
+        data = self._data_step
+        for n, joint in enumerate(distinct):
+            if joint != 0:
+                if joint not in self._jacobian_cache:
+                    self._jacobian_cache[joint] = pin.getJointJacobian(self.model, data, joint, LWA)
+                joint_jacobians[n] = self._jacobian_cache[joint]
+                origins[n] = data.oMi[joint].translation
+        rows = [position[joint] for joint in joints]
+        stacked = joint_jacobians[rows]
+        offsets = points - origins[rows]
+        w0, w1, w2 = offsets[:, 0, None], offsets[:, 1, None], offsets[:, 2, None]
+        a0, a1, a2 = stacked[:, 3], stacked[:, 4], stacked[:, 5]
+        out = np.empty((len(joints), 3, nv))
+        # [w]_x J_ang, row by row: (w1 a2 - w2 a1, w2 a0 - w0 a2, w0 a1 - w1 a0).
+        out[:, 0] = stacked[:, 0] - (w1 * a2 - w2 * a1)
+        out[:, 1] = stacked[:, 1] - (w2 * a0 - w0 * a2)
+        out[:, 2] = stacked[:, 2] - (w0 * a1 - w1 * a0)
+        return out
+
+    def _proximities(
+        self, close: list[tuple[int | None, int, int, bool, tuple[float, np.ndarray, np.ndarray, np.ndarray]]]
+    ) -> list[Proximity]:
+        """The :class:`Proximity` of every close pair, Jacobians computed for all of them at once."""
+        if not close:
+            return []
+        count = len(close)
+        nv = self.model.nv
+        body_joints = [self._bodies[i].joint if k is None else self._los_joint[k] for k, i, _, _, _ in close]
+        points_body = np.array([found[1] for *_, found in close])
+        points_obstacle = np.array([found[2] for *_, found in close])
+        normals = np.array([found[3] for *_, found in close])
+        jacobians = self._stacked_point_jacobians(body_joints, points_body)
+        jacobians_obstacle = np.zeros((count, 3, nv))
+        on_robot = [n for n, entry in enumerate(close) if entry[3]]
+        if on_robot:
+            jacobians_obstacle[on_robot] = self._stacked_point_jacobians(
+                [self._bodies[close[n][2]].joint for n in on_robot], points_obstacle[on_robot]
+            )
+        rate_rows = np.einsum("pi,pij->pj", normals, jacobians - jacobians_obstacle)
+        velocities = np.array([
+            self._obstacle_velocities[j] if not robot else (0.0, 0.0, 0.0) for _, _, j, robot, _ in close
+        ]).reshape(count, 3)
+        rates = (-np.einsum("pi,pi->p", normals, velocities)).tolist()
+        fractions = [None] * count
+        for n, (k, _, _, _, _) in enumerate(close):
+            if k is not None:
+                r = self._los_ranges[k]
+                along = float((points_body[n] - self._los_starts[k]) @ self._los_axes[k])
+                fractions[n] = min(max(along / r, 0.0), 1.0) if r > 0.0 else 0.0
+        proximities = []
+        for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
+            if k is None:
+                body, obstacle = self._bodies[i].shape.name, self._obstacles[j].name
+            else:
+                body = self._los_names[k]
+                obstacle = self._bodies[j].shape.name if robot else self._obstacles[j].name
+            proximities.append(
+                Proximity(
+                    "robot" if k is None else "line_of_sight", body, obstacle, k, distance, point_body,
+                    point_obstacle, normal, jacobians[n], jacobians_obstacle[n], rate_rows[n],
+                    0.0 if robot else rates[n], robot, fractions[n],
+                )
+            )
+        return proximities
 
     def _los_candidates(
         self, gap: np.ndarray, centers: np.ndarray, radii: np.ndarray, limit: float
@@ -770,10 +870,10 @@ class DistanceQuery:
         links, others = np.nonzero(gap < limit)
         if not links.size:
             return [], []
-        axes = np.array([pose.rotation[:, 2] for pose in self._los_poses])[links]
+        axes = self._los_axes[links]
         middles = self._los_centers[links]
-        halves = np.array([shape.params[1] for shape in self._los_shapes])[links]
-        radius = np.array([shape.params[0] for shape in self._los_shapes])[links]
+        halves = self._los_params[links, 1]
+        radius = self._los_params[links, 0]
         offsets = centers[others] - middles
         along = np.clip(np.einsum("ij,ij->i", offsets, axes), -halves, halves)
         off_axis = offsets - along[:, None] * axes
@@ -858,7 +958,10 @@ class DistanceQuery:
         return _pair_distance(self._los_shapes[k], self._los_poses[k], other, pose)
 
     def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
-        """Linear Jacobian (LOCAL_WORLD_ALIGNED) of the point ``point`` fixed on joint ``joint``'s body."""
+        """Linear Jacobian (LOCAL_WORLD_ALIGNED) of the point ``point`` fixed on joint ``joint``'s body.
+
+        One point at a time: the reference that :meth:`_stacked_point_jacobians` is tested against.
+        """
         if joint == 0:
             return np.zeros((3, self.model.nv))
         if joint not in self._jacobian_cache:
@@ -866,55 +969,6 @@ class DistanceQuery:
         jacobian = self._jacobian_cache[joint]
         offset = point - self._data_step.oMi[joint].translation
         return jacobian[:3] - _skew(offset) @ jacobian[3:]
-
-    def _robot_proximity(self, i: int, j: int) -> Proximity:
-        distance, point_body, point_obstacle, normal = self._narrow_robot(i, j)
-        body = self._bodies[i]
-        jacobian = self._point_jacobian(body.joint, point_body)
-        return Proximity(
-            kind="robot",
-            body=body.shape.name,
-            obstacle=self._obstacles[j].name,
-            link=None,
-            distance=distance,
-            point_body=point_body,
-            point_obstacle=point_obstacle,
-            normal=normal,
-            jacobian=jacobian,
-            jacobian_obstacle=np.zeros_like(jacobian),
-            distance_rate_row=normal @ jacobian,
-            obstacle_rate=-float(normal @ self._obstacle_velocities[j]),
-        )
-
-    def _los_proximity(self, k: int, index: int, on_robot: bool) -> Proximity:
-        distance, point_body, point_obstacle, normal = self._narrow_los(k, index, on_robot)
-        jacobian = self._point_jacobian(self._los_joint[k], point_body)
-        if on_robot:
-            other = self._bodies[index]
-            jacobian_obstacle = self._point_jacobian(other.joint, point_obstacle)
-            name, rate = other.shape.name, 0.0
-        else:
-            jacobian_obstacle = np.zeros_like(jacobian)
-            name, rate = self._obstacles[index].name, -float(normal @ self._obstacle_velocities[index])
-        r = self._los_ranges[k]
-        axis = self._los_poses[k].rotation[:, 2]
-        fraction = min(max(float((point_body - self._los_starts[k]) @ axis) / r, 0.0), 1.0) if r > 0.0 else 0.0
-        return Proximity(
-            kind="line_of_sight",
-            body=self._los_names[k],
-            obstacle=name,
-            link=k,
-            distance=distance,
-            point_body=point_body,
-            point_obstacle=point_obstacle,
-            normal=normal,
-            jacobian=jacobian,
-            jacobian_obstacle=jacobian_obstacle,
-            distance_rate_row=normal @ (jacobian - jacobian_obstacle),
-            obstacle_rate=rate,
-            obstacle_on_robot=on_robot,
-            fraction=fraction,
-        )
 
     def __repr__(self) -> str:
         return (
