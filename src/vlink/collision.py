@@ -827,13 +827,18 @@ class DistanceQuery:
         points_body = np.array([found[1] for *_, found in close])
         points_obstacle = np.array([found[2] for *_, found in close])
         normals = np.array([found[3] for *_, found in close])
-        jacobians = self._stacked_point_jacobians(body_joints, points_body)
         jacobians_obstacle = np.zeros((count, 3, nv))
         on_robot = [n for n, entry in enumerate(close) if entry[3]]
         if on_robot:
-            jacobians_obstacle[on_robot] = self._stacked_point_jacobians(
-                [self._bodies[close[n][2]].joint for n in on_robot], points_obstacle[on_robot]
+            # The robot-side points of self-occlusion pairs in the same stack.
+            stacked = self._stacked_point_jacobians(
+                body_joints + [self._bodies[close[n][2]].joint for n in on_robot],
+                np.concatenate([points_body, points_obstacle[on_robot]]),
             )
+            jacobians = stacked[:count]
+            jacobians_obstacle[on_robot] = stacked[count:]
+        else:
+            jacobians = self._stacked_point_jacobians(body_joints, points_body)
         rate_rows = np.einsum("pi,pij->pj", normals, jacobians - jacobians_obstacle)
         velocities = np.array([
             self._obstacle_velocities[j] if not robot else (0.0, 0.0, 0.0) for _, _, j, robot, _ in close
