@@ -382,3 +382,37 @@ def test_badly_scaled_degenerate_stack_is_solved():
     _, reference = vlink.solve_levels(levels, bounds=bounds, backend="quadprog")
     assert info.status in ("optimal", "level_infeasible")
     assert np.abs(info.residuals - reference.residuals).max() <= 1e-6 * (1.0 + reference.residuals.max())
+
+
+# The polishing round's one SVD against the three lstsq/SVD calls it replaces:
+# different LAPACK routines for the same quantities, equal to round-off.
+FACTORED_TOLERANCE = 1e-10
+
+
+@pytest.mark.parametrize("rank_deficient", [False, True])
+def test_one_svd_per_polishing_round_gives_what_lstsq_gives(rank_deficient):
+    from vlink.solvers.hqp import _Factored, _least_squares, _least_squares_factored
+    from vlink.solvers.pseudo_inverse import null_space_basis
+
+    rng = np.random.default_rng(20261214 + rank_deficient)
+    for _ in range(50):
+        n = int(rng.integers(3, 9))
+        m = int(rng.integers(1, n + 2))
+        E = rng.normal(size=(m, n))
+        if rank_deficient and m > 1:
+            E[-1] = E[0] * rng.normal()  # a repeated row
+        R = rng.normal(size=(int(rng.integers(0, n + 1)), n))
+        c, f, g = rng.normal(size=R.shape[0]), rng.normal(size=m), rng.normal(size=n)
+        factored = _Factored(E)
+        np.testing.assert_allclose(factored.solve(f), np.linalg.lstsq(E, f, rcond=None)[0], atol=FACTORED_TOLERANCE)
+        np.testing.assert_allclose(
+            factored.solve_transposed(g), np.linalg.lstsq(E.T, g, rcond=None)[0], atol=FACTORED_TOLERANCE
+        )
+        kernel, expected = factored.kernel(), null_space_basis(E, rcond=1e-12)
+        assert kernel.shape == expected.shape
+        np.testing.assert_allclose(kernel @ kernel.T, expected @ expected.T, atol=FACTORED_TOLERANCE)
+        np.testing.assert_allclose(
+            _least_squares_factored(R, c, factored, f), _least_squares(R, c, E, f), atol=FACTORED_TOLERANCE
+        )
+    assert _Factored(np.zeros((2, 4))).rank == 0
+    np.testing.assert_array_equal(_Factored(np.zeros((2, 4))).solve(np.ones(2)), np.zeros(4))

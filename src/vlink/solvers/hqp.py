@@ -110,6 +110,53 @@ def _least_squares(R: np.ndarray, c: np.ndarray, E: np.ndarray, f: np.ndarray) -
     return particular + basis @ t
 
 
+class _Factored:
+    r"""One SVD of an active set's rows :math:`E`, for everything a polishing round asks of it.
+
+    A round needs the minimum-norm solution of :math:`E y = f`, a basis of
+    :math:`\ker E` and the multipliers :math:`\min \|E^T \mu + g\|`: three
+    ``lstsq``/SVD calls of the same matrix before, one SVD now. The ranks are the
+    ones those calls used: ``lstsq``'s default cut (:math:`\sigma \le
+    \epsilon \max(m, n) \sigma_1`) for the solutions, ``1e-12`` for the basis
+    (as :func:`null_space_basis` with ``rcond=1e-12``).
+    """
+
+    __slots__ = ("U", "sigma", "Vt", "rank", "kernel_rank")
+
+    def __init__(self, E: np.ndarray) -> None:
+        self.U, self.sigma, self.Vt = np.linalg.svd(E, full_matrices=True)
+        top = float(self.sigma[0]) if self.sigma.size else 0.0
+        if top > 0.0:
+            self.rank = int(np.count_nonzero(self.sigma > np.finfo(float).eps * max(E.shape) * top))
+            self.kernel_rank = int(np.count_nonzero(self.sigma > 1e-12 * top))
+        else:
+            self.rank = self.kernel_rank = 0
+
+    def solve(self, f: np.ndarray) -> np.ndarray:
+        """Minimum-norm least-squares solution of :math:`E y = f`."""
+        r = self.rank
+        return self.Vt[:r].T @ ((self.U[:, :r].T @ f) / self.sigma[:r])
+
+    def solve_transposed(self, g: np.ndarray) -> np.ndarray:
+        """Minimum-norm least-squares solution of :math:`E^T \mu = g`."""
+        r = self.rank
+        return self.U[:, :r] @ ((self.Vt[:r] @ g) / self.sigma[:r])
+
+    def kernel(self) -> np.ndarray:
+        """Orthonormal basis of :math:`\ker E`."""
+        return self.Vt[self.kernel_rank:].T
+
+
+def _least_squares_factored(R: np.ndarray, c: np.ndarray, factored: _Factored, f: np.ndarray) -> np.ndarray:
+    """:func:`_least_squares` with the SVD of ``E`` given (``E`` with at least one row)."""
+    particular = factored.solve(f)
+    basis = factored.kernel()
+    if basis.shape[1] == 0 or R.shape[0] == 0:
+        return particular
+    t = np.linalg.lstsq(R @ basis, c - R @ particular, rcond=None)[0]
+    return particular + basis @ t
+
+
 class Polished(NamedTuple):
     """A level's QP re-solved exactly on its active set.
 
@@ -158,7 +205,8 @@ def polish(
         index = np.flatnonzero(at_upper | at_lower)
         E = D[index]
         f = np.where(at_upper[index], upper[index], lower[index])
-        candidate = _least_squares(R, c, E, f)
+        factored = _Factored(E) if index.size else None
+        candidate = _least_squares_factored(R, c, factored, f) if factored is not None else _least_squares(R, c, E, f)
         value = D @ candidate
         over = np.isfinite(upper) & ((value - upper) / _relative(upper) > POLISH_TOL)
         under = np.isfinite(lower) & ((lower - value) / _relative(lower) > POLISH_TOL)
@@ -167,7 +215,7 @@ def polish(
             at_lower |= under & ~at_upper
             continue
         gradient = R.T @ (R @ candidate - c)
-        mu = np.linalg.lstsq(E.T, -gradient, rcond=None)[0] if index.size else np.zeros(0)
+        mu = factored.solve_transposed(-gradient) if factored is not None else np.zeros(0)
         signed = np.where(at_upper[index], mu, -mu)  # >= 0 at a KKT point
         if index.size and signed.min() < -dual_tol:
             worst = index[int(np.argmin(signed))]
@@ -461,7 +509,8 @@ class HierarchicalQP:
             M = level.A @ Z
             residual = level.b - level.A @ x0
             # Rank against the level's own ||A||, not against ||A Z|| (DESIGN.md section 3).
-            scale = float(np.linalg.norm(level.A, 2))
+            # sigma_max by the SVD norm(A, 2) runs, without its axis bookkeeping.
+            scale = float(np.linalg.svd(level.A, compute_uv=False)[0]) if level.A.size else 0.0
             U, sigma, Vt = np.linalg.svd(M, full_matrices=True)
             rank = int(np.count_nonzero(sigma > self.rcond * scale)) if scale > 0.0 else 0
             # Rotate z into M's right singular vectors: the Hessian becomes diagonal.
@@ -513,16 +562,16 @@ class HierarchicalQP:
             D = np.hstack([X @ basis, np.vstack(slack_rows)])
             d_lower, d_upper = np.concatenate(row_lower), np.concatenate(row_upper)
             # Rows that z cannot change (and no slack) are constant, met at z = 0: drop.
-            keep = np.linalg.norm(D, axis=1) > ZERO_ROW
-            X, D, d_lower, d_upper = X[keep], D[keep], d_lower[keep], d_upper[keep]
+            norms = np.linalg.norm(D, axis=1)
+            keep = norms > ZERO_ROW
+            X, D, d_lower, d_upper, norms = X[keep], D[keep], d_lower[keep], d_upper[keep], norms[keep]
         else:
             X = np.zeros((0, x0.size))
             D = np.zeros((0, p + m_in))
-            d_lower = d_upper = np.zeros(0)
+            d_lower = d_upper = norms = np.zeros(0)
 
         if D.shape[0]:
             # Unit rows: the backends' tolerances then mean the same on every row.
-            norms = np.linalg.norm(D, axis=1)
             D, d_lower, d_upper = D / norms[:, None], d_lower / norms, d_upper / norms
 
         status = Status.OPTIMAL
