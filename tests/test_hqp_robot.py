@@ -35,6 +35,9 @@ def test_hqp_equals_priority_on_the_samm_scenario_stack():
         state = controller.state.update(q, t)
         active_pairs += len(state.proximities)
         levels = controller.stack.build(state, built.scenario.dt, inequalities=False)
+        # hqp does not read Level.activation (the distance rows' smooth activation):
+        # the contract is on the rows fully active, h = 1 (the switching law).
+        levels = [vlink.Level(A=level.A, b=level.b, name=level.name) for level in levels]
         x_priority, _ = vlink.solve_levels(levels, method="priority")
         x_hqp, info = vlink.solve_levels(levels, method="hqp")
         assert info.status == "optimal"

@@ -93,6 +93,8 @@ def build_task(chain: Chain, config: Any, method: str, index: int, q0: np.ndarra
             options.update(G=params["gain"], gain=1.0)
         else:
             options.update(gain=params["gain"])
+        if form == "distance":
+            options.update(blend=params.get("blend"))
         cls = Visibility if kind == "visibility" else ObstacleAvoidance
         return cls(chain, name=name, **options)
     if kind == "joint_limits":

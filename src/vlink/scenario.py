@@ -434,6 +434,10 @@ def _avoidance_keys(section: str, influence: float, safety: float) -> list[Key]:
         _k(section, "profile", "string", "", "gaussian", "gaussian, hyperbolic",
            "Force profile: eq. (8) gaussian F_max exp(-L^2 / 2 sigma^2), eq. (9) hyperbolic F_max / (1 + L).",
            _choice(PROFILES), "gaussian", force),
+        _k(section, "blend", "float", "m", None, "number in [0, influence - safety]; omitted: (influence - safety) / 2",
+           "Width of the smooth activation of the distance form: each row blends in from h = 0 at L = L_i to "
+           "h = 1 at L = L_i - blend (C2 smooth step), so the priority law's command stays continuous as pairs "
+           "come and go; 0: rows switch on at L_i.", _number(0.0), 0.1, ("form", ("auto", "distance"))),
         _k(section, "f_max", "float", "", 1.0, _GAIN, "F_max of eqs. (8), (9).",
            _number(0.0, low_open=True), 1.0, force),
         _k(section, "sigma", "float", "m", 0.1, _GAIN, "sigma of eq. (8).",
@@ -1174,6 +1178,10 @@ def _check_task(type_: str, values: dict[str, Any], prefix: str, ctx: dict) -> N
     if type_ in ("visibility", "obstacle_avoidance") and not values["influence"] > values["safety"]:
         raise _fail(ctx, prefix + "influence", values["influence"],
                     f"a distance > safety ({values['safety']:g} m)")
+    if type_ in ("visibility", "obstacle_avoidance") and values.get("blend") is not None \
+            and not values["blend"] <= values["influence"] - values["safety"]:
+        raise _fail(ctx, prefix + "blend", values["blend"],
+                    f"a width <= influence - safety ({values['influence'] - values['safety']:g} m)")
 
 
 def _set_dotted(data: dict[str, Any], key: str, value: Any, source: str) -> None:

@@ -71,10 +71,20 @@ class Level:
         C: Inequality matrix, shape ``(p, n)`` (a 1-D array is one row).
         d: Inequality right-hand side, shape ``(p,)``; required with ``C``.
         name: Optional label, used in results and error messages.
+        activation: Per equality row activation :math:`h_i \in [0, 1]`, shape ``(m,)``
+            (default ``None``: all ones, every row fully active). The ``priority``
+            method blends rows in and out with it (Mansard, Remazeilles & Chaumette
+            2009, see :mod:`vlink.solvers.priority`): :math:`h_i = 0` is exactly the
+            level without row :math:`i`, :math:`h_i = 1` the plain row, and the
+            command is continuous in between. The ``hqp`` method does not read it:
+            there every row is fully active (so ``hqp`` equals ``priority`` on
+            equality stacks whose activations are all ones). Stored as a read-only
+            array of ``m`` numbers.
 
     Raises:
         InvalidInput: a matrix without its right-hand side (or the reverse), a level
-            with neither part, shapes that disagree, or NaN/inf anywhere.
+            with neither part, shapes that disagree, NaN/inf anywhere, or an
+            activation outside [0, 1] or not one per equality row.
     """
 
     A: np.ndarray | None = None
@@ -82,6 +92,7 @@ class Level:
     C: np.ndarray | None = None
     d: np.ndarray | None = None
     name: str = ""
+    activation: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         label = f"Level {self.name!r}" if self.name else "Level"
@@ -115,6 +126,7 @@ class Level:
             matrix, vector = parts.get(mat_name, (np.zeros((0, n or 0)), np.zeros(0)))
             object.__setattr__(self, mat_name, _read_only(matrix))
             object.__setattr__(self, vec_name, _read_only(vector))
+        object.__setattr__(self, "activation", _checked_activation(label, self.activation, self.A.shape[0]))
 
     @classmethod
     def _trusted(
@@ -124,6 +136,7 @@ class Level:
         C: np.ndarray | None = None,
         d: np.ndarray | None = None,
         name: str = "",
+        activation: np.ndarray | None = None,
     ) -> Level:
         """Internal: a level from arrays vlink built itself (fresh, not shared).
 
@@ -132,7 +145,8 @@ class Level:
         and finite; anything else goes through the checked constructor, which raises
         the same errors as ``Level(...)``. One sum per array tests finiteness: a NaN
         or inf makes it non-finite (an overflow to inf only sends finite input to the
-        checked path, which accepts it).
+        checked path, which accepts it). ``activation`` always goes through the
+        check (``None``: all ones).
         """
         if C is None:
             C, d = _empty_like_rows(A), _EMPTY_VECTOR
@@ -150,10 +164,12 @@ class Level:
                     value.setflags(write=False)
                 object.__setattr__(level, key, value)
             object.__setattr__(level, "name", name)
+            label = f"Level {name!r}" if name else "Level"
+            object.__setattr__(level, "activation", _checked_activation(label, activation, A.shape[0]))
             return level
         if C.shape[0] == 0 and d.shape == (0,):
-            return cls(A=A, b=b, name=name)
-        return cls(A=A, b=b, C=C, d=d, name=name)
+            return cls(A=A, b=b, name=name, activation=activation)
+        return cls(A=A, b=b, C=C, d=d, name=name, activation=activation)
 
     @property
     def n(self) -> int:
@@ -164,6 +180,11 @@ class Level:
     def n_eq(self) -> int:
         """Number of equality rows."""
         return int(self.A.shape[0])  # type: ignore[union-attr]
+
+    @property
+    def fully_active(self) -> bool:
+        """True when every equality row has activation 1 (the plain level)."""
+        return bool(np.all(self.activation == 1.0))
 
     @property
     def n_in(self) -> int:
@@ -185,6 +206,21 @@ class Level:
 
 _FLOAT = np.dtype(float)
 _EMPTY_VECTOR = _read_only(np.zeros(0))
+
+
+def _checked_activation(label: str, activation: Any, rows: int) -> np.ndarray:
+    """``activation`` as a read-only array of ``rows`` numbers in [0, 1] (``None``: ones)."""
+    if activation is None:
+        return _read_only(np.ones(rows))
+    try:
+        values = np.array(activation, dtype=float).reshape(-1) if np.ndim(activation) <= 1 else None
+    except (TypeError, ValueError):
+        values = None
+    if values is None or values.shape != (rows,):
+        raise InvalidInput(f"{label}.activation", activation, f"{rows} numbers in [0, 1], one per equality row")
+    if not (np.all(np.isfinite(values)) and np.all(values >= 0.0) and np.all(values <= 1.0)):
+        raise InvalidInput(f"{label}.activation", activation, "finite numbers in [0, 1]")
+    return _read_only(values)
 
 
 def _empty_like_rows(A: np.ndarray) -> np.ndarray:

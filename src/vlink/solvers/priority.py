@@ -19,6 +19,58 @@ Numerics: the rank of :math:`J_k N_{k-1}` is decided against the level's own sca
 ones adds nothing. Damping (damped least squares, optionally singular-value
 dependent) applies to the task correction only; the projector :math:`N_k` always uses
 the undamped inverse, so damping never lets a lower level disturb a higher one.
+
+Continuous transitions (the activation-weighted inverse of Mansard, Remazeilles &
+Chaumette 2009, "Continuity of varying-feature-set control laws", IEEE Trans.
+Automatic Control 54(11): 2493-2505). A row that appears or disappears changes
+:math:`N_k`, so the command of every lower level jumps. Their *H-pseudo-inverse*
+replaces the inverse of a varying set of rows with activations
+:math:`h_i \in [0, 1]` by the combination of the inverses of every fixed set
+:math:`P`, weighted by the probability of :math:`P` when each row is on with
+probability :math:`h_i`:
+
+.. math::
+
+    J^{\oplus H} = \sum_{P} w_P\, J_P^{+}, \qquad
+    w_P = \prod_{i \in P} h_i \prod_{i \notin P} (1 - h_i), \qquad \sum_P w_P = 1.
+
+vlink applies that construction to the whole hierarchical inverse: with
+:math:`P` an active set of every level's rows (:attr:`vlink.Level.activation`) and
+:math:`v_K(P)` the recursion above on those rows alone (exact projectors, rank
+decisions and damping of its own),
+
+.. math::
+
+    v_K(h) = \sum_P w_P\, v_K(P).
+
+Only rows with :math:`0 < h_i < 1` are enumerated (a row with :math:`h_i = 0` is
+not there, one with :math:`h_i = 1` is in every :math:`P`), so binary activations
+give exactly the law on the active rows and all ones takes the plain path, bit for
+bit. For :math:`0 < h < 1` (each a test in tests/test_smooth_activation.py):
+
+- :math:`v_K` is a multilinear polynomial in :math:`h` (each :math:`v_K(P)` does not
+  depend on :math:`h`), so continuous, with
+  :math:`|\partial v_K / \partial h_i| \le \max_P |v_K(P \cup i) - v_K(P)|`;
+- strict priority stays exact for the rows with :math:`h_r = 1`: such a row is in
+  every :math:`P`, where the plain law protects it (:math:`J_r v_K(P)` depends only
+  on the levels down to its own), so :math:`J_r v_K` depends only on those levels
+  and their activations: lower levels, blending or not, never change it. A row with
+  :math:`0 < h_r < 1` is off in the sets without it, where lower levels may move it:
+  it is protected with weight :math:`h_r` only;
+- the recorded :math:`\bar N_k = \sum_P w_P N_k(P)` is a convex combination of
+  projectors: :math:`\bar N_k W = W \bar N_k^T`, :math:`J_i \bar N_k = 0` for every
+  row with :math:`h_i = 1` of levels :math:`\le k`, and (with :math:`W = I`) its
+  eigenvalues lie in [0, 1]; it is not idempotent, and a row with
+  :math:`0 < h_i < 1` is protected from lower levels only in the branches where it
+  is on (the price of continuity).
+
+Blending the per-level inverse instead (:math:`J_k N_{k-1}` with an
+H-pseudo-inverse at each level) would leave a non-idempotent :math:`N_k` whose small
+eigenvalues (:math:`\sim 1 - h`) the next level's pseudo-inverse amplifies: its
+correction grows like :math:`1 / (1 - h)` as a row blends in, a jump in disguise.
+The sum has :math:`2^t` terms for :math:`t` blending rows; past
+:data:`MAX_BLENDING_ROWS` the activations nearest 0 or 1 are rounded (a documented
+degradation, never a failure).
 """
 
 from __future__ import annotations
@@ -33,6 +85,11 @@ from .._checks import as_float, as_matrix, as_vector
 from ..exceptions import InvalidInput
 from .levels import Level, LevelResult, Solution, Status
 from .pseudo_inverse import RCOND, adaptive_damping, weight_factor
+
+# Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
+# sets, each one plain recursion (1024 here); past it the activations nearest 0 or 1
+# are rounded, a documented degradation rather than a failure in a control loop.
+MAX_BLENDING_ROWS = 10
 
 
 class PriorityResult(NamedTuple):
@@ -61,6 +118,7 @@ def recursive_priority(
     damping: float = 0.0,
     damping_threshold: float | None = None,
     rcond: float = RCOND,
+    activations: Sequence[Any] | None = None,
 ) -> PriorityResult:
     r"""Run the recursive task-priority law on ``(J_k, xdot_k)`` pairs, highest first.
 
@@ -73,12 +131,16 @@ def recursive_priority(
         damping_threshold: :math:`\epsilon` of singular-value-dependent damping; with it
             ``damping`` is the maximum, reached at a singularity (default ``None``).
         rcond: Relative rank threshold against each level's own :math:`\|J_k L\|`.
+        activations: Per level the row activations :math:`h \in [0, 1]^{m_k}` (or
+            ``None`` for all ones), for continuous transitions (module docstring);
+            default ``None``: every row fully active.
 
     Returns:
         A :class:`PriorityResult`. An empty stack gives the zero vector (and no steps).
 
     Raises:
-        InvalidInput: shapes that disagree, NaN/inf, bad weights or damping.
+        InvalidInput: shapes that disagree, NaN/inf, bad weights, damping or
+            activations.
     """
     if n is None:
         if not tasks:
@@ -93,7 +155,14 @@ def recursive_priority(
     for k, (J, xdot) in enumerate(tasks):
         J = _as_rows(f"tasks[{k}].J", J, n)
         checked.append((J, as_vector(f"tasks[{k}].xdot", xdot, J.shape[0])))
-    return _recursion(checked, n, L, damping, damping_threshold, rcond, record=True)
+    if activations is not None:
+        if len(activations) != len(checked):
+            raise InvalidInput("activations", f"{len(activations)} entries", f"one per task ({len(checked)})")
+        activations = [
+            Level(A=J, b=xdot, activation=h, name=f"tasks[{k}]").activation
+            for k, ((J, xdot), h) in enumerate(zip(checked, activations))
+        ]
+    return _recursion(checked, n, L, damping, damping_threshold, rcond, record=True, activations=activations)
 
 
 def _recursion(
@@ -104,6 +173,7 @@ def _recursion(
     damping_threshold: float | None,
     rcond: float,
     record: bool,
+    activations: Sequence[np.ndarray | None] | None = None,
 ) -> PriorityResult:
     r"""The recursion on checked arrays (finite float ``J_k`` of ``n`` columns, ``xdot_k``).
 
@@ -112,44 +182,136 @@ def _recursion(
     :math:`J_k L` (for its own scale, DESIGN.md section 3) and :math:`J_k N_{k-1} L`
     (for the inverse), both the same shape: one call instead of two. The damped and
     the exact inverse come from the same SVD. Without ``record`` only the command is
-    kept (no copies of every :math:`v_k` and :math:`N_k`).
+    kept (no copies of every :math:`v_k` and :math:`N_k`). ``activations``: per level
+    ``None`` or checked :math:`h`: binary activations drop the rows with
+    :math:`h = 0` (all ones is the plain step, bit for bit); any :math:`0 < h < 1`
+    sends the stack to :func:`_blended_recursion`.
     """
+    if activations is not None and not all(h is None or np.all((h == 0.0) | (h == 1.0)) for h in activations):
+        return _blended_recursion(tasks, n, L, damping, damping_threshold, rcond, record, activations)
     v = np.zeros(n)
     N: np.ndarray | None = None  # N_0 = I, not formed until a level needs J N
     steps, projectors, ranks, dampings = [], [], [], []
-    for J, xdot in tasks:
-        if J.shape[0] == 0:  # no rows: v and N stay (what a zero-size inverse gives)
-            lam, rank = 0.0, 0
-        else:
-            JN = J if N is None else J @ N
-            JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
-            U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
-            scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
-            U, sigma, Vt = U[1], sigma[1], Vt[1]
-            keep = sigma > rcond * scale
-            if scale == 0.0:
-                keep[:] = False
-            rank = int(np.count_nonzero(keep))
-            lam = damping
-            if damping_threshold is not None:
-                lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
-            # sigma / (sigma^2 + lambda^2): plain 1/sigma when undamped (eqs. 4, 5).
-            inverse = np.zeros_like(sigma)
-            inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
-            correction = _inverse_from_svd(L, U, Vt, inverse)
-            if lam > 0.0:  # the projector always takes the undamped inverse
-                inverse[keep] = sigma[keep] / (sigma[keep] ** 2)
-                exact = _inverse_from_svd(L, U, Vt, inverse)
-            else:
-                exact = correction
-            v = v + correction @ (xdot - J @ v)
-            N = (np.eye(n) if N is None else N) - exact @ JN
+    for index, (J, xdot) in enumerate(tasks):
+        h = None if activations is None else activations[index]
+        if h is not None and not np.all(h == 1.0):  # binary: the rows with h = 0 are not there
+            J, xdot = J[h == 1.0], xdot[h == 1.0]
+        v, N, rank, lam = _plain_level(J, xdot, v, N, n, L, damping, damping_threshold, rcond)
         if record:
             steps.append(v.copy())
             projectors.append(np.eye(n) if N is None else N.copy())
             ranks.append(rank)
             dampings.append(lam)
     return PriorityResult(v, tuple(steps), tuple(projectors), tuple(ranks), tuple(dampings))
+
+
+def _plain_level(
+    J: np.ndarray,
+    xdot: np.ndarray,
+    v: np.ndarray,
+    N: np.ndarray | None,
+    n: int,
+    L: np.ndarray | None,
+    damping: float,
+    damping_threshold: float | None,
+    rcond: float,
+) -> tuple[np.ndarray, np.ndarray | None, int, float]:
+    """One level of the plain recursion: the new :math:`v_k`, :math:`N_k`, rank, damping."""
+    if J.shape[0] == 0:  # no rows: v and N stay (what a zero-size inverse gives)
+        return v, N, 0, 0.0
+    JN = J if N is None else J @ N
+    JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
+    U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
+    scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
+    U, sigma, Vt = U[1], sigma[1], Vt[1]
+    keep = sigma > rcond * scale
+    if scale == 0.0:
+        keep[:] = False
+    rank = int(np.count_nonzero(keep))
+    lam = damping
+    if damping_threshold is not None:
+        lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
+    # sigma / (sigma^2 + lambda^2): plain 1/sigma when undamped (eqs. 4, 5).
+    inverse = np.zeros_like(sigma)
+    inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
+    correction = _inverse_from_svd(L, U, Vt, inverse)
+    if lam > 0.0:  # the projector always takes the undamped inverse
+        inverse[keep] = sigma[keep] / (sigma[keep] ** 2)
+        exact = _inverse_from_svd(L, U, Vt, inverse)
+    else:
+        exact = correction
+    v = v + correction @ (xdot - J @ v)
+    N = (np.eye(n) if N is None else N) - exact @ JN
+    return v, N, rank, lam
+
+
+def _blended_recursion(
+    tasks: Sequence[tuple[np.ndarray, np.ndarray]],
+    n: int,
+    L: np.ndarray | None,
+    damping: float,
+    damping_threshold: float | None,
+    rcond: float,
+    record: bool,
+    activations: Sequence[np.ndarray | None],
+) -> PriorityResult:
+    r"""The activation-weighted sum over active sets (module docstring).
+
+    A tree over the levels: each branch is one active set so far, with its weight
+    :math:`w_P`, its :math:`v` and its projector (an exact one, the plain law on its
+    rows); a level with :math:`t` blending rows splits every branch in :math:`2^t`.
+    The command and the recorded :math:`v_k`, :math:`N_k` are the weighted sums over
+    the branches; ranks are those of the branch with every row of :math:`h > 0`
+    active, dampings the largest of any branch.
+    """
+    activations = _capped(activations, [J.shape[0] for J, _ in tasks])
+    # (weight, v, N, every blending row so far active)
+    branches: list[tuple[float, np.ndarray, np.ndarray | None, bool]] = [(1.0, np.zeros(n), None, True)]
+    steps, projectors, ranks, dampings = [], [], [], []
+    for index, (J, xdot) in enumerate(tasks):
+        h = np.ones(J.shape[0]) if activations[index] is None else activations[index]
+        on = h > 0.0  # h = 0: the row is not there at all
+        J, xdot, h = J[on], xdot[on], h[on]
+        blending = np.flatnonzero(h < 1.0)
+        subsets = []
+        for code in range(2**blending.size):
+            chosen = ((code >> np.arange(blending.size)) & 1).astype(bool)
+            rows = h == 1.0
+            rows[blending[chosen]] = True
+            weight = float(np.prod(np.where(chosen, h[blending], 1.0 - h[blending])))
+            subsets.append((rows, weight, bool(chosen.all())))
+        grown = []
+        rank, lam_max = 0, 0.0
+        for weight, v, N, full in branches:
+            for rows, w_subset, all_in in subsets:
+                v_new, N_new, rank_new, lam = _plain_level(
+                    J[rows], xdot[rows], v, N, n, L, damping, damping_threshold, rcond
+                )
+                grown.append((weight * w_subset, v_new, N_new, full and all_in))
+                lam_max = max(lam_max, lam)
+                if full and all_in:
+                    rank = rank_new
+        branches = grown
+        if record:
+            steps.append(sum(w * v for w, v, _, _ in branches))
+            projectors.append(sum(w * (np.eye(n) if N is None else N) for w, _, N, _ in branches))
+            ranks.append(rank)
+            dampings.append(lam_max)
+    x = sum(w * v for w, v, _, _ in branches) if branches else np.zeros(n)
+    return PriorityResult(np.asarray(x, dtype=float), tuple(steps), tuple(projectors), tuple(ranks), tuple(dampings))
+
+
+def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> list[np.ndarray | None]:
+    """At most :data:`MAX_BLENDING_ROWS` activations strictly inside (0, 1): past it the
+    ones nearest 0 or 1 are rounded (the sum has 2^t terms for t blending rows)."""
+    found = [(min(h[i], 1.0 - h[i]), k, i) for k, h in enumerate(activations) if h is not None
+             for i in np.flatnonzero((h > 0.0) & (h < 1.0))]
+    if len(found) <= MAX_BLENDING_ROWS:
+        return list(activations)
+    capped = [None if h is None else h.copy() for h in activations]
+    for _, k, i in sorted(found, reverse=True)[MAX_BLENDING_ROWS:]:
+        capped[k][i] = np.round(capped[k][i])
+    return capped
 
 
 def _inverse_from_svd(L: np.ndarray | None, U: np.ndarray, Vt: np.ndarray, inverse: np.ndarray) -> np.ndarray:
@@ -275,6 +437,7 @@ class PrioritySolver:
             self.damping_threshold,
             self.rcond,
             record=False,
+            activations=None if all(level.fully_active for level in levels) else [level.activation for level in levels],
         )
         x = result.x
         results = tuple(

@@ -78,11 +78,13 @@ class TaskStack:
                 error without them.
 
         Levels whose tasks give no row at this state (e.g. no close pair) become
-        levels with zero rows, so level indices stay those of the stack.
+        levels with zero rows, so level indices stay those of the stack. Each
+        equality row's activation (:attr:`vlink.tasks.Equality.activation`, 1 when
+        the task gives none) goes into :attr:`vlink.Level.activation`.
         """
         built = []
         for label, level in zip(self.level_names(), self.levels):
-            A_rows, b_rows, C_rows, d_rows = [], [], [], []
+            A_rows, b_rows, C_rows, d_rows, h_rows = [], [], [], [], []
             for task in level:
                 use_inequality = task.gives_inequality and (inequalities or not task.gives_equality)
                 if use_inequality and not inequalities:
@@ -94,17 +96,19 @@ class TaskStack:
                 if equality is not None:
                     A_rows.append(equality.J)
                     b_rows.append(equality.xdot)
+                    h_rows.append(np.ones(equality.J.shape[0]) if equality.activation is None else equality.activation)
                 if inequality is not None:
                     C_rows.append(inequality.C)
                     d_rows.append(inequality.d)
             A = np.vstack(A_rows) if A_rows else np.zeros((0, state.nv))
             b = np.concatenate(b_rows) if b_rows else np.zeros(0)
+            h = np.concatenate(h_rows) if h_rows else np.zeros(0)
             # Fresh arrays built here: the trusted path skips the copies (it still
             # sends anything malformed or non-finite to the checked constructor).
             if C_rows:
-                built.append(Level._trusted(A, b, np.vstack(C_rows), np.concatenate(d_rows), name=label))
+                built.append(Level._trusted(A, b, np.vstack(C_rows), np.concatenate(d_rows), name=label, activation=h))
             else:
-                built.append(Level._trusted(A, b, name=label))
+                built.append(Level._trusted(A, b, name=label, activation=h))
         return built
 
     def __len__(self) -> int:

@@ -17,10 +17,16 @@ from ..virtual_link import Chain
 
 
 class Equality(NamedTuple):
-    r"""Rows :math:`J \dot\Phi = \dot x`; ``J`` of shape (m, nv), ``xdot`` (m,)."""
+    r"""Rows :math:`J \dot\Phi = \dot x`; ``J`` of shape (m, nv), ``xdot`` (m,).
+
+    ``activation``: per row :math:`h \in [0, 1]`, shape (m,), carried into
+    :attr:`vlink.Level.activation` by the stack for continuous transitions under
+    ``priority``; ``None`` (default): every row fully active.
+    """
 
     J: np.ndarray
     xdot: np.ndarray
+    activation: np.ndarray | None = None
 
     @property
     def inactive(self) -> bool:

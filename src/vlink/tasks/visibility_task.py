@@ -19,9 +19,25 @@ distance :math:`L`, direction :math:`v = (H - P)/L` and point Jacobian :math:`J_
 
 :math:`\dot L_{obs} = -v^T \dot P_{obs}` is the part of :math:`\dot L` due to the
 obstacle's own motion. Pairs are active while :math:`L < L_i`.
+
+In the ``"distance"`` form a row that appears at :math:`L = L_i` would change the
+priority law's projector at once (a jump of the command). Each row therefore carries
+an activation (:attr:`vlink.Level.activation`, the continuous transitions of
+:mod:`vlink.solvers.priority` after Mansard, Remazeilles & Chaumette 2009) that
+rises smoothly from 0 at :math:`L = L_i` to 1 at :math:`L = L_i - \beta`
+(:math:`\beta` = ``blend``), by the C2 smooth step (Perlin's "smootherstep")
+
+.. math::
+
+    h(L) = 6u^5 - 15u^4 + 10u^3, \qquad u = \mathrm{clip}((L_i - L)/\beta, 0, 1),
+
+whose first and second derivatives vanish at both ends, so the activation and its
+rate join the constant 0 and 1 without a kink. ``blend = 0`` is the switching law.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -61,6 +77,11 @@ class ProximityTask(Task):
         sigma: :math:`\sigma` of eq. (8) [m] (default ``influence / 2``).
         G: The gain :math:`G` of eq. (6) (default 1.0).
         name: Label.
+        blend: :math:`\beta` [m], :math:`0 \le \beta \le L_i - L_s`: width of the smooth
+            activation of the ``"distance"`` rows below :math:`L_i` (module docstring);
+            0 gives every active row :math:`h = 1` (the switching law). Default
+            ``None``: :math:`(L_i - L_s) / 2`, fully active half-way to the safety
+            distance.
     """
 
     def __init__(
@@ -76,6 +97,7 @@ class ProximityTask(Task):
         sigma: float | None = None,
         G: float = 1.0,
         name: str = "proximity",
+        blend: float | None = None,
     ) -> None:
         super().__init__(chain, name)
         self.pair_kind = one_of("pair_kind", pair_kind, ("line_of_sight", "robot", "all"))
@@ -89,6 +111,10 @@ class ProximityTask(Task):
         self.f_max = as_float("f_max", f_max, nonnegative=True)
         self.sigma = self.influence / 2.0 if sigma is None else as_float("sigma", sigma, positive=True)
         self.G = as_float("G", G, nonnegative=True)
+        room = self.influence - self.safety
+        self.blend = room / 2.0 if blend is None else as_float("blend", blend, nonnegative=True)
+        if self.blend > room:
+            raise InvalidInput("blend", blend, f"a width in [0, {room:g}] m (influence - safety)")
 
     @property
     def gives_equality(self) -> bool:  # type: ignore[override]
@@ -109,6 +135,15 @@ class ProximityTask(Task):
             and pair.distance < self.influence
             and not (pair.kind == "line_of_sight" and (pair.fraction or 0.0) <= CAMERA_END_FRACTION)
         ]
+
+    def activation(self, distance: Any) -> np.ndarray:
+        r"""Activation :math:`h(L) \in [0, 1]` of ``"distance"`` rows at distances ``distance``
+        [m]: the smooth step of the module docstring (1 where ``blend`` is 0)."""
+        distance = np.asarray(distance, dtype=float)
+        if self.blend == 0.0:
+            return np.ones_like(distance)
+        u = np.clip((self.influence - distance) / self.blend, 0.0, 1.0)
+        return u**3 * (u * (6.0 * u - 15.0) + 10.0)
 
     def force(self, distance: float) -> float:
         r"""Magnitude of :math:`F_H` at distance :math:`L` (eq. 8 or eq. 9)."""
@@ -132,7 +167,7 @@ class ProximityTask(Task):
         pairs = self.active_pairs(state)
         J = np.array([pair.distance_rate_row for pair in pairs]).reshape(len(pairs), state.nv)
         xdot = np.array([self.gain * (self.influence - pair.distance) - pair.obstacle_rate for pair in pairs])
-        return Equality(J, xdot)
+        return Equality(J, xdot, self.activation([pair.distance for pair in pairs]).reshape(len(pairs)))
 
     def compute_inequality(self, state: State, dt: float) -> Inequality | None:
         self.check_state(state)
