@@ -89,6 +89,10 @@ _CULL_MARGIN = 1e-9
 # An AABB that is not finite (planes, half-spaces) gets this half-extent [m] (never culled).
 _HUGE = 1e300
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# eps_ijk: (w x a)_i = eps_ijk w_j a_k, for the point Jacobians of a whole stack at once.
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+_LEVI_CIVITA[0, 1, 2] = _LEVI_CIVITA[1, 2, 0] = _LEVI_CIVITA[2, 0, 1] = 1.0
+_LEVI_CIVITA[0, 2, 1] = _LEVI_CIVITA[2, 1, 0] = _LEVI_CIVITA[1, 0, 2] = -1.0
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -789,31 +793,21 @@ class DistanceQuery:
 
         The same as :meth:`_point_jacobian` per point, :math:`J_H = J_{lin} - [H - p_j]_\times J_{ang}`
         (eq. 7), with one ``getJointJacobian`` per distinct joint and the cross
-        products written out over the stack (joint 0, the universe, gives zeros).
+        products of the whole stack in one ``einsum`` (joint 0, the universe, gives zeros).
         """
-        nv = self.model.nv
-        distinct = sorted(set(joints))
-        position = {joint: n for n, joint in enumerate(distinct)}
-        joint_jacobians = np.zeros((len(distinct), 6, nv))
-        origins = np.zeros((len(distinct), 3))
-        data = self._data_step
-        for n, joint in enumerate(distinct):
+        count = len(joints)
+        stacked = np.zeros((count, 6, self.model.nv))
+        origins = np.zeros((count, 3))
+        data, cache = self._data_step, self._jacobian_cache
+        for n, joint in enumerate(joints):
             if joint != 0:
-                if joint not in self._jacobian_cache:
-                    self._jacobian_cache[joint] = pin.getJointJacobian(self.model, data, joint, LWA)
-                joint_jacobians[n] = self._jacobian_cache[joint]
+                jacobian = cache.get(joint)
+                if jacobian is None:
+                    jacobian = cache[joint] = pin.getJointJacobian(self.model, data, joint, LWA)
+                stacked[n] = jacobian
                 origins[n] = data.oMi[joint].translation
-        rows = [position[joint] for joint in joints]
-        stacked = joint_jacobians[rows]
-        offsets = points - origins[rows]
-        w0, w1, w2 = offsets[:, 0, None], offsets[:, 1, None], offsets[:, 2, None]
-        a0, a1, a2 = stacked[:, 3], stacked[:, 4], stacked[:, 5]
-        out = np.empty((len(joints), 3, nv))
-        # [w]_x J_ang, row by row: (w1 a2 - w2 a1, w2 a0 - w0 a2, w0 a1 - w1 a0).
-        out[:, 0] = stacked[:, 0] - (w1 * a2 - w2 * a1)
-        out[:, 1] = stacked[:, 1] - (w2 * a0 - w0 * a2)
-        out[:, 2] = stacked[:, 2] - (w0 * a1 - w1 * a0)
-        return out
+        # [w]_x J_ang = w x (each column of J_ang): eps_ijk w_j a_kc.
+        return stacked[:, :3] - np.einsum("ijk,pj,pkc->pic", _LEVI_CIVITA, points - origins, stacked[:, 3:])
 
     def _proximities(
         self, close: list[tuple[int | None, int, int, bool, tuple[float, np.ndarray, np.ndarray, np.ndarray]]]
@@ -822,46 +816,34 @@ class DistanceQuery:
         if not close:
             return []
         count = len(close)
-        nv = self.model.nv
-        body_joints = [self._bodies[i].joint if k is None else self._los_joint[k] for k, i, _, _, _ in close]
-        points_body = np.array([found[1] for *_, found in close])
-        points_obstacle = np.array([found[2] for *_, found in close])
-        normals = np.array([found[3] for *_, found in close])
-        jacobians_obstacle = np.zeros((count, 3, nv))
+        joints = [self._bodies[i].joint if k is None else self._los_joint[k] for k, i, _, _, _ in close]
+        points = [found[1] for *_, found in close]
+        # The robot-side points of self-occlusion pairs go in the same stack.
         on_robot = [n for n, entry in enumerate(close) if entry[3]]
+        joints += [self._bodies[close[n][2]].joint for n in on_robot]
+        points += [close[n][4][2] for n in on_robot]
+        stacked = self._stacked_point_jacobians(joints, np.array(points))
+        jacobians = stacked[:count]
+        jacobians_obstacle = np.zeros_like(jacobians)
         if on_robot:
-            # The robot-side points of self-occlusion pairs in the same stack.
-            stacked = self._stacked_point_jacobians(
-                body_joints + [self._bodies[close[n][2]].joint for n in on_robot],
-                np.concatenate([points_body, points_obstacle[on_robot]]),
-            )
-            jacobians = stacked[:count]
             jacobians_obstacle[on_robot] = stacked[count:]
-        else:
-            jacobians = self._stacked_point_jacobians(body_joints, points_body)
+        normals = np.array([found[3] for *_, found in close])
         rate_rows = np.einsum("pi,pij->pj", normals, jacobians - jacobians_obstacle)
-        velocities = np.array([
-            self._obstacle_velocities[j] if not robot else (0.0, 0.0, 0.0) for _, _, j, robot, _ in close
-        ]).reshape(count, 3)
-        rates = (-np.einsum("pi,pi->p", normals, velocities)).tolist()
-        fractions = [None] * count
-        for n, (k, _, _, _, _) in enumerate(close):
-            if k is not None:
-                r = self._los_ranges[k]
-                along = float((points_body[n] - self._los_starts[k]) @ self._los_axes[k])
-                fractions[n] = min(max(along / r, 0.0), 1.0) if r > 0.0 else 0.0
         proximities = []
         for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
+            rate = 0.0 if robot else -float(normal @ self._obstacle_velocities[j])
             if k is None:
-                body, obstacle = self._bodies[i].shape.name, self._obstacles[j].name
+                body, obstacle, fraction = self._bodies[i].shape.name, self._obstacles[j].name, None
             else:
                 body = self._los_names[k]
                 obstacle = self._bodies[j].shape.name if robot else self._obstacles[j].name
+                r = self._los_ranges[k]
+                along = float((point_body - self._los_starts[k]) @ self._los_axes[k])
+                fraction = min(max(along / r, 0.0), 1.0) if r > 0.0 else 0.0
             proximities.append(
                 Proximity(
                     "robot" if k is None else "line_of_sight", body, obstacle, k, distance, point_body,
-                    point_obstacle, normal, jacobians[n], jacobians_obstacle[n], rate_rows[n],
-                    0.0 if robot else rates[n], robot, fractions[n],
+                    point_obstacle, normal, jacobians[n], jacobians_obstacle[n], rate_rows[n], rate, robot, fraction,
                 )
             )
         return proximities

@@ -138,12 +138,12 @@ class _Factored:
         return self.Vt[:r].T @ ((self.U[:, :r].T @ f) / self.sigma[:r])
 
     def solve_transposed(self, g: np.ndarray) -> np.ndarray:
-        """Minimum-norm least-squares solution of :math:`E^T \mu = g`."""
+        r"""Minimum-norm least-squares solution of :math:`E^T \mu = g`."""
         r = self.rank
         return self.U[:, :r] @ ((self.Vt[:r] @ g) / self.sigma[:r])
 
     def kernel(self) -> np.ndarray:
-        """Orthonormal basis of :math:`\ker E`."""
+        r"""Orthonormal basis of :math:`\ker E`."""
         return self.Vt[self.kernel_rank:].T
 
 
