@@ -216,17 +216,21 @@ def test_blended_projector_is_not_idempotent():
     assert np.allclose(result.x, [0.5, 0.0, 0.0])
 
 
-def test_more_blending_rows_than_the_cap_are_rounded():
+def test_more_blending_rows_than_the_cap_are_rounded_from_the_lowest_priority():
     rng = rng_for(0)
     m, n = MAX_BLENDING_ROWS + 2, 30
     A, b = rng.normal(size=(m, n)), rng.normal(size=m)
     h = np.linspace(0.02, 0.98, m)
-    x = solve([vlink.Level(A=A, b=b, activation=h)])
+    split = m // 2  # two levels: the rounded rows are the last ones, in the lower level
+    levels = [vlink.Level(A=A[:split], b=b[:split], activation=h[:split]),
+              vlink.Level(A=A[split:], b=b[split:], activation=h[split:])]
+    x = solve(levels)
     rounded = h.copy()
-    far = np.argsort(np.minimum(h, 1.0 - h))[:2]  # the two nearest 0 or 1
-    rounded[far] = np.round(rounded[far])
+    rounded[MAX_BLENDING_ROWS:] = np.round(rounded[MAX_BLENDING_ROWS:])
     assert np.isfinite(x).all()
-    assert np.allclose(x, solve([vlink.Level(A=A, b=b, activation=rounded)]), atol=EXACT_TOL)
+    expected = solve([vlink.Level(A=A[:split], b=b[:split], activation=rounded[:split]),
+                      vlink.Level(A=A[split:], b=b[split:], activation=rounded[split:])])
+    assert np.allclose(x, expected, atol=EXACT_TOL)
 
 
 # -- the proximity task -------------------------------------------------------------------

@@ -69,8 +69,8 @@ H-pseudo-inverse at each level) would leave a non-idempotent :math:`N_k` whose s
 eigenvalues (:math:`\sim 1 - h`) the next level's pseudo-inverse amplifies: its
 correction grows like :math:`1 / (1 - h)` as a row blends in, a jump in disguise.
 The sum has :math:`2^t` terms for :math:`t` blending rows; past
-:data:`MAX_BLENDING_ROWS` the activations nearest 0 or 1 are rounded (a documented
-degradation, never a failure).
+:data:`MAX_BLENDING_ROWS` the activations of the lowest-priority blending rows are
+rounded (a documented degradation, never a failure; higher levels keep blending).
 """
 
 from __future__ import annotations
@@ -87,9 +87,11 @@ from .levels import Level, LevelResult, Solution, Status
 from .pseudo_inverse import RCOND, adaptive_damping, weight_factor
 
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
-# sets, each one plain recursion (1024 here); past it the activations nearest 0 or 1
-# are rounded, a documented degradation rather than a failure in a control loop.
-MAX_BLENDING_ROWS = 10
+# sets, each one plain recursion (16 here). 10 (1024 recursions) made a 3-link samm
+# step's p95 ~90 ms; a control loop needs a bounded step, so past 4 the lowest-priority
+# blending rows are rounded, a documented degradation rather than a failure (the
+# command is continuous while at most 4 rows blend at once).
+MAX_BLENDING_ROWS = 4
 
 
 class PriorityResult(NamedTuple):
@@ -303,13 +305,15 @@ def _blended_recursion(
 
 def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> list[np.ndarray | None]:
     """At most :data:`MAX_BLENDING_ROWS` activations strictly inside (0, 1): past it the
-    ones nearest 0 or 1 are rounded (the sum has 2^t terms for t blending rows)."""
-    found = [(min(h[i], 1.0 - h[i]), k, i) for k, h in enumerate(activations) if h is not None
+    blending rows of the lowest priority are rounded (the sum has 2^t terms for t
+    blending rows). Rounding from the bottom keeps priorities: rows added below can
+    never change how a higher level's rows blend."""
+    found = [(k, i) for k, h in enumerate(activations) if h is not None
              for i in np.flatnonzero((h > 0.0) & (h < 1.0))]
     if len(found) <= MAX_BLENDING_ROWS:
         return list(activations)
     capped = [None if h is None else h.copy() for h in activations]
-    for _, k, i in sorted(found, reverse=True)[MAX_BLENDING_ROWS:]:
+    for k, i in found[MAX_BLENDING_ROWS:]:  # found is in stack order: highest priority first
         capped[k][i] = np.round(capped[k][i])
     return capped
 
