@@ -165,3 +165,15 @@ def test_bad_q_in_step(samm_chain):
     controller = Controller(samm_chain, TaskStack([TargetClosure(samm_chain)]))
     with pytest.raises(vlink.InvalidInput, match="q"):
         controller.step(np.full(samm_chain.model.nq, np.nan))
+
+
+def test_inequality_task_is_refused_at_construction_for_closed_forms(planar_chain):
+    from vlink.tasks import Visibility
+
+    world = vlink.World([vlink.Sphere(0.05, position=(1.8, 0.0, 0.0))])
+    stack = TaskStack([TargetClosure(planar_chain), Visibility(planar_chain, form="damper")])
+    distances = vlink.DistanceQuery(planar_chain, world)
+    for method in ("priority", "paper"):
+        with pytest.raises(vlink.InvalidInput, match="hqp"):
+            Controller(planar_chain, stack, method=method, distances=distances)
+    Controller(planar_chain, stack, method="hqp", distances=distances)  # the QP takes it

@@ -109,6 +109,13 @@ class Controller:
         needs_distances = any(isinstance(task, ProximityTask) for task in stack.tasks)
         if needs_distances and distances is None:
             raise InvalidInput("distances", None, "a vlink.DistanceQuery: the stack has visibility/avoidance tasks")
+        if self.method != "hqp":  # say it now, not at the first step
+            for task in stack.tasks:
+                if task.gives_inequality and not task.gives_equality:
+                    raise InvalidInput(
+                        f"task {task.name!r}", "an inequality-only task (e.g. form='damper')",
+                        f"equality tasks for method {self.method!r}; use method='hqp' for inequalities",
+                    )
         self.state = State(chain, distances)
         self.weights = weights
         self.damping = as_float("damping", damping, nonnegative=True)
