@@ -84,7 +84,7 @@ import numpy as np
 from .._checks import as_float, as_matrix, as_vector
 from ..exceptions import InvalidInput
 from .levels import Level, LevelResult, Solution, Status
-from .pseudo_inverse import RCOND, adaptive_damping, weight_factor
+from .pseudo_inverse import RCOND, inverted_singular_values, weight_factor
 
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
 # sets, each one plain recursion (16 here). 10 (1024 recursions) made a 3-link samm
@@ -226,16 +226,7 @@ def _plain_level(
     U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
     scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
     U, sigma, Vt = U[1], sigma[1], Vt[1]
-    keep = sigma > rcond * scale
-    if scale == 0.0:
-        keep[:] = False
-    rank = int(np.count_nonzero(keep))
-    lam = damping
-    if damping_threshold is not None:
-        lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
-    # sigma / (sigma^2 + lambda^2): plain 1/sigma when undamped (eqs. 4, 5).
-    inverse = np.zeros_like(sigma)
-    inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
+    inverse, keep, rank, lam = inverted_singular_values(sigma, scale, rcond, damping, damping_threshold)
     correction = _inverse_from_svd(L, U, Vt, inverse)
     if lam > 0.0:  # the projector always takes the undamped inverse
         inverse[keep] = sigma[keep] / (sigma[keep] ** 2)

@@ -153,12 +153,10 @@ def compute_pseudo_inverse(
         A :class:`PseudoInverse`.
     """
     J = as_matrix("J", J)
-    m, n = J.shape
+    n = J.shape[1]
     L = factor if factor is not None else weight_factor(weights, n)
     damping = as_float("damping", damping, nonnegative=True)
     rcond = as_float("rcond", rcond, nonnegative=True)
-    if m == 0 or n == 0:
-        return PseudoInverse(np.zeros((n, m)), 0, np.zeros(0), 0.0)
     if scale is not None:
         scale = as_float("scale", scale, nonnegative=True)
     if damping_threshold is not None:
@@ -178,6 +176,26 @@ def _pseudo_inverse(
     JL = J @ L
     U, sigma, Vt = np.linalg.svd(JL, full_matrices=False)
     reference = float(sigma[0]) if scale is None else scale
+    inverse, _, rank, lam = inverted_singular_values(sigma, reference, rcond, damping, damping_threshold)
+    matrix = L @ (Vt.T * inverse) @ U.T
+    return PseudoInverse(matrix, rank, sigma, lam)
+
+
+def inverted_singular_values(
+    sigma: np.ndarray, reference: float, rcond: float, damping: float, damping_threshold: float | None
+) -> tuple[np.ndarray, np.ndarray, int, float]:
+    r"""The rank decision and the (damped) inverse of singular values, shared by every law.
+
+    Singular values above ``rcond * reference`` are kept (none if ``reference`` is 0);
+    with ``damping_threshold`` the damping is singular-value dependent
+    (:func:`adaptive_damping`). Each kept :math:`\sigma` becomes
+    :math:`\sigma / (\sigma^2 + \lambda^2)`: plain :math:`1/\sigma` when undamped
+    (eqs. 4, 5).
+
+    Returns:
+        ``(inverse, keep, rank, lam)``: the inverted values (0 where dropped), the mask
+        of kept values, their count and the damping :math:`\lambda` used.
+    """
     keep = sigma > rcond * reference
     if reference == 0.0:
         keep[:] = False
@@ -186,10 +204,8 @@ def _pseudo_inverse(
     if damping_threshold is not None:
         lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
     inverse = np.zeros_like(sigma)
-    # sigma / (sigma^2 + lambda^2): plain 1/sigma when undamped (eq. 4, 5).
     inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
-    matrix = L @ (Vt.T * inverse) @ U.T
-    return PseudoInverse(matrix, rank, sigma, lam)
+    return inverse, keep, rank, lam
 
 
 def pseudo_inverse(
