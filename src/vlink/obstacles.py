@@ -188,50 +188,43 @@ class Box(Obstacle):
 
 
 @dataclass(frozen=True, eq=False)
-class Capsule(Obstacle):
+class _AxialSolid(Obstacle):
+    """A solid of revolution about its local z axis, sized by ``radius`` and ``length`` [m]."""
+
+    radius: float
+    length: float
+    position: Any = (0.0, 0.0, 0.0)
+    rpy: Any = (0.0, 0.0, 0.0)
+    velocity: Any = (0.0, 0.0, 0.0)
+    name: str | None = None
+
+    _size_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius", _size("radius", self.radius))
+        object.__setattr__(self, "length", _size("length", self.length))
+        _pose_fields(self)
+
+
+@dataclass(frozen=True, eq=False)
+class Capsule(_AxialSolid):
     """A capsule: the points within ``radius`` [m] of a segment of ``length`` [m] along local z.
 
     ``length`` is the distance between the centres of the two hemispherical caps
     (the total extent along z is ``length + 2 radius``).
     """
 
-    radius: float
-    length: float
-    position: Any = (0.0, 0.0, 0.0)
-    rpy: Any = (0.0, 0.0, 0.0)
-    velocity: Any = (0.0, 0.0, 0.0)
-    name: str | None = None
-
     kind: ClassVar[str] = "capsule"
-    _size_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "radius", _size("radius", self.radius))
-        object.__setattr__(self, "length", _size("length", self.length))
-        _pose_fields(self)
 
     def make_shape(self) -> coal.Capsule:
         return coal.Capsule(self.radius, self.length)
 
 
 @dataclass(frozen=True, eq=False)
-class Cylinder(Obstacle):
+class Cylinder(_AxialSolid):
     """A solid cylinder of ``radius`` [m] and full ``length`` [m] along local z, centred at ``position``."""
 
-    radius: float
-    length: float
-    position: Any = (0.0, 0.0, 0.0)
-    rpy: Any = (0.0, 0.0, 0.0)
-    velocity: Any = (0.0, 0.0, 0.0)
-    name: str | None = None
-
     kind: ClassVar[str] = "cylinder"
-    _size_keys: ClassVar[tuple[str, ...]] = ("radius", "length")
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "radius", _size("radius", self.radius))
-        object.__setattr__(self, "length", _size("length", self.length))
-        _pose_fields(self)
 
     def make_shape(self) -> coal.Cylinder:
         return coal.Cylinder(self.radius, self.length)
