@@ -73,6 +73,14 @@ def write_section(path: Path, title: str, body: str) -> None:
     path.write_text(text)
 
 
+def relative_path(path: Path, base: Path) -> str:
+    """``path`` relative to ``base`` (for links in a README), else absolute."""
+    try:
+        return str(path.resolve().relative_to(base.resolve()))
+    except ValueError:
+        return str(path.resolve())
+
+
 def markdown_table(headers: list[str], rows: Iterable[Iterable[Any]], align: str | None = None) -> str:
     """A markdown table; numbers right-aligned unless ``align`` says otherwise."""
     rows = [list(row) for row in rows]

@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import math
 import platform
-import re
+import sys
 import time
 from pathlib import Path
 
@@ -27,6 +27,9 @@ import numpy as np
 import pinocchio as pin
 
 import vlink
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _common as common  # noqa: E402
 
 COUNTS = (1, 4, 16, 64, 256, 1024)
 INFLUENCE = 0.4  # [m], the scenario files' visibility influence
@@ -105,9 +108,8 @@ def run(short: bool) -> list[dict[str, float]]:
 
 
 def table(rows: list[dict[str, float]], short: bool) -> str:
+    """The body of this script's README section (under :data:`SECTION`)."""
     lines = [
-        SECTION,
-        "",
         "`python benchmarks/distance_scaling.py" + (" --short" if short else "") + "`: one "
         "`DistanceQuery.update(q, t, data)` for Samm (11 collision primitives, one line-of-sight "
         f"capsule of radius 0.02 m), influence {INFLUENCE} m; up to 4 obstacles near the robot, the "
@@ -128,16 +130,6 @@ def table(rows: list[dict[str, float]], short: bool) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_section(path: Path, section: str) -> None:
-    text = path.read_text() if path.exists() else "# Benchmarks\n\nResults of the scripts in this folder.\n"
-    pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
-    if pattern.search(text):
-        text = pattern.sub(lambda _: section + "\n", text)
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
-    path.write_text(text)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true", help="a few steps per row (for the tests)")
@@ -145,7 +137,7 @@ def main() -> None:
                         help="file whose section to (re)write (default benchmarks/README.md)")
     arguments = parser.parse_args()
     rows = run(arguments.short)
-    write_section(arguments.readme, table(rows, arguments.short))
+    common.write_section(arguments.readme, SECTION, table(rows, arguments.short))
     print(f"table written to {arguments.readme}")
 
 

@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         table(rows),
         "",
-        f"![quality box plots]({_relative(combined, readme.parent)})",
+        f"![quality box plots]({common.relative_path(combined, readme.parent)})",
         "",
     ])
     (out / "quality.md").write_text(f"{SECTION}\n\n{text}")
@@ -196,13 +196,6 @@ def _combined_plot(rows: list[dict[str, Any]], path: Path) -> Path:
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return path
-
-
-def _relative(path: Path, base: Path) -> str:
-    try:
-        return str(path.resolve().relative_to(base.resolve()))
-    except ValueError:
-        return str(path.resolve())
 
 
 if __name__ == "__main__":

@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     path = out / "step_cost_breakdown.png"
     plot_breakdown(main, path)
     plots["breakdown"] = path
-    relative = {name: _relative(path, readme.parent) for name, path in plots.items()}
+    relative = {name: common.relative_path(path, readme.parent) for name, path in plots.items()}
     text = report(main, curves, args.short, steps, relative)
     (out / "step_cost.md").write_text(f"{SECTION}\n\n{report(main, curves, args.short, steps, {n: p.name for n, p in plots.items()})}")
     (out / "step_cost.json").write_text(json.dumps({"main": main, "curves": curves, "machine": common.machine()},
@@ -233,13 +233,6 @@ def main(argv: list[str] | None = None) -> int:
     common.write_section(readme, SECTION, text)
     print(f"step_cost: {time.perf_counter() - start:.0f} s; tables in {out / 'step_cost.md'} and {readme}")
     return 0
-
-
-def _relative(path: Path, base: Path) -> str:
-    try:
-        return str(path.resolve().relative_to(base.resolve()))
-    except ValueError:
-        return str(path.resolve())
 
 
 if __name__ == "__main__":
