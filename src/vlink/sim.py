@@ -243,6 +243,9 @@ class Simulation:
         self.log = SimulationLog()
         self.interrupted = False
         self._data = chain.model.createData()  # for the target position implied by a measurement
+        # The robot's position limits, for the log's joint_limit_violation (constant: read once).
+        model = chain.robot.model
+        self._position_limits = (np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit))
 
     # -- occlusion through the true world's distance engine ------------------------------
     def _occluded(self, q: np.ndarray, link: int) -> bool:
@@ -400,9 +403,9 @@ class Simulation:
             if measured[i]:
                 error = chain.target_position(q, i) - target[: link.dim]
                 closure = max(closure, float(np.linalg.norm(error)))
-        limits = self.controller_limits()
+        lower, upper = self._position_limits
         violation = float(
-            max(0.0, np.max(limits[0] - self.q_robot, initial=0.0), np.max(self.q_robot - limits[1], initial=0.0))
+            max(0.0, np.max(lower - self.q_robot, initial=0.0), np.max(self.q_robot - upper, initial=0.0))
         )
         record = dict(
             t=t,
@@ -430,11 +433,6 @@ class Simulation:
         )
         self.log.add(**record)
         return record
-
-    def controller_limits(self) -> tuple[np.ndarray, np.ndarray]:
-        """The robot's position limits (finite ones; +-inf elsewhere)."""
-        model = self.chain.robot.model
-        return np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
 
     def _clearances(self, q_true: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, float]:
         n_links = len(self.chain.links)
