@@ -14,12 +14,14 @@ import numpy as np
 
 from .collision import DistanceQuery
 from .controller import Controller
+from .exceptions import NameNotFound
 from .faults import AppearingDistances, SensorFaults
 from .obstacles import World
 from .robot import Robot
 from .scenario import Scenario, build_chain, build_robot, target_trajectory
 from .sim import Simulation
 from .tasks import (
+    TASK_TYPES,
     JointLimits,
     Manipulability,
     ObstacleAvoidance,
@@ -104,10 +106,7 @@ def build_task(chain: Chain, config: Any, method: str, index: int, q0: np.ndarra
         return Posture(chain, q_ref=q0 if q_ref is None else q_ref, gain=params["gain"], name=name)
     if kind == "manipulability":
         return Manipulability(chain, frame=params["frame"], gain=params["gain"], name=name)
-    from .exceptions import NameNotFound
-
-    raise NameNotFound("task type", kind, ["closure", "tracking", "relative_pose", "visibility",
-                                            "obstacle_avoidance", "joint_limits", "posture", "manipulability"])
+    raise NameNotFound("task type", kind, TASK_TYPES)
 
 
 def build_stack(scenario: Scenario, chain: Chain, method: str | None = None) -> TaskStack:
