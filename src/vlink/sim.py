@@ -399,9 +399,10 @@ class Simulation:
         q_true = np.concatenate([self.q_robot, *s_true])
         los, occluded, robot_clearance = self._clearances(q_true, t)
         closure = 0.0
+        state = self.controller.state  # updated at this step's q by controller.step: no second FK
         for i, link in enumerate(chain.links):
             if measured[i]:
-                error = chain.target_position(q, i) - target[: link.dim]
+                error = state.target_position(i) - target[: link.dim]
                 closure = max(closure, float(np.linalg.norm(error)))
         lower, upper = self._position_limits
         violation = float(
