@@ -26,12 +26,12 @@ import numpy as np
 import pinocchio as pin
 
 import vlink
-from vlink import collision as _collision
-from vlink import controller as _controller
-from vlink.build import Built, build
+import vlink.geometry.narrow_phase as _collision
+from vlink.scenario.build import Built, build
 from vlink.scenario import Scenario, bundled_scenario
 from vlink.solvers import backends as _backends
 from vlink.tasks import ProximityTask
+from vlink.timing import PhaseTimer
 
 METHODS = ("paper", "priority", "hqp")
 RANGE_GOAL = 1.6  # [m], samm-visibility's tracking goal
@@ -206,7 +206,7 @@ def build_links(scenario: Scenario, links: int, method: str) -> Built:
     """``scenario`` (samm) with ``links`` virtual links (camera, camera_left,
     camera_right, flange) to the one target; closure of every link first, a tracking
     task per link at the tracking level."""
-    from vlink.build import influence_of
+    from vlink.scenario.build import influence_of
     from vlink.scenario import target_trajectory
 
     cameras = ("camera", "camera_left", "camera_right", "flange")[:links]
@@ -297,50 +297,27 @@ class Instrument:
     def __init__(self, built: Built) -> None:
         self.built = built
         self.probe = StepProbe()
-        controller = built.controller
-        state = controller.state
-        self._wrap(state, "update", "state")
-        if state.distances is not None:
-            self._wrap(state.distances, "update", "distances")
-        self._wrap(controller.stack, "build", "assembly")
-        if controller.method == "priority":
-            self._wrap(controller._priority, "solve", "solve")
-        elif controller.method == "hqp":
-            self._wrap(controller._qp, "solve", "solve")
-        else:
-            self._wrap(controller, "_solve_paper", "paper")
-        self._wrap(controller, "step", "controller")
-
-    def _wrap(self, owner: Any, name: str, phase: str) -> None:
-        original = getattr(owner, name)
-        probe_of = lambda: self.probe  # noqa: E731 - the probe is replaced every step
-
-        depth = [0]
-
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            # A method that calls itself (or its own wrapper) is timed once, outermost.
-            depth[0] += 1
-            start = time.perf_counter()
-            try:
-                return original(*args, **kwargs)
-            finally:
-                depth[0] -= 1
-                if depth[0] == 0:
-                    phases = probe_of().phases
-                    phases[phase] = phases.get(phase, 0.0) + time.perf_counter() - start
-
-        setattr(owner, name, timed)
+        # The controller times its own phases (vlink.timing.PhaseTimer): nothing of
+        # vlink is wrapped for the breakdown.
+        self.timer = PhaseTimer()
+        built.controller.timer = self.timer
 
     def step(self, k: int) -> StepProbe:
         self.probe = StepProbe()
+        self.timer.clear()
         with _recording(self.probe):
             record = self.built.simulation.step(k)
         probe = self.probe
         phases = probe.phases
+        phases.update({PHASE_NAMES.get(name, name): value for name, value in self.timer.last_wall.items()})
         phases["total"] = record["step_time"]
         state = self.built.controller.state
         probe.active_pairs = len(state.proximities)
         return probe
+
+
+# The controller's phase names (vlink.timing.PHASES) as the breakdown calls them.
+PHASE_NAMES = {"step": "controller", "solve": "solve"}
 
 
 class _recording:
@@ -409,18 +386,6 @@ class _recording:
 
         _backends._proxsuite = _Proxsuite()
 
-        paper_law = _controller._paper_law
-
-        def timed_law(*args: Any, **kwargs: Any) -> Any:
-            start = time.perf_counter()
-            try:
-                return paper_law(*args, **kwargs)
-            finally:
-                if _recording._active is not None:
-                    phases = _recording._active.phases
-                    phases["paper_law"] = phases.get("paper_law", 0.0) + time.perf_counter() - start
-
-        _controller._paper_law = timed_law
         solve = _backends.ProxSuiteBackend._solve
 
         def timed_solve(self: Any, problem: Any, warm: bool) -> Any:
@@ -438,12 +403,10 @@ def breakdown_us(probe: StepProbe, method: str) -> dict[str, float]:
     p = {key: 1e6 * value for key, value in probe.phases.items()}
     distances = p.get("distances", 0.0)
     kinematics = p.get("state", 0.0) - distances
-    if method == "paper":
-        # _solve_paper builds the rows (compute_equality) and runs the law (paper_law).
-        solve = p.get("paper_law", 0.0)
-        assembly = p.get("paper", 0.0) - solve
-    else:
-        assembly, solve = p.get("assembly", 0.0), p.get("solve", 0.0)
+    # The controller's phases (vlink.timing): "assembly" builds the levels (for paper,
+    # the closure rows and the joint-space motions), "solve" runs the solver ("bounds",
+    # hqp's hard bounds, counts with it).
+    assembly, solve = p.get("assembly", 0.0), p.get("solve", 0.0) + p.get("bounds", 0.0)
     controller = p.get("controller", 0.0)
     return {
         "sense": p["total"] - controller,
@@ -551,11 +514,7 @@ def instrumented(built: Built, steps: int, warmup: int = 3) -> tuple[dict[str, f
 def _last_levels(built: Built) -> tuple[Any, ...]:
     """The levels the controller solved in its last step (rebuilt from its state)."""
     controller = built.controller
-    if controller.method == "paper":
-        closures = [t for t in controller.stack.tasks if isinstance(t, vlink.TargetClosure)]
-        rows = [t.compute_equality(controller.state) for t in closures]
-        return tuple(vlink.Level(A=row.J, b=row.xdot) for row in rows if row is not None)
-    return tuple(controller.stack.build(controller.state, controller.dt, inequalities=controller.method == "hqp"))
+    return tuple(controller.solver.assemble(controller.stack, controller.state, controller.dt))
 
 
 __all__ = [

@@ -15,7 +15,7 @@ costs ~0.3 us, so the parts add up to a little more than the plain total):
 - ``distances``: ``DistanceQuery.update`` of the controller's state;
 - ``assembly``: ``TaskStack.build`` (paper: the tasks' rows inside its step);
 - ``solve``: the solver (``PrioritySolver.solve``, ``HierarchicalQP.solve``,
-  ``_paper_law``, the law the controller calls);
+  ``paper_law_unchecked``, the law the controller calls);
 - ``other``: the rest of the step (estimator, controller's scaling, ...).
 
 Usage::
@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from vlink import controller as controller_module
-from vlink.build import build
+import vlink.control.controller as controller_module
+from vlink.scenario.build import build
 from vlink.scenario import bundled_scenario
 
 METHODS = ("paper", "priority", "hqp")
@@ -105,7 +105,7 @@ def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.nda
     built = build(scenario_of(case, steps), method)
     simulation, controller = built.simulation, built.controller
     timers = Timers()
-    for camera in simulation.cameras:
+    for camera in simulation.sensor.cameras:
         timers.wrap(camera, "measure", "sense")
     state = controller.state
     timers.wrap(state, "update", "state")
@@ -118,7 +118,7 @@ def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.nda
         timers.wrap(controller._priority, "solve", "solve")
     elif method == "hqp":
         timers.wrap(controller._qp, "solve", "solve")
-    original_paper_law = controller_module._paper_law
+    original_paper_law = controller_module.paper_law_unchecked
 
     def timed_paper_law(*args: Any, **kwargs: Any) -> Any:
         start = time.perf_counter()
@@ -127,7 +127,7 @@ def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.nda
         finally:
             timers.current["solve"] += time.perf_counter() - start
 
-    controller_module._paper_law = timed_paper_law
+    controller_module.paper_law_unchecked = timed_paper_law
     try:
         totals = []
         for k in range(simulation.steps):
@@ -135,7 +135,7 @@ def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.nda
             totals.append(record["step_time"])
             timers.end_step()
     finally:
-        controller_module._paper_law = original_paper_law
+        controller_module.paper_law_unchecked = original_paper_law
     parts = {name: np.array([step.get(name, 0.0) for step in timers.steps]) for name in
              ("sense", "state", "distances", "assembly", "solve")}
     total = np.array(totals)

@@ -4,7 +4,7 @@ Each seed is samm-visibility (Samm follows a target walking 0.15 m/s past the ro
 1.6 m away) with its pillar replaced by a random field of 3-6 obstacles (spheres,
 boxes, capsules, vertical pillars) placed around the target's path and the line of
 sight, none within 0.25 m of the path or the camera. Every law runs every seed; the
-runs go through :mod:`vlink.sweep` (Dask, resumable, one row per run), so the same
+runs go through :mod:`vlink.bench` (Dask, resumable, one row per run), so the same
 rows could come from ``vlink bench sweep``.
 
 Per law: visible fraction, minimum line-of-sight and robot clearance, range and
@@ -32,7 +32,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as common  # noqa: E402
 
 from vlink.scenario import bundled_scenario  # noqa: E402
-from vlink.sweep import ResultsFile, RunSpec, plot_summary, run_specs  # noqa: E402
+from vlink.bench.results import ResultsFile
+from vlink.bench.config import RunSpec
+from vlink.bench.summary import plot_summary
+from vlink.bench.engine import run_specs
 
 HERE = Path(__file__).resolve().parent
 SECTION = "## Quality on random obstacle fields"

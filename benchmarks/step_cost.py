@@ -38,7 +38,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as common  # noqa: E402
 
-from vlink.build import build  # noqa: E402
+from vlink.scenario.build import build  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 SECTION = "## Per-step cost of the three laws"

@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _common as common  # noqa: E402
 
 import vlink  # noqa: E402
-from vlink.build import build  # noqa: E402
+from vlink.scenario.build import build  # noqa: E402
 from vlink.scenario import bundled_scenario, target_trajectory  # noqa: E402
 
 HERE = Path(__file__).resolve().parent

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vlink.build import build
+from vlink.scenario.build import build
 from vlink.scenario import bundled_scenarios, loads_scenario
 from vlink.sim import SimulationLog
 
@@ -38,6 +38,9 @@ DRIFT_FACTOR = 1.5
 DRIFT_TOL = 1e-3  # [m]
 MEMORY_GROWTH = 8 * 2**20  # [bytes]
 TIME_FACTOR = 1.5
+# Checks that measure time: the script applies them, the test of a short soak does not
+# (a loaded machine slows steps down without anything being wrong).
+TIMING_CHECKS = ("no_step_time_growth",)
 CHUNKS = 20  # the run is cut in 20 chunks; a tenth is 2 of them
 
 

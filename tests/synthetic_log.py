@@ -1,4 +1,4 @@
-"""Synthetic run logs in the format of log.npz (the LOG CONTRACT of vlink.metrics.LOG_KEYS).
+"""Synthetic run logs in the format of log.npz (the LOG CONTRACT of vlink.app.metrics.LOG_KEYS).
 
 ``tiny_log()`` has hand-picked values for checking metrics by hand;
 ``scenario_log(scenario, steps)`` moves the robot along a made-up path in a
@@ -55,7 +55,7 @@ def _segment_distance_2d(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> float:
 
 def scenario_log(scenario: vs.Scenario, steps: int = 300) -> dict[str, np.ndarray]:
     """A log of ``steps`` steps where the robot's base drifts along +x and y follows the target."""
-    robot = vs._cached_robot(scenario.robot.model, scenario.robot.mobile_base)
+    robot = vs.cached_robot(scenario.robot.model, scenario.robot.mobile_base)
     chain = vs.build_chain(scenario, robot)
     trajectory = vs.target_trajectory(scenario.target)
     dt = scenario.duration / steps

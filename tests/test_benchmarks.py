@@ -13,15 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from vlink.sweep import (
-    COLUMNS,
-    ResultsFile,
-    SweepConfigError,
-    command_roughness,
-    load_sweep_config,
-    parse_sweep_config,
-    run_sweep,
-)
+from vlink.bench.config import COLUMNS, SweepConfigError, load_sweep_config, parse_sweep_config
+from vlink.bench.results import ResultsFile
+from vlink.bench.run import command_roughness
+from vlink.bench.engine import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCHMARKS = ROOT / "benchmarks"
@@ -212,7 +207,7 @@ def test_bench_sweep_help_needs_no_dask() -> None:
         "    main(['bench', 'sweep', '--help'])\n"
         "except SystemExit as e:\n"
         "    assert e.code == 0\n"
-        "from vlink.sweep import dask_distributed, BenchDependencyMissing\n"
+        "from vlink.bench import dask_distributed, BenchDependencyMissing\n"
         "try:\n"
         "    dask_distributed()\n"
         "except BenchDependencyMissing as e:\n"
@@ -234,7 +229,7 @@ def test_command_roughness() -> None:
 
 
 def test_package_never_imports_bench_dependencies() -> None:
-    code = "import sys, vlink, vlink.cli, vlink.sweep; print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed', 'pink')))"
+    code = "import sys, vlink, vlink.cli, vlink.bench; print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed', 'pink')))"
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"

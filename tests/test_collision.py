@@ -1,4 +1,4 @@
-"""Distances, witness points and their Jacobians (issue 3; DESIGN.md eqs. 6-9).
+"""Distances, witness points and their Jacobians (issue 3; docs/design.md eqs. 6-9).
 
 Non-smooth points in the finite-difference tests are avoided, not hidden: a pair is
 skipped when its one-sided difference quotients disagree by more than KINK_TOL
@@ -21,7 +21,9 @@ import pinocchio as pin
 import pytest
 
 import vlink
-from vlink.collision import DistanceQuery, _describe, _pair_distance, fit_capsule
+from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.shapes import describe_shape, fit_capsule
+from vlink.geometry.narrow_phase import pair_distance
 
 ROOT = Path(__file__).resolve().parents[1]
 ANALYTIC_TOL = 1e-9  # distances and witness points against closed forms [m]
@@ -34,7 +36,7 @@ Q_LOOK_FORWARD = np.r_[0.0, 0.15005, 0.0, np.radians([0, 70, -193, 0, 33, -90])]
 
 
 def shape_pair(a, pose_a, b, pose_b):
-    return _pair_distance(_describe("a", a), pose_a, _describe("b", b), pose_b)
+    return pair_distance(describe_shape("a", a), pose_a, describe_shape("b", b), pose_b)
 
 
 def random_pose(rng, spread=1.0):
@@ -146,7 +148,7 @@ def test_segment_cylinder_closed_form():
         distance_ref, h_local, p_local = found if found is not None else face
         a, b = pose_cyl.act(a_local), pose_cyl.act(b_local)
         segment_length = np.linalg.norm(b - a)
-        rotation = vlink.collision._rotation_z_to((b - a) / segment_length)
+        rotation = vlink.geometry.shapes.rotation_z_to((b - a) / segment_length)
         pose_seg = pin.SE3(rotation, (a + b) / 2)
         distance, h, p, v = shape_pair(coal.Capsule(0.0, segment_length), pose_seg, cylinder, pose_cyl)
         assert distance == pytest.approx(distance_ref, abs=ANALYTIC_TOL)
@@ -429,7 +431,7 @@ def test_samm_arm_hides_the_target_and_camera_links_do_not_count(samm_chain):
     head = chain.collision_model.geometryObjects[chain.collision_model.getGeometryId("stereo_head_0")]
     head_pose = data.oMi[head.parentJoint] * head.placement
     segment = coal.Capsule(0.0, 1.5)
-    pose = pin.SE3(vlink.collision._rotation_z_to(direction / np.linalg.norm(direction)), (camera + target) / 2)
+    pose = pin.SE3(vlink.geometry.shapes.rotation_z_to(direction / np.linalg.norm(direction)), (camera + target) / 2)
     crossing = coal.distance(segment, coal.Transform3s(pose.rotation, pose.translation), head.geometry,
                              coal.Transform3s(head_pose.rotation, head_pose.translation), coal.DistanceRequest(),
                              coal.DistanceResult())
@@ -624,7 +626,8 @@ def test_gjk_wrong_simplex_is_caught_box_vs_cylinder():
     import coal
     import pinocchio as pin
 
-    from vlink.collision import _describe, _pair_distance
+    from vlink.geometry.shapes import describe_shape
+    from vlink.geometry.narrow_phase import pair_distance
 
     box_rotation = np.array(
         [
@@ -634,10 +637,10 @@ def test_gjk_wrong_simplex_is_caught_box_vs_cylinder():
         ]
     )
     box_pose = pin.SE3(box_rotation, np.array([1.7760248313975908, -0.30806176945656305, 1.0285327070647778]))
-    box = _describe("head", coal.Box(0.16, 0.05, 0.03))
-    cylinder = _describe("pillar", coal.Cylinder(0.12, 2.0))
+    box = describe_shape("head", coal.Box(0.16, 0.05, 0.03))
+    cylinder = describe_shape("pillar", coal.Cylinder(0.12, 2.0))
     cylinder_pose = pin.SE3(np.eye(3), np.array([1.7, 0.0, 1.0]))
-    distance = _pair_distance(box, box_pose, cylinder, cylinder_pose)[0]
+    distance = pair_distance(box, box_pose, cylinder, cylinder_pose)[0]
     # Brute force: the box's points are all within the cylinder's height, so the
     # distance is the least radial gap over the box (sampled densely on its surface).
     rng = np.random.default_rng(0)

@@ -1,4 +1,4 @@
-"""Lexicographic HQP (DESIGN.md section 3, method "hqp")."""
+"""Lexicographic HQP (docs/design.md section 3, method "hqp")."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from factories import random_bounds, random_equality_stack, random_mixed_stack, 
 import vlink
 from vlink.solvers import available_backends
 
-# hqp equals priority (Moore-Penrose, undamped) on equality stacks to this (DESIGN.md 3).
+# hqp equals priority (Moore-Penrose, undamped) on equality stacks to this (docs/design.md 3).
 EQUIVALENCE_TOL = 1e-6
 # Each level's optimal residual equals the dense quadprog reference to this.
 REFERENCE_TOL = 1e-6
@@ -391,7 +391,7 @@ FACTORED_TOLERANCE = 1e-10
 
 @pytest.mark.parametrize("rank_deficient", [False, True])
 def test_one_svd_per_polishing_round_gives_what_lstsq_gives(rank_deficient):
-    from vlink.solvers.hqp import _Factored, _least_squares, _least_squares_factored
+    from vlink.solvers.polishing import FactoredConstraints, constrained_least_squares, constrained_least_squares_factored
     from vlink.solvers.pseudo_inverse import null_space_basis
 
     rng = np.random.default_rng(20261214 + rank_deficient)
@@ -403,7 +403,7 @@ def test_one_svd_per_polishing_round_gives_what_lstsq_gives(rank_deficient):
             E[-1] = E[0] * rng.normal()  # a repeated row
         R = rng.normal(size=(int(rng.integers(0, n + 1)), n))
         c, f, g = rng.normal(size=R.shape[0]), rng.normal(size=m), rng.normal(size=n)
-        factored = _Factored(E)
+        factored = FactoredConstraints(E)
         np.testing.assert_allclose(factored.solve(f), np.linalg.lstsq(E, f, rcond=None)[0], atol=FACTORED_TOLERANCE)
         np.testing.assert_allclose(
             factored.solve_transposed(g), np.linalg.lstsq(E.T, g, rcond=None)[0], atol=FACTORED_TOLERANCE
@@ -412,7 +412,7 @@ def test_one_svd_per_polishing_round_gives_what_lstsq_gives(rank_deficient):
         assert kernel.shape == expected.shape
         np.testing.assert_allclose(kernel @ kernel.T, expected @ expected.T, atol=FACTORED_TOLERANCE)
         np.testing.assert_allclose(
-            _least_squares_factored(R, c, factored, f), _least_squares(R, c, E, f), atol=FACTORED_TOLERANCE
+            constrained_least_squares_factored(R, c, factored, f), constrained_least_squares(R, c, E, f), atol=FACTORED_TOLERANCE
         )
-    assert _Factored(np.zeros((2, 4))).rank == 0
-    np.testing.assert_array_equal(_Factored(np.zeros((2, 4))).solve(np.ones(2)), np.zeros(4))
+    assert FactoredConstraints(np.zeros((2, 4))).rank == 0
+    np.testing.assert_array_equal(FactoredConstraints(np.zeros((2, 4))).solve(np.ones(2)), np.zeros(4))

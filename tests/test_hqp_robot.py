@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import vlink
-from vlink.build import build
-from vlink.controller import Controller
+from vlink.scenario.build import build
+from vlink.control.controller import Controller
 from vlink.scenario import bundled_scenario
 from vlink.tasks import Posture, TargetClosure, TaskStack
 

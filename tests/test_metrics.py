@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import vlink
-import vlink.metrics as vm
+import vlink.app.metrics as vm
 from vlink.outputs import read_log, write_npz
 
 from synthetic_log import tiny_log

@@ -10,7 +10,7 @@ import pinocchio as pin
 import pytest
 
 import vlink
-from vlink.obstacles import Obstacle
+from vlink.geometry.obstacles import Obstacle
 
 CUBE = np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)])
 # The cube's 12 triangles (outward orientation is not required).

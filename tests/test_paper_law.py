@@ -1,4 +1,4 @@
-"""The paper's law as printed (eqs. 4, 5, 12, 20) and its erratum (DESIGN.md section 2)."""
+"""The paper's law as printed (eqs. 4, 5, 12, 20) and its erratum (docs/design.md section 2)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import vlink
-from vlink.controller import Controller
+from vlink.control.controller import Controller
 from vlink.solvers.paper import paper_law
 from vlink.solvers.pseudo_inverse import pseudo_inverse
 from vlink.tasks import Posture, TargetClosure, TaskStack, Tracking

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import vlink.plots as vp
+import vlink.app.plots as vp
 import vlink.scenario as vs
 
 from synthetic_log import scenario_log

@@ -1,4 +1,4 @@
-"""The recursive task-priority law (DESIGN.md section 2, method "priority")."""
+"""The recursive task-priority law (docs/design.md section 2, method "priority")."""
 
 from __future__ import annotations
 

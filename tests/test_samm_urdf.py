@@ -1,4 +1,4 @@
-"""The bundled Samm URDF (DESIGN.md section 5): joints, limits, DH kinematics, frames, shapes."""
+"""The bundled Samm URDF (docs/design.md section 5): joints, limits, DH kinematics, frames, shapes."""
 
 from __future__ import annotations
 

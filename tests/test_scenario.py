@@ -482,7 +482,8 @@ def test_a_urdf_that_does_not_parse_is_a_scenario_error(tmp_path):
 
 
 def test_the_loader_never_executes_code():
-    tree = ast.parse(Path(vs.__file__).read_text())
+    sources = sorted(Path(vs.__file__).parent.glob("*.py"))  # the vlink.scenario package
+    tree = ast.Module(body=[node for path in sources for node in ast.parse(path.read_text()).body], type_ignores=[])
     calls = {node.func.id for node in ast.walk(tree) if isinstance(node, ast.Call) and isinstance(node.func, ast.Name)}
     assert not calls & {"eval", "exec", "compile", "__import__"}
     imported = {alias.name.split(".")[0] for node in ast.walk(tree) if isinstance(node, (ast.Import, ast.ImportFrom))
@@ -584,13 +585,13 @@ def test_defaults_and_levels():
 # -- target trajectories -----------------------------------------------------------------------------
 
 
-def trajectory_of(target: dict[str, Any], planar: bool = False) -> vs.TargetTrajectory:
+def trajectory_of(target: dict[str, Any], planar: bool = False) -> vlink.sim.TargetMotion:
     data = planar_data() if planar else samm_data()
     data["target"] = target
     return vs.target_trajectory(load(data).target)
 
 
-def check_velocity_is_the_derivative(trajectory: vs.TargetTrajectory, times: np.ndarray) -> None:
+def check_velocity_is_the_derivative(trajectory: vlink.sim.TargetMotion, times: np.ndarray) -> None:
     h = 1e-6
     for t in times:
         numeric = (trajectory.position(t + h) - trajectory.position(t - h)) / (2 * h)

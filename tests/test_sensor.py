@@ -52,7 +52,7 @@ def test_target_at_the_camera(samm_chain):
 
 
 def test_seeded_noise_statistics(samm_chain):
-    sigma = np.array([0.02, 0.01, 0.005])  # range, pan, tilt (DESIGN.md section 6 order)
+    sigma = np.array([0.02, 0.01, 0.005])  # range, pan, tilt (docs/design.md section 6 order)
     target = target_at(samm_chain, 0.1, 0.05, 2.0)
     camera = vlink.SimulatedCamera(samm_chain, noise=sigma, seed=1)
     samples = np.array([camera.measure(Q_SAMM, target).values for _ in range(4000)])

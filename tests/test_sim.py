@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 
 import vlink
-from vlink.build import build
-from vlink.metrics import compute_metrics
+from vlink.scenario.build import build
+from vlink.app.metrics import compute_metrics
 from vlink.outputs import read_log
-from vlink.runner import run_scenario
+from vlink.app.runner import run_scenario
 from vlink.scenario import bundled_scenario, bundled_scenarios
 
 METHODS = ("paper", "priority", "hqp")
-CLOSURE_TOL = 1e-6  # [m] on noise-free runs (DESIGN.md: the virtual joints are reset each step)
+CLOSURE_TOL = 1e-6  # [m] on noise-free runs (docs/design.md: the virtual joints are reset each step)
 LOG_KEYS = {
     "t", "q", "q_robot", "s_true", "s_measured", "measured", "visible", "occluded", "los_clearance",
     "robot_clearance", "target", "command", "phi_dot", "closure_error", "joint_limit_violation", "status",

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 import vlink
-from vlink.build import build
+from vlink.scenario.build import build
 from vlink.exceptions import InvalidInput, ScenarioError
-from vlink.metrics import compute_metrics
+from vlink.app.metrics import compute_metrics
 from vlink.scenario import bundled_scenario
 from vlink.solvers.priority import MAX_BLENDING_ROWS, recursive_priority
-from vlink.sweep import command_roughness
+from vlink.bench.run import command_roughness
 from vlink.tasks import Equality, Task, TaskStack
 from vlink.tasks.visibility_task import ProximityTask
 

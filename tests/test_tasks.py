@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 import vlink
-from vlink.controller import Controller
-from vlink.state import State
+from vlink.control.controller import Controller
+from vlink.model.state import State
 from vlink.tasks import (
     JointLimits,
     Manipulability,

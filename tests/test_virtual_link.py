@@ -10,7 +10,7 @@ import pytest
 import vlink
 from conftest import cached_robot
 
-L1, L2 = 0.5, 0.4  # [m] planar3's links (DESIGN.md section 5)
+L1, L2 = 0.5, 0.4  # [m] planar3's links (docs/design.md section 5)
 CLOSED_FORM_TOL = 1e-12  # analytic vs Pinocchio, same formula
 FD_STEP = 1e-6  # central differences through pin.integrate
 FD_TOL = 1e-6  # central differences: error O(step^2) plus round-off O(eps/step)
@@ -60,12 +60,12 @@ def finite_difference_jacobian(function, model: pin.Model, q: np.ndarray) -> np.
 
 def test_planar_chain_layout(planar_chain):
     model = planar_chain.model
-    assert [model.names[i] for i in range(1, model.njoints)] == ["x_b", "phi1", "phi2", "target_theta", "target_r"]
+    assert [model.names[i] for i in range(1, model.njoints)] == ["x_b", "phi1", "phi2", "target_theta", "target_range"]
     assert list(planar_chain.robot_indices) == [0, 1, 2]
     assert list(planar_chain.virtual_indices) == [3, 4]
     assert model.existFrame("target")
     link = planar_chain.links[0]
-    assert link.coordinate_names == ("theta", "r")
+    assert link.coordinate_names == ("theta", "range")
     assert np.allclose(link.lower, [-np.pi / 3, 0.05]) and np.allclose(link.upper, [np.pi / 3, 5.0])
 
 
@@ -114,7 +114,7 @@ def test_round_trip_target_to_virtual_coordinates_to_fk(spec, base, frame):
 
 
 def test_spatial_coordinates_follow_design_formula(samm_chain):
-    """p = r (cos t sin p, -sin t, cos t cos p) in the camera frame (DESIGN.md section 5)."""
+    """p = r (cos t sin p, -sin t, cos t cos p) in the camera frame (docs/design.md section 5)."""
     rng = np.random.default_rng(5)
     q = random_q(samm_chain, rng)
     pan, tilt, r = q[samm_chain.links[0].q_indices]

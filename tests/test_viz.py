@@ -236,7 +236,7 @@ def test_live_line_of_sight_color_follows_visibility(samm_chain, world):
     def colors() -> list[list[float]]:
         return [umsgpack.unpackb(p)["value"] for p in node(window, path).properties if umsgpack.unpackb(p)["property"] == "color"]
 
-    assert unpacked_object(window, path)["materials"][0]["color"] == viz._hex(viz.VISIBLE_COLOR)
+    assert unpacked_object(window, path)["materials"][0]["color"] == vlink.viz.style.hex_color(viz.VISIBLE_COLOR)
     scene.display(q, [True])
     assert scene.visible == [True] and colors() == []
     scene.display(q, [False])
@@ -352,9 +352,10 @@ def test_import_vlink_does_not_import_meshcat():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "False"
     assert vlink.write_animation is viz.write_animation and vlink.LiveViewer is viz.LiveViewer  # lazy names
-    sources = Path(viz.__file__).parent.rglob("*.py")
-    importers = [p.name for p in sources if re.search(r"^\s*(import|from)\s+meshcat", p.read_text(), re.M)]
-    assert importers == ["viz.py"]
+    package = Path(vlink.__file__).parent
+    sources = package.rglob("*.py")
+    importers = [p.relative_to(package) for p in sources if re.search(r"^\s*(import|from)\s+meshcat", p.read_text(), re.M)]
+    assert importers and all(p.parts[0] == "viz" for p in importers)  # vlink.viz alone imports MeshCat
 
 
 # -- the live server -----------------------------------------------------------------------
@@ -435,7 +436,7 @@ def test_live_viewer_connects_to_a_running_server_and_leaves_it_running(samm_cha
 def test_no_server_answering_is_a_viewer_error(samm_chain, monkeypatch):
     with pytest.raises(viz.ViewerError, match="no MeshCat server answered"):
         viz.LiveViewer(samm_chain, zmq_url="tcp://127.0.0.1:1", print_url=False, timeout=0.3)
-    assert not viz._OPEN_VIEWERS
+    assert not vlink.viz.server.OPEN_VIEWERS
 
 
 _CHILD = textwrap.dedent(
@@ -484,11 +485,11 @@ def test_server_does_not_outlive_vlink(how):
 def test_signal_handlers_are_restored_after_close(samm_chain):
     before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
     with viz.LiveViewer(samm_chain, print_url=False):
-        assert signal.getsignal(signal.SIGTERM) is viz._on_signal
+        assert signal.getsignal(signal.SIGTERM) is vlink.viz.server.on_signal
     assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
 
 
-@pytest.mark.skipif(not hasattr(vlink, "World"), reason="vlink.obstacles has not landed yet: the stand-ins above cover the attributes")
+@pytest.mark.skipif(not hasattr(vlink, "World"), reason="vlink.geometry.obstacles has not landed yet: the stand-ins above cover the attributes")
 def test_scene_draws_the_real_obstacles(samm_chain):
     cube = [[x, y, z] for x in (-0.1, 0.1) for y in (-0.1, 0.1) for z in (-0.1, 0.1)]
     quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
@@ -510,7 +511,7 @@ def test_scene_draws_the_real_obstacles(samm_chain):
 
 def test_an_appearing_obstacle_is_hidden_until_it_appears(tmp_path, samm_chain, world, run_log):
     """A scenario obstacle with ``appear_time`` is absent before it for the camera and the
-    controller (vlink.faults); the viewer hides it until then, live and in animation.html."""
+    controller (vlink.sim.faults); the viewer hides it until then, live and in animation.html."""
     count = len(world.obstacles)
     appear = [None] * count
     appear[0] = 0.9  # [s]

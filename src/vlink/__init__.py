@@ -1,6 +1,6 @@
 """vlink: visual servoing by redundancy control (virtual links on Pinocchio)."""
 
-from .exceptions import (
+from vlink.exceptions import (
     BackendNotFound,
     CollisionError,
     FrameNotFound,
@@ -16,13 +16,15 @@ from .exceptions import (
     SolverError,
     VlinkError,
 )
-from .robot import Robot, bundled_robot_names, load_robot
-from .sensor import Measurement, OcclusionTest, SimulatedCamera
-from .virtual_link import Chain, VirtualLink, attach_virtual_link
-from .obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
-from .collision import DistanceQuery, Proximity, is_occluded, line_of_sight_clearance
-from .state import State
-from .tasks import (
+from vlink.model.robot import Robot, bundled_robot_names, load_robot
+from vlink.sim.camera import Measurement, OcclusionTest, SimulatedCamera
+from vlink.model.virtual_link import Chain, VirtualLink, attach_virtual_link
+from vlink.geometry.obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
+from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.proximity import Proximity
+from vlink.geometry.line_of_sight import is_occluded, line_of_sight_clearance
+from vlink.model.state import State
+from vlink.tasks import (
     JointLimits,
     Manipulability,
     ObstacleAvoidance,
@@ -34,14 +36,17 @@ from .tasks import (
     Visibility,
     make_task,
 )
-from .controller import Command, Controller
-from .solvers import HierarchicalQP, Level, PrioritySolver, Solution, solve_levels
-from .scenario import Scenario, bundled_scenarios, load_scenario, loads_scenario, target_trajectory
-from .metrics import compute_metrics
-from .sim import Simulation
-from .faults import AppearingDistances, SensorFaults
-from .build import Built, build
-from .runner import RunResult, run_scenario
+from vlink.control.controller import Command, Controller
+from vlink.solvers import HierarchicalQP, Level, PrioritySolver, Solution, solve_levels
+from vlink.scenario.config import Scenario
+from vlink.scenario.load import bundled_scenarios, load_scenario, loads_scenario
+from vlink.sim.target import target_trajectory
+from vlink.app.metrics import compute_metrics
+from vlink.sim.loop import Simulation
+from vlink.geometry.appearing import AppearingDistances
+from vlink.sim.faults import SensorFaults
+from vlink.scenario.build import Built, build
+from vlink.app.runner import RunResult, run_scenario
 
 __version__ = "0.1.0"
 
@@ -124,7 +129,7 @@ _VIZ_NAMES = ("LiveViewer", "Scene", "write_animation")
 
 def __getattr__(name: str):
     if name in _VIZ_NAMES:
-        from . import viz
+        from vlink import viz
 
         return getattr(viz, name)
     raise AttributeError(f"module 'vlink' has no attribute {name!r}")

@@ -15,10 +15,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .exceptions import VlinkError
+from vlink.vocabulary import METHODS
+from vlink.exceptions import VlinkError
 
 DEMO_SCENARIOS = ("samm-tracking", "samm-visibility")
-METHODS = ("paper", "priority", "hqp")
 
 # The metrics the demo prints side by side, with their units.
 DEMO_ROWS = (
@@ -109,7 +109,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep = bench_commands.add_parser(
         "sweep",
         help="run a grid of scenarios x methods x seeds on Dask (resumable)",
-        description="Run every run of a sweep config (TOML; its keys are listed in vlink.sweep's docstring and "
+        description="Run every run of a sweep config (TOML; its keys are listed in vlink.bench's docstring and "
         "benchmarks/README.md) on a Dask LocalCluster, or on an existing scheduler; one row per run is appended "
         "to OUTPUT/results.csv (or .parquet with pyarrow) as runs finish, runs already done are skipped, and a "
         "summary table and box plots are written at the end.",
@@ -122,13 +122,20 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.add_argument("--no-plots", action="store_true", help="no box plots")
     sweep.set_defaults(handler=_bench_sweep)
-    bench.set_defaults(handler=lambda args: (bench.print_help(), 2)[1])
+    bench.set_defaults(handler=lambda args: _usage(bench))
     return parser
 
 
+def _usage(parser: argparse.ArgumentParser) -> int:
+    """A command group without its command: its help, and the exit status of a usage error."""
+    parser.print_help()
+    return 2
+
+
 def _bench_sweep(args: argparse.Namespace) -> int:
-    from .exceptions import InvalidInput
-    from .sweep import load_sweep_config, run_sweep
+    from vlink.exceptions import InvalidInput
+    from vlink.bench.config import load_sweep_config
+    from vlink.bench.engine import run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise InvalidInput("--workers", args.workers, "an integer >= 1")
@@ -141,8 +148,8 @@ def _bench_sweep(args: argparse.Namespace) -> int:
     return 1 if result.failed else 0
 
 
-def _load(file: str):
-    from .scenario import bundled_scenarios, load_scenario
+def load_sweep_scenario(file: str):
+    from vlink.scenario.load import bundled_scenarios, load_scenario
 
     path = Path(file)
     bundled = bundled_scenarios()
@@ -152,7 +159,7 @@ def _load(file: str):
 
 
 def _scenarios(args: argparse.Namespace) -> int:
-    from .scenario import bundled_scenarios, load_scenario
+    from vlink.scenario.load import bundled_scenarios, load_scenario
 
     scenarios = bundled_scenarios()
     width = max(len(name) for name in scenarios)
@@ -163,17 +170,17 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .runner import metrics_json, run_scenario
+    from vlink.app.runner import metrics_json, run_scenario
 
-    scenario = _load(args.file)
+    scenario = load_sweep_scenario(args.file)
     if args.duration is not None:
         scenario = scenario.with_overrides(duration=args.duration)
-    from .build import build
+    from vlink.scenario.build import build
 
     built = build(scenario, args.method)
     viewer = None
     if args.viz:
-        from .viz import LiveViewer
+        from vlink.viz.live import LiveViewer
 
         viewer = LiveViewer(
             built.chain,
@@ -204,10 +211,10 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from .outputs import prepare_run_folder
-    from .plots import plot_fig2
-    from .runner import free_folder, run_scenario
-    from .scenario import bundled_scenario
+    from vlink.outputs import prepare_run_folder
+    from vlink.app.plots import plot_fig2
+    from vlink.app.runner import free_folder, run_scenario
+    from vlink.scenario.load import bundled_scenario
 
     root = prepare_run_folder(args.out, force=args.force) if args.out else prepare_run_folder(free_folder("vlink-demo"))
     results = []

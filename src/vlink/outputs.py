@@ -23,7 +23,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from .exceptions import InvalidInput, OutputExists
+from vlink.exceptions import InvalidInput, OutputExists
 
 RUN_MARKER = ".vlink-run"
 
@@ -75,7 +75,7 @@ def atomic_open(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
     path.parent.mkdir(parents=True, exist_ok=True)
     descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(descriptor, mode, **({"encoding": "utf-8"} if mode == "w" else {})) as handle:
+        with os.fdopen(descriptor, mode, encoding="utf-8" if mode == "w" else None) as handle:
             yield handle
             handle.flush()
             os.fsync(handle.fileno())

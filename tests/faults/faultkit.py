@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vlink.build import build
-from vlink.metrics import compute_metrics
+from vlink.scenario.build import build
+from vlink.app.metrics import compute_metrics
 from vlink.scenario import bundled_scenario
 
 METHODS = ("paper", "priority", "hqp")

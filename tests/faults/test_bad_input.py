@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import vlink
-from vlink.faults import AppearingDistances, SensorFaults
+from vlink.geometry.appearing import AppearingDistances
+from vlink.sim.faults import SensorFaults
 from vlink.scenario import bundled_scenarios, loads_scenario
 
 NAN, INF = math.nan, math.inf

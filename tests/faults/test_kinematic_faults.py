@@ -13,7 +13,7 @@ from faultkit import METHODS, assert_safe, run
 from scipy.optimize import lsq_linear
 
 import vlink
-from vlink.build import build
+from vlink.scenario.build import build
 from vlink.scenario import bundled_scenario
 
 # Samm's q: base x, y, yaw, then Puma joints 1..6 (indices 3..8).

@@ -91,7 +91,8 @@ def test_sigint_leaves_a_valid_log_of_the_steps_done_and_says_where(tmp_path):
 FORBIDDEN_NAMES = {"eval", "exec", "compile", "__import__"}
 FORBIDDEN_ATTRIBUTES = {"system", "popen", "spawn", "execv", "execvp"}
 FORBIDDEN_MODULES = {"pickle", "marshal", "shelve", "dill", "cloudpickle", "subprocess"}
-LOADER_MODULES = ("scenario.py", "outputs.py", "runner.py", "build.py", "faults.py", "metrics.py")
+LOADER_MODULES = tuple(sorted(str(path.relative_to(SRC)) for path in (SRC / "scenario").glob("*.py"))) + (
+    "outputs.py", "app/runner.py", "sim/faults.py", "app/metrics.py")
 
 
 @pytest.mark.parametrize("module", LOADER_MODULES)

@@ -1,6 +1,6 @@
 """Property tests (issue 10, item 4), with hypothesis: random robots (planar3, samm,
 ur5 and panda on an omnidirectional base), random configurations, targets, stacks and
-scenes. The solvers' contracts of DESIGN.md hold (hqp == priority on equality stacks,
+scenes. The solvers' contracts of docs/design.md hold (hqp == priority on equality stacks,
 bounds hold, a lower level never changes a higher one), outputs are finite, commands
 stay within the velocity limits."""
 
@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import vlink
-from vlink.collision import DistanceQuery
+from vlink.geometry.distance_query import DistanceQuery
 
 # (robot, mobile base, camera frame, kind)
 ROBOTS = (
@@ -24,7 +24,7 @@ ROBOTS = (
     ("panda", "omni", "panda_hand_tcp", "spatial"),
 )
 METHODS = ("paper", "priority", "hqp")
-EQUAL_TOL = 1e-6  # hqp == priority, relative to the size of the answer (DESIGN.md section 3)
+EQUAL_TOL = 1e-6  # hqp == priority, relative to the size of the answer (docs/design.md section 3)
 BOUND_TOL = 1e-6
 RESIDUAL_TOL = 1e-6
 STATUSES = {"optimal", "level_infeasible", "bounds_infeasible", "max_iter", "solver_failed"}

@@ -11,12 +11,12 @@ import pytest
 from faultkit import METHODS, assert_safe, fault_steps, run
 
 import vlink
-from vlink.faults import SensorFaults
-from vlink.metrics import compute_metrics
+from vlink.sim.faults import SensorFaults
+from vlink.app.metrics import compute_metrics
 from vlink.outputs import read_log
-from vlink.runner import run_scenario
+from vlink.app.runner import run_scenario
 from vlink.scenario import bundled_scenario
-from vlink.sensor import Measurement
+from vlink.sim.camera import Measurement
 
 DT = 0.01
 JUMP_TIME = 1.0  # [s]

@@ -1,5 +1,9 @@
-"""The soak, shortened (issue 10, item 5): scripts/soak.py's runs at a few thousand
-steps instead of 200,000 and 20,000. The full soak is `python scripts/soak.py`."""
+"""The soak, shortened: scripts/soak.py's runs at a few thousand steps instead of
+200,000 and 20,000. The full soak is `python scripts/soak.py`.
+
+Only what does not depend on the machine's load is checked here (memory, drift,
+finite commands within limits); the growth of the time per step is a figure of
+speed, which the script reports and the tests never assert."""
 
 from __future__ import annotations
 
@@ -26,7 +30,8 @@ def test_short_soak(index, steps):
     result = soak.run_soak(soak.SOAKS[index], steps, trace=False)
     assert result["steps"] == steps
     assert result["faulty_steps"] > 0 and result["measured_fraction"] < 1.0  # the faults did happen
-    assert result["checks"] == {key: True for key in result["checks"]}, result
+    checks = {key: value for key, value in result["checks"].items() if key not in soak.TIMING_CHECKS}
+    assert checks and checks == {key: True for key in checks}, result
     assert result["closure_max"] < 0.05  # noise of a few mm, never a runaway
 
 

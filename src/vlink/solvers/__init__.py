@@ -1,10 +1,10 @@
-"""Solver core without any robot: levels in, command out (DESIGN.md sections 2, 3, 7)."""
+"""Solver core without any robot: levels in, command out (docs/design.md sections 2, 3, 7)."""
 
-from .backends import QPProblem, QPResult, available_backends, make_backend
-from .hqp import HierarchicalQP
-from .levels import Level, LevelResult, Solution, Status
-from .priority import PriorityResult, PrioritySolver, recursive_priority
-from .pseudo_inverse import (
+from vlink.solvers.backends import QPProblem, QPResult, available_backends, make_backend
+from vlink.solvers.hqp import HierarchicalQP
+from vlink.solvers.levels import Level, LevelResult, Solution, Status
+from vlink.solvers.priority import PriorityResult, PrioritySolver, recursive_priority
+from vlink.solvers.pseudo_inverse import (
     RCOND,
     PseudoInverse,
     adaptive_damping,
@@ -14,7 +14,7 @@ from .pseudo_inverse import (
     pseudo_inverse,
     weight_factor,
 )
-from .solve import METHODS, solve_levels
+from vlink.solvers.solve import METHODS, solve_levels
 
 __all__ = [
     "HierarchicalQP",

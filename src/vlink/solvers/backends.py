@@ -19,20 +19,20 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from ..exceptions import BackendNotFound
+from vlink.exceptions import BackendNotFound
 
 try:  # the registry is filled by what imports
     import proxsuite as _proxsuite
 
     _PROXSUITE = hasattr(_proxsuite, "proxqp")
 except ImportError:  # pragma: no cover - proxsuite is a dependency
-    _proxsuite = None
+    _proxsuite = None  # type: ignore[assignment]
     _PROXSUITE = False
 
 try:
     import qpsolvers as _qpsolvers
 except ImportError:  # pragma: no cover - qpsolvers is a dependency
-    _qpsolvers = None
+    _qpsolvers = None  # type: ignore[assignment]
 
 DEFAULT_BACKEND = "proxsuite"
 

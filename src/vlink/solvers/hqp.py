@@ -1,4 +1,4 @@
-r"""Lexicographic hierarchical QP (DESIGN.md section 3), method ``hqp``.
+r"""Lexicographic hierarchical QP (docs/design.md section 3), method ``hqp``.
 
 Level :math:`k` solves
 
@@ -33,269 +33,23 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from .._checks import as_float
-from ..exceptions import InfeasibleProblem, InvalidInput, SolverError
-from .backends import DEFAULT_BACKEND, QPBackend, QPProblem, make_backend
-from .levels import Level, LevelResult, Solution, Status
-from .priority import _check_levels
-from .pseudo_inverse import RCOND, null_space_basis, weight_factor
-
-# A level whose inequality violation ||max(0, C x - d)|| exceeds this is infeasible.
-FEASIBILITY_TOL = 1e-8
-# Rows within this (times 1 + |bound|) of a bound are taken as active when polishing.
-ACTIVE_SET_TOL = 1e-7
-# A polished point may violate a row by this (times 1 + |bound|) at most.
-POLISH_TOL = 1e-10
-# Rows of the reduced constraint matrix smaller than this are constant: dropped.
-ZERO_ROW = 1e-14
-# KKT multipliers more negative than this (times max(1, ||R^T c||)) are wrong-signed.
-DUAL_TOL = 1e-9
-# Rows whose multiplier exceeds this (same scale) are active on the whole optimal set
-# and become equalities for the lower levels.
-STRONG_TOL = 1e-7
-
-
-def check_bounds(bounds: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
-    r"""Return ``(lower, upper)`` as float vectors of length ``n`` (``None`` -> :math:`\mp\infty`).
-
-    Infinite entries are allowed (no bound), NaN is not. ``lower > upper`` is *not*
-    rejected here: the solver reports it as ``"bounds_infeasible"``.
-
-    Raises:
-        InvalidInput: not a pair, wrong length, NaN, ``-inf`` upper or ``+inf`` lower.
-    """
-    if bounds is None:
-        return np.full(n, -np.inf), np.full(n, np.inf)
-    if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
-        raise InvalidInput("bounds", bounds, "None or a pair (lower, upper) of vectors of length n")
-    vectors = []
-    for side, value, default in (("lower", bounds[0], -np.inf), ("upper", bounds[1], np.inf)):
-        name = f"bounds.{side}"
-        if value is None:
-            vectors.append(np.full(n, default))
-            continue
-        try:
-            array = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise InvalidInput(name, value, f"a vector of {n} numbers (+-inf for no bound)") from None
-        if array.ndim == 0:
-            array = np.full(n, float(array))
-        if array.shape != (n,):
-            raise InvalidInput(name, f"array of shape {array.shape}", f"a vector of length {n}")
-        if np.any(np.isnan(array)):
-            raise InvalidInput(name, value, "numbers or +-inf, no NaN")
-        if np.any(array == -default):
-            raise InvalidInput(name, value, f"no {-default} in the {side} bound")
-        vectors.append(array.copy())
-    return vectors[0], vectors[1]
-
-
-def _relative(value: np.ndarray) -> np.ndarray:
-    return 1.0 + np.where(np.isfinite(value), np.abs(value), 0.0)
-
-
-def _least_squares(R: np.ndarray, c: np.ndarray, E: np.ndarray, f: np.ndarray) -> np.ndarray:
-    r"""Minimum-norm solution of :math:`\min \|R y - c\|` s.t. :math:`E y = f` (in the least-squares sense)."""
-    if E.shape[0] == 0:
-        return np.linalg.lstsq(R, c, rcond=None)[0] if R.shape[0] else np.zeros(R.shape[1])
-    particular = np.linalg.lstsq(E, f, rcond=None)[0]
-    basis = null_space_basis(E, rcond=1e-12)
-    if basis.shape[1] == 0 or R.shape[0] == 0:
-        return particular
-    t = np.linalg.lstsq(R @ basis, c - R @ particular, rcond=None)[0]
-    return particular + basis @ t
-
-
-class _Factored:
-    r"""One SVD of an active set's rows :math:`E`, for everything a polishing round asks of it.
-
-    A round needs the minimum-norm solution of :math:`E y = f`, a basis of
-    :math:`\ker E` and the multipliers :math:`\min \|E^T \mu + g\|`: three
-    ``lstsq``/SVD calls of the same matrix before, one SVD now. The ranks are the
-    ones those calls used: ``lstsq``'s default cut (:math:`\sigma \le
-    \epsilon \max(m, n) \sigma_1`) for the solutions, ``1e-12`` for the basis
-    (as :func:`null_space_basis` with ``rcond=1e-12``).
-    """
-
-    __slots__ = ("U", "sigma", "Vt", "rank", "kernel_rank")
-
-    def __init__(self, E: np.ndarray) -> None:
-        self.U, self.sigma, self.Vt = np.linalg.svd(E, full_matrices=True)
-        top = float(self.sigma[0]) if self.sigma.size else 0.0
-        if top > 0.0:
-            self.rank = int(np.count_nonzero(self.sigma > np.finfo(float).eps * max(E.shape) * top))
-            self.kernel_rank = int(np.count_nonzero(self.sigma > 1e-12 * top))
-        else:
-            self.rank = self.kernel_rank = 0
-
-    def solve(self, f: np.ndarray) -> np.ndarray:
-        """Minimum-norm least-squares solution of :math:`E y = f`."""
-        r = self.rank
-        return self.Vt[:r].T @ ((self.U[:, :r].T @ f) / self.sigma[:r])
-
-    def solve_transposed(self, g: np.ndarray) -> np.ndarray:
-        r"""Minimum-norm least-squares solution of :math:`E^T \mu = g`."""
-        r = self.rank
-        return self.U[:, :r] @ ((self.Vt[:r] @ g) / self.sigma[:r])
-
-    def kernel(self) -> np.ndarray:
-        r"""Orthonormal basis of :math:`\ker E`."""
-        return self.Vt[self.kernel_rank:].T
-
-
-def _least_squares_factored(R: np.ndarray, c: np.ndarray, factored: _Factored, f: np.ndarray) -> np.ndarray:
-    """:func:`_least_squares` with the SVD of ``E`` given (``E`` with at least one row)."""
-    particular = factored.solve(f)
-    basis = factored.kernel()
-    if basis.shape[1] == 0 or R.shape[0] == 0:
-        return particular
-    t = np.linalg.lstsq(R @ basis, c - R @ particular, rcond=None)[0]
-    return particular + basis @ t
-
-
-class Polished(NamedTuple):
-    """A level's QP re-solved exactly on its active set.
-
-    Attributes:
-        y: The solution.
-        active: Per constraint row, True if held as an equality.
-        multipliers: Per row; > 0 holds the row at its upper bound, < 0 at its
-            lower bound, 0 for inactive rows.
-    """
-
-    y: np.ndarray
-    active: np.ndarray
-    multipliers: np.ndarray
-
-
-def polish(
-    R: np.ndarray,
-    c: np.ndarray,
-    D: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    y: np.ndarray,
-    z: np.ndarray | None = None,
-    rounds: int = 25,
-) -> Polished | None:
-    r"""Re-solve :math:`\min \tfrac12\|R y - c\|^2` s.t. :math:`l \le D y \le u` on the active set of ``y``.
-
-    Rows within :data:`ACTIVE_SET_TOL` of a bound at ``y``, or with a multiplier in
-    ``z`` (the backend's, if it gives them) above :data:`STRONG_TOL`, are held as equalities and
-    the least-squares problem is solved in closed form; then KKT is checked: rows the
-    result violates join the active set, and a row whose multiplier has the wrong sign
-    leaves it (a few active-set steps from the backend's guess, which is near).
-
-    Returns:
-        A :class:`Polished` point that satisfies KKT to tolerance, or ``None``.
-    """
-    value = D @ y
-    at_upper = np.isfinite(upper) & (value >= upper - ACTIVE_SET_TOL * _relative(upper))
-    at_lower = np.isfinite(lower) & (value <= lower + ACTIVE_SET_TOL * _relative(lower)) & ~at_upper
-    dual_tol = DUAL_TOL * max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
-    if z is not None and z.shape == (D.shape[0],):
-        pushed = STRONG_TOL * max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
-        at_upper |= np.isfinite(upper) & (z > pushed)
-        at_lower |= np.isfinite(lower) & (z < -pushed) & ~at_upper
-    for _ in range(rounds):
-        index = np.flatnonzero(at_upper | at_lower)
-        E = D[index]
-        f = np.where(at_upper[index], upper[index], lower[index])
-        factored = _Factored(E) if index.size else None
-        candidate = _least_squares_factored(R, c, factored, f) if factored is not None else _least_squares(R, c, E, f)
-        value = D @ candidate
-        over = np.isfinite(upper) & ((value - upper) / _relative(upper) > POLISH_TOL)
-        under = np.isfinite(lower) & ((lower - value) / _relative(lower) > POLISH_TOL)
-        if over.any() or under.any():
-            at_upper |= over
-            at_lower |= under & ~at_upper
-            continue
-        gradient = R.T @ (R @ candidate - c)
-        mu = factored.solve_transposed(-gradient) if factored is not None else np.zeros(0)
-        signed = np.where(at_upper[index], mu, -mu)  # >= 0 at a KKT point
-        if index.size and signed.min() < -dual_tol:
-            worst = index[int(np.argmin(signed))]
-            at_upper[worst] = at_lower[worst] = False
-            continue
-        multipliers = np.zeros(D.shape[0])
-        multipliers[index] = mu
-        return Polished(candidate, at_upper | at_lower, multipliers)
-    return None
-
-
-def active_set_solve(
-    R: np.ndarray,
-    c: np.ndarray,
-    D: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    y: np.ndarray,
-    max_iter: int | None = None,
-) -> Polished | None:
-    r"""Primal active-set method for :math:`\min \tfrac12\|R y - c\|^2` s.t. :math:`l \le D y \le u`.
-
-    The fallback when a backend fails: it starts from a feasible ``y`` (the hqp always
-    has one, :math:`z = 0`), keeps every iterate feasible (ratio test), adds the
-    blocking row, drops the row of most wrong-signed multiplier, and ends at a KKT
-    point. Slower than a backend on big problems, but it cannot report a false
-    infeasibility.
-
-    Returns:
-        A :class:`Polished` KKT point, or ``None`` after ``max_iter`` steps
-        (default ``10 * (rows + columns)``).
-    """
-    rows = D.shape[0]
-    max_iter = 10 * (rows + D.shape[1]) if max_iter is None else max_iter
-    value = D @ y
-    tight = ACTIVE_SET_TOL * 1e-3
-    at_upper = np.isfinite(upper) & (value >= upper - tight * _relative(upper))
-    at_lower = np.isfinite(lower) & (value <= lower + tight * _relative(lower)) & ~at_upper
-    dual_tol = DUAL_TOL * max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
-    for _ in range(max_iter):
-        index = np.flatnonzero(at_upper | at_lower)
-        E = D[index]
-        basis = null_space_basis(E, rcond=1e-12) if index.size else np.eye(D.shape[1])
-        if basis.shape[1] and R.shape[0]:
-            t = np.linalg.lstsq(R @ basis, c - R @ y, rcond=None)[0]
-            step = basis @ t
-        else:
-            step = np.zeros_like(y)
-        if np.linalg.norm(step) > 1e-14 * (1.0 + np.linalg.norm(y)):
-            # Ratio test: the longest feasible part of the step.
-            change = D @ step
-            value = D @ y
-            alpha, blocking, to_upper = 1.0, -1, True
-            for i in np.flatnonzero(~(at_upper | at_lower)):
-                if change[i] > 0 and np.isfinite(upper[i]):
-                    ratio = max(upper[i] - value[i], 0.0) / change[i]
-                    if ratio < alpha:
-                        alpha, blocking, to_upper = ratio, i, True
-                elif change[i] < 0 and np.isfinite(lower[i]):
-                    ratio = max(value[i] - lower[i], 0.0) / -change[i]
-                    if ratio < alpha:
-                        alpha, blocking, to_upper = ratio, i, False
-            y = y + alpha * step
-            if blocking >= 0:
-                if to_upper:
-                    at_upper[blocking] = True
-                else:
-                    at_lower[blocking] = True
-                continue
-        gradient = R.T @ (R @ y - c)
-        mu = np.linalg.lstsq(E.T, -gradient, rcond=None)[0] if index.size else np.zeros(0)
-        signed = np.where(at_upper[index], mu, -mu)
-        if index.size and signed.min() < -dual_tol:
-            worst = index[int(np.argmin(signed))]
-            at_upper[worst] = at_lower[worst] = False
-            continue
-        multipliers = np.zeros(rows)
-        multipliers[index] = mu
-        return Polished(y, at_upper | at_lower, multipliers)
-    return None
+from vlink.exceptions import InfeasibleProblem, InvalidInput, SolverError
+from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, QPProblem, make_backend
+from vlink.solvers.bounds import FEASIBILITY_TOL, STRONG_TOL, ZERO_ROW, check_bounds
+from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
+from vlink.solvers.polishing import (
+    active_set_solve,
+    constrained_least_squares,
+    polish,
+    relative_to_scale,
+)
+from vlink.solvers.solver import register_solver
+from vlink.solvers.pseudo_inverse import RCOND, null_space_basis, weight_factor
+from vlink.validation import as_float
 
 
 class _LevelOutcome:
@@ -334,6 +88,7 @@ class HierarchicalQP:
     """
 
     method = "hqp"
+    uses_bounds = True
 
     def __init__(
         self,
@@ -356,6 +111,13 @@ class HierarchicalQP:
         self.tolerance = as_float("tolerance", tolerance, positive=True)
         self._backends: list[QPBackend] = []
         self._minimum_norm: tuple[Any, Level] | None = None
+
+    def check_stack(self, stack: Any) -> None:
+        """Every task form is allowed: equalities, inequalities, both."""
+
+    def assemble(self, stack: Any, state: Any, dt: float) -> list[Level]:
+        """One level per priority group; tasks with an inequality form give it."""
+        return list(stack.build(state, dt, inequalities=True))
 
     def reset(self) -> None:
         """Forget the warm-start state (the next solve starts cold)."""
@@ -408,7 +170,7 @@ class HierarchicalQP:
             SolverError: in strict mode, when a backend failed or hit its limit.
         """
         start = time.perf_counter()
-        size = _check_levels(levels, n)
+        size = check_levels(levels, n)
         minimum_norm = self._minimum_norm_level(self.weights if weights is None else weights, size)
         lower, upper = check_bounds(bounds, size)
         status = Status.OPTIMAL
@@ -467,8 +229,8 @@ class HierarchicalQP:
                 if candidate in level_status[: len(levels) + 1] or any(r.status == candidate for r in results):
                     status = candidate
                     break
-        at_bound = (np.isfinite(lower) & (x <= lower + 1e-9 * _relative(lower))) | (
-            np.isfinite(upper) & (x >= upper - 1e-9 * _relative(upper))
+        at_bound = (np.isfinite(lower) & (x <= lower + 1e-9 * relative_to_scale(lower))) | (
+            np.isfinite(upper) & (x >= upper - 1e-9 * relative_to_scale(upper))
         )
         solution = Solution(
             x=x,
@@ -508,7 +270,7 @@ class HierarchicalQP:
         if level.n_eq:
             M = level.A @ Z
             residual = level.b - level.A @ x0
-            # Rank against the level's own ||A||, not against ||A Z|| (DESIGN.md section 3).
+            # Rank against the level's own ||A||, not against ||A Z|| (docs/design.md section 3).
             # sigma_max by the SVD norm(A, 2) runs, without its axis bookkeeping.
             scale = float(np.linalg.svd(level.A, compute_uv=False)[0]) if level.A.size else 0.0
             U, sigma, Vt = np.linalg.svd(M, full_matrices=True)
@@ -578,7 +340,7 @@ class HierarchicalQP:
         iterations = 0
         strong = np.zeros(0, dtype=bool)
         if D.shape[0] == 0:
-            y = _least_squares(R, c, np.zeros((0, p + m_in)), np.zeros(0))
+            y = constrained_least_squares(R, c, np.zeros((0, p + m_in)), np.zeros(0))
         else:
             H = R.T @ R
             g = -R.T @ c
@@ -659,3 +421,11 @@ def _raise_for(solution: Solution) -> None:
         error = SolverError(f"hqp with backend {solution.backend!r} ended with status {solution.status.value!r}")
         error.solution = solution  # type: ignore[attr-defined]
         raise error
+
+
+def _make_hqp(backend: str = DEFAULT_BACKEND, weights: Any = None, strict: bool = False, rcond: float = RCOND,
+              **unused: Any) -> HierarchicalQP:
+    return HierarchicalQP(backend, weights=weights, strict=strict, rcond=rcond)
+
+
+register_solver("hqp", _make_hqp)

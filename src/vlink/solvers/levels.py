@@ -2,7 +2,7 @@ r"""Priority levels in, :class:`Solution` out: the plain types of the solver cor
 
 A :class:`Level` is one priority level of a stack, with equalities
 :math:`A x = b` and/or inequalities :math:`C x \le d` over the same variables
-:math:`x` (for vlink, the extended velocity :math:`\dot\Phi`, DESIGN.md section 2).
+:math:`x` (for vlink, the extended velocity :math:`\dot\Phi`, docs/design.md section 2).
 A :class:`Solution` is what every solver returns: the command, one
 :class:`LevelResult` per level (residuals, active set), a :class:`Status` and timing.
 """
@@ -10,14 +10,15 @@ A :class:`Solution` is what every solver returns: the command, one
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
-from .._checks import as_matrix, as_vector
-from ..exceptions import InvalidInput
+from vlink.exceptions import InvalidInput
+from vlink.validation import as_matrix, as_vector
 
 # Rows of C x <= d with C x - d above -ACTIVE_TOL count as active (at or past the bound).
 ACTIVE_TOL = 1e-7
@@ -62,7 +63,7 @@ class Level:
     r"""One priority level: equalities :math:`A x = b` and/or inequalities :math:`C x \le d`.
 
     Equalities are met in the least-squares sense, inequalities through slacks
-    :math:`C x \le d + w` with :math:`\|w\|^2` minimized (DESIGN.md section 3).
+    :math:`C x \le d + w` with :math:`\|w\|^2` minimized (docs/design.md section 3).
     The arrays are copied and made read-only.
 
     Args:
@@ -87,12 +88,14 @@ class Level:
             activation outside [0, 1] or not one per equality row.
     """
 
-    A: np.ndarray | None = None
-    b: np.ndarray | None = None
-    C: np.ndarray | None = None
-    d: np.ndarray | None = None
+    # Array-like or None in; always a read-only float array after __post_init__ (an
+    # empty one for a missing part), which is what the annotations say of every read.
+    A: np.ndarray = None  # type: ignore[assignment]
+    b: np.ndarray = None  # type: ignore[assignment]
+    C: np.ndarray = None  # type: ignore[assignment]
+    d: np.ndarray = None  # type: ignore[assignment]
     name: str = ""
-    activation: np.ndarray | None = None
+    activation: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         label = f"Level {self.name!r}" if self.name else "Level"
@@ -129,7 +132,7 @@ class Level:
         object.__setattr__(self, "activation", _checked_activation(label, self.activation, self.A.shape[0]))
 
     @classmethod
-    def _trusted(
+    def from_trusted(
         cls,
         A: np.ndarray,
         b: np.ndarray,
@@ -138,9 +141,9 @@ class Level:
         name: str = "",
         activation: np.ndarray | None = None,
     ) -> Level:
-        """Internal: a level from arrays vlink built itself (fresh, not shared).
+        """A level from arrays the caller built itself (fresh, not shared with anyone).
 
-        A hot path of every control step: the arrays are taken as they are (made
+        For a task stack's per-step assembly, a hot path of every control step: the arrays are taken as they are (made
         read-only, not copied) when they are 2-D/1-D float arrays of agreeing shapes
         and finite; anything else goes through the checked constructor, which raises
         the same errors as ``Level(...)``. One sum per array tests finiteness: a NaN
@@ -148,7 +151,7 @@ class Level:
         checked path, which accepts it). ``activation`` always goes through the
         check (``None``: all ones).
         """
-        if C is None:
+        if C is None or d is None:
             C, d = _empty_like_rows(A), _EMPTY_VECTOR
         if (
             type(A) is np.ndarray and type(b) is np.ndarray and type(C) is np.ndarray and type(d) is np.ndarray
@@ -168,8 +171,8 @@ class Level:
             object.__setattr__(level, "activation", _checked_activation(label, activation, A.shape[0]))
             return level
         if C.shape[0] == 0 and d.shape == (0,):
-            return cls(A=A, b=b, name=name, activation=activation)
-        return cls(A=A, b=b, C=C, d=d, name=name, activation=activation)
+            return cls(A=A, b=b, name=name, activation=activation)  # type: ignore[arg-type]  # None: all ones
+        return cls(A=A, b=b, C=C, d=d, name=name, activation=activation)  # type: ignore[arg-type]  # None: all ones
 
     @property
     def n(self) -> int:
@@ -315,3 +318,24 @@ class Solution:
     def active_sets(self) -> tuple[np.ndarray, ...]:
         """Per level indices of the inequality rows at or past their bound."""
         return tuple(level.active_set for level in self.levels)
+
+
+def check_levels(levels: Sequence[Level], n: int | None) -> int:
+    """Check that ``levels`` are :class:`Level` objects of one size; return that size."""
+    if isinstance(levels, Level) or not isinstance(levels, Sequence):
+        raise InvalidInput("levels", type(levels).__name__, "a list of vlink.Level, highest priority first")
+    sizes = set()
+    for k, level in enumerate(levels):
+        if not isinstance(level, Level):
+            raise InvalidInput(f"levels[{k}]", type(level).__name__, "a vlink.Level")
+        sizes.add(level.n)
+    if n is not None:
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+            raise InvalidInput("n", n, "a non-negative integer")
+        sizes.add(int(n))
+    if not sizes:
+        raise InvalidInput("n", None, "the number of variables (n=...), needed for an empty stack")
+    if len(sizes) > 1:
+        shown = {k: level.n for k, level in enumerate(levels)}
+        raise InvalidInput("levels", f"column counts {shown}" + ("" if n is None else f" and n={n}"), "one size")
+    return sizes.pop()

@@ -25,12 +25,17 @@ direction.) The ``priority`` method is the law the paper's text intends. vlink k
 
 from __future__ import annotations
 
+import time
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import as_float, as_matrix, as_vector
-from .pseudo_inverse import RCOND, _pseudo_inverse, weight_factor
+from vlink.exceptions import InvalidInput
+from vlink.solvers.levels import Level, LevelResult, Solution, Status
+from vlink.solvers.solver import register_solver
+from vlink.solvers.pseudo_inverse import RCOND, pseudo_inverse_unchecked, weight_factor
+from vlink.validation import as_float, as_matrix, as_vector
 
 
 class PaperResult(NamedTuple):
@@ -90,10 +95,10 @@ def paper_law(
     rcond = as_float("rcond", rcond, nonnegative=True)
     if damping_threshold is not None:
         damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
-    return _paper_law(J_t, xdot_t, xi, xi_2, weight_factor(weights, n), damping, damping_threshold, rcond)
+    return paper_law_unchecked(J_t, xdot_t, xi, xi_2, weight_factor(weights, n), damping, damping_threshold, rcond)
 
 
-def _paper_law(
+def paper_law_unchecked(
     J_t: np.ndarray,
     xdot_t: np.ndarray,
     xi: np.ndarray,
@@ -103,15 +108,15 @@ def _paper_law(
     damping_threshold: float | None,
     rcond: float,
 ) -> PaperResult:
-    """Internal: :func:`paper_law` on checked arguments (finite arrays of agreeing
-    shapes, ``L`` from :func:`weight_factor`): the controller's per-step path, which
-    builds them itself and keeps ``L``."""
+    """:func:`paper_law` on arguments the caller has checked (finite arrays of agreeing
+    shapes, ``L`` from :func:`weight_factor`): the per-step path of
+    :class:`PaperSolver`, which builds them itself and keeps ``L``."""
     n = J_t.shape[1]
-    inverse = _pseudo_inverse(J_t, L, damping, damping_threshold, rcond, None)
+    inverse = pseudo_inverse_unchecked(J_t, L, damping, damping_threshold, rcond, None)
     J_t_pinv = inverse.matrix
-    exact = J_t_pinv if inverse.damping == 0.0 else _pseudo_inverse(J_t, L, 0.0, None, rcond, None).matrix
+    exact = J_t_pinv if inverse.damping == 0.0 else pseudo_inverse_unchecked(J_t, L, 0.0, None, rcond, None).matrix
     N = np.eye(n) - exact @ J_t  # eq. (4)
-    N_pinv = _pseudo_inverse(N, L, 0.0, None, rcond, None).matrix
+    N_pinv = pseudo_inverse_unchecked(N, L, 0.0, None, rcond, None).matrix
     particular = J_t_pinv @ xdot_t
     x_12 = particular + N @ N_pinv @ (xi - particular)  # eq. (12)
     # Eqs. (16)-(19): J_1 = N, so J_1^# is N^#, already computed (the same SVD of
@@ -119,3 +124,77 @@ def _paper_law(
     J_1, J_1_pinv = N, N_pinv
     task1_term = J_1 @ (np.eye(n) - J_1_pinv @ J_1) @ xi_2  # eq. (20): identically 0 (erratum)
     return PaperResult(x_12 + task1_term, x_12, J_t_pinv, N, task1_term, inverse.rank)
+
+
+class PaperSolver:
+    r"""The ``paper`` method as a :class:`~vlink.solvers.solver.Solver`.
+
+    It solves three levels, as a task stack's :meth:`~vlink.TaskStack.paper_levels`
+    gives them: the closure :math:`J_t \dot\Phi = \dot X_t`, then
+    :math:`I \dot\Phi = \xi` (eq. 12) and :math:`I \dot\Phi = \xi_2` (eq. 20).
+    :math:`W`'s factor is computed once and kept while the size stays the same.
+
+    Args:
+        weights: :math:`W` of eq. (5) (default identity).
+        damping: :math:`\lambda \ge 0` on :math:`J_t^\#` (default 0).
+        damping_threshold: :math:`\epsilon` of singular-value-dependent damping.
+        rcond: Relative rank threshold.
+    """
+
+    method = "paper"
+    uses_bounds = False
+
+    def __init__(self, weights: Any = None, damping: float = 0.0, damping_threshold: float | None = None,
+                 rcond: float = RCOND) -> None:
+        self.weights = weights
+        self.damping = as_float("damping", damping, nonnegative=True)
+        self.damping_threshold = (
+            None if damping_threshold is None else as_float("damping_threshold", damping_threshold, positive=True)
+        )
+        self.rcond = as_float("rcond", rcond, nonnegative=True)
+        self._factor: tuple[int, np.ndarray] | None = None
+        self.last: PaperResult | None = None
+
+    def reset(self) -> None:
+        self._factor = None
+        self.last = None
+
+    def check_stack(self, stack: Any) -> None:
+        stack.check_equalities_only(self.method)
+        stack.check_paper()
+
+    def assemble(self, stack: Any, state: Any, dt: float) -> list[Level]:
+        return list(stack.paper_levels(state))
+
+    def solve(self, levels: Sequence[Level], *, bounds: Any = None, n: int | None = None) -> Solution:
+        start = time.perf_counter()
+        if bounds is not None:
+            raise InvalidInput("bounds", "hard bounds", "none for method 'paper' (use method='hqp')")
+        if len(levels) not in (2, 3) or any(not isinstance(level, Level) for level in levels):
+            raise InvalidInput("levels", len(levels), "the paper law's levels: closure, xi (eq. 12)[, xi_2 (eq. 20)]")
+        closure, motion = levels[0], levels[1]
+        size = closure.n
+        for level in levels[1:]:
+            if level.A.shape != (size, size) or not np.array_equal(level.A, np.eye(size)) or level.n_in:
+                raise InvalidInput(f"level {level.name!r}", "a general level",
+                                   "I x = xi: a joint-space motion (eqs. 12, 20)")
+        xi_2 = levels[2].b if len(levels) == 3 else np.zeros(size)
+        if self._factor is None or self._factor[0] != size:
+            self._factor = (size, weight_factor(self.weights, size))
+        result = paper_law_unchecked(closure.A, closure.b, motion.b, xi_2, self._factor[1], self.damping,
+                                     self.damping_threshold, self.rcond)
+        self.last = result
+        x = result.x
+        results = tuple(
+            LevelResult(level.name, level.equality_residual(x), 0.0, np.zeros(0, dtype=int)) for level in levels
+        )
+        return Solution(x=x, status=Status.OPTIMAL, method=self.method, levels=results,
+                        solve_time=time.perf_counter() - start)
+
+
+def _make_paper(weights: Any = None, damping: float = 0.0, damping_threshold: float | None = None,
+                rcond: float = RCOND, **unused: Any) -> PaperSolver:
+    return PaperSolver(weights=weights, damping=damping, damping_threshold=damping_threshold, rcond=rcond)
+
+
+register_solver("paper", _make_paper)

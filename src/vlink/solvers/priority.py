@@ -1,6 +1,6 @@
 r"""The recursive task-priority law (Nakamura 1987; Siciliano & Slotine 1991).
 
-DESIGN.md section 2, method ``priority``. Each level gives :math:`(J_k, \dot x_k)`;
+docs/design.md section 2, method ``priority``. Each level gives :math:`(J_k, \dot x_k)`;
 with :math:`v_0 = 0`, :math:`N_0 = I`:
 
 .. math::
@@ -15,7 +15,7 @@ least :math:`v^T W^{-1} v` among the lexicographic least-squares optima, the sam
 answer as the ``hqp`` method on equality stacks.
 
 Numerics: the rank of :math:`J_k N_{k-1}` is decided against the level's own scale
-:math:`\|J_k L\|` (DESIGN.md section 3), so a level that lies in the span of higher
+:math:`\|J_k L\|` (docs/design.md section 3), so a level that lies in the span of higher
 ones adds nothing. Damping (damped least squares, optionally singular-value
 dependent) applies to the task correction only; the projector :math:`N_k` always uses
 the undamped inverse, so damping never lets a lower level disturb a higher one.
@@ -81,10 +81,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import as_float, as_matrix, as_vector
-from ..exceptions import InvalidInput
-from .levels import Level, LevelResult, Solution, Status
-from .pseudo_inverse import RCOND, inverted_singular_values, weight_factor
+from vlink.exceptions import InvalidInput
+from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
+from vlink.solvers.solver import register_solver
+from vlink.solvers.pseudo_inverse import RCOND, inverted_singular_values, weight_factor
+from vlink.validation import as_float, as_matrix, as_vector
 
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
 # sets, each one plain recursion (16 here). 10 (1024 recursions) made a 3-link samm
@@ -181,7 +182,7 @@ def _recursion(
 
     ``L`` is the weight factor (``None``: :math:`W = I`, where multiplying by
     :math:`L = I` would change nothing). Each level takes one batched SVD of
-    :math:`J_k L` (for its own scale, DESIGN.md section 3) and :math:`J_k N_{k-1} L`
+    :math:`J_k L` (for its own scale, docs/design.md section 3) and :math:`J_k N_{k-1} L`
     (for the inverse), both the same shape: one call instead of two. The damped and
     the exact inverse come from the same SVD. Without ``record`` only the command is
     kept (no copies of every :math:`v_k` and :math:`N_k`). ``activations``: per level
@@ -193,7 +194,10 @@ def _recursion(
         return _blended_recursion(tasks, n, L, damping, damping_threshold, rcond, record, activations)
     v = np.zeros(n)
     N: np.ndarray | None = None  # N_0 = I, not formed until a level needs J N
-    steps, projectors, ranks, dampings = [], [], [], []
+    steps: list[np.ndarray] = []
+    projectors: list[np.ndarray] = []
+    ranks: list[int] = []
+    dampings: list[float] = []
     for index, (J, xdot) in enumerate(tasks):
         h = None if activations is None else activations[index]
         if h is not None and not np.all(h == 1.0):  # binary: the rows with h = 0 are not there
@@ -262,7 +266,8 @@ def _blended_recursion(
     branches: list[tuple[float, np.ndarray, np.ndarray | None, bool]] = [(1.0, np.zeros(n), None, True)]
     steps, projectors, ranks, dampings = [], [], [], []
     for index, (J, xdot) in enumerate(tasks):
-        h = np.ones(J.shape[0]) if activations[index] is None else activations[index]
+        given = activations[index]
+        h = np.ones(J.shape[0]) if given is None else given
         on = h > 0.0  # h = 0: the row is not there at all
         J, xdot, h = J[on], xdot[on], h[on]
         blending = np.flatnonzero(h < 1.0)
@@ -286,8 +291,8 @@ def _blended_recursion(
                     rank = rank_new
         branches = grown
         if record:
-            steps.append(sum(w * v for w, v, _, _ in branches))
-            projectors.append(sum(w * (np.eye(n) if N is None else N) for w, _, N, _ in branches))
+            steps.append(np.asarray(sum(w * v for w, v, _, _ in branches), dtype=float))
+            projectors.append(np.asarray(sum(w * (np.eye(n) if N is None else N) for w, _, N, _ in branches), dtype=float))
             ranks.append(rank)
             dampings.append(lam_max)
     x = sum(w * v for w, v, _, _ in branches) if branches else np.zeros(n)
@@ -305,7 +310,9 @@ def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> li
         return list(activations)
     capped = [None if h is None else h.copy() for h in activations]
     for k, i in found[MAX_BLENDING_ROWS:]:  # found is in stack order: highest priority first
-        capped[k][i] = np.round(capped[k][i])
+        row = capped[k]
+        if row is not None:
+            row[i] = np.round(row[i])
     return capped
 
 
@@ -325,27 +332,6 @@ def _as_rows(name: str, J: Any, cols: int | None = None) -> np.ndarray:
     return as_matrix(name, J, cols=cols)
 
 
-def _check_levels(levels: Sequence[Level], n: int | None) -> int:
-    """Check that ``levels`` are :class:`Level` objects of one size; return that size."""
-    if isinstance(levels, Level) or not isinstance(levels, Sequence):
-        raise InvalidInput("levels", type(levels).__name__, "a list of vlink.Level, highest priority first")
-    sizes = set()
-    for k, level in enumerate(levels):
-        if not isinstance(level, Level):
-            raise InvalidInput(f"levels[{k}]", type(level).__name__, "a vlink.Level")
-        sizes.add(level.n)
-    if n is not None:
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
-            raise InvalidInput("n", n, "a non-negative integer")
-        sizes.add(int(n))
-    if not sizes:
-        raise InvalidInput("n", None, "the number of variables (n=...), needed for an empty stack")
-    if len(sizes) > 1:
-        shown = {k: level.n for k, level in enumerate(levels)}
-        raise InvalidInput("levels", f"column counts {shown}" + ("" if n is None else f" and n={n}"), "one size")
-    return sizes.pop()
-
-
 class PrioritySolver:
     r"""Closed-form ``priority`` method on :class:`Level` stacks (equalities only).
 
@@ -358,6 +344,7 @@ class PrioritySolver:
     """
 
     method = "priority"
+    uses_bounds = False
 
     def __init__(
         self,
@@ -373,6 +360,17 @@ class PrioritySolver:
         )
         self.rcond = as_float("rcond", rcond, nonnegative=True)
         self._factor: tuple[Any, np.ndarray] | None = None
+
+    def reset(self) -> None:
+        """Nothing is kept between calls (the law is closed-form)."""
+
+    def check_stack(self, stack: Any) -> None:
+        """A task stack's inequality-only tasks cannot be solved by this law."""
+        stack.check_equalities_only(self.method)
+
+    def assemble(self, stack: Any, state: Any, dt: float) -> list[Level]:
+        """One equality level per priority group (tasks with both forms give their equality)."""
+        return list(stack.build(state, dt, inequalities=False))
 
     def _weight_factor(self, weights: Any, size: int) -> np.ndarray | None:
         """:math:`L` of :math:`W = L L^T` (``None`` for :math:`W = I`), kept while ``W`` stays the same."""
@@ -413,7 +411,7 @@ class PrioritySolver:
                 malformed levels.
         """
         start = time.perf_counter()
-        size = _check_levels(levels, n)
+        size = check_levels(levels, n)
         for k, level in enumerate(levels):
             if level.n_in:
                 raise InvalidInput(
@@ -445,3 +443,11 @@ class PrioritySolver:
             levels=results,
             solve_time=time.perf_counter() - start,
         )
+
+
+def _make_priority(weights: Any = None, damping: float = 0.0, damping_threshold: float | None = None,
+                   rcond: float = RCOND, **unused: Any) -> PrioritySolver:
+    return PrioritySolver(weights=weights, damping=damping, damping_threshold=damping_threshold, rcond=rcond)
+
+
+register_solver("priority", _make_priority)

@@ -15,7 +15,7 @@ Damped least squares replaces :math:`(J W J^T)^{-1}` by
 
 Rank is decided by a threshold ``rcond * scale``: singular values below it count as
 zero. ``scale`` defaults to the largest singular value of the matrix itself; the
-priority law passes the scale of the *unprojected* task Jacobian instead (DESIGN.md
+priority law passes the scale of the *unprojected* task Jacobian instead (docs/design.md
 section 3), so a task lying wholly in the span of higher ones adds nothing instead of
 a huge correction from inverting round-off.
 """
@@ -26,8 +26,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._checks import as_float, as_matrix, as_vector
-from ..exceptions import InvalidInput
+from vlink.exceptions import InvalidInput
+from vlink.validation import as_float, as_matrix, as_vector
 
 # Singular values below RCOND times the matrix's scale count as zero. Round-off of a
 # projected dependent row is ~1e-15 times the scale times the conditioning of the
@@ -161,13 +161,13 @@ def compute_pseudo_inverse(
         scale = as_float("scale", scale, nonnegative=True)
     if damping_threshold is not None:
         damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
-    return _pseudo_inverse(J, L, damping, damping_threshold, rcond, scale)
+    return pseudo_inverse_unchecked(J, L, damping, damping_threshold, rcond, scale)
 
 
-def _pseudo_inverse(
+def pseudo_inverse_unchecked(
     J: np.ndarray, L: np.ndarray, damping: float, damping_threshold: float | None, rcond: float, scale: float | None
 ) -> PseudoInverse:
-    """Internal: :func:`compute_pseudo_inverse` on arguments already checked (finite
+    """:func:`compute_pseudo_inverse` on arguments the caller has checked (finite
     2-D ``J``, ``L`` from :func:`weight_factor`, numbers in range): the hot path of
     the ``paper`` law, which builds ``J`` itself each step."""
     m, n = J.shape

@@ -1,4 +1,4 @@
-r"""``vlink.solve_levels``: the solver core without any robot (DESIGN.md section 7)."""
+r"""``vlink.solve_levels``: the solver core without any robot (docs/design.md section 7)."""
 
 from __future__ import annotations
 
@@ -7,14 +7,17 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import one_of
-from .backends import DEFAULT_BACKEND
-from .hqp import FEASIBILITY_TOL, HierarchicalQP
-from .levels import Level, Solution
-from .priority import PrioritySolver
-from .pseudo_inverse import RCOND
+from vlink.solvers.backends import DEFAULT_BACKEND
+from vlink.solvers.bounds import FEASIBILITY_TOL
+from vlink.solvers.hqp import HierarchicalQP
+from vlink.solvers.levels import Level, Solution
+from vlink.solvers.priority import PrioritySolver
+from vlink.solvers.pseudo_inverse import RCOND
+from vlink import vocabulary
+from vlink.validation import one_of
 
-METHODS = ("priority", "hqp")
+# The methods that solve any stack of levels (the paper law takes its own three levels).
+METHODS = tuple(method for method in vocabulary.METHODS if method != "paper")
 
 
 def solve_levels(
@@ -41,7 +44,7 @@ def solve_levels(
     Args:
         levels: The stack. ``"priority"`` takes equality levels only.
         method: ``"hqp"`` (default; lexicographic QPs, inequalities and bounds) or
-            ``"priority"`` (closed-form recursive law, DESIGN.md section 2).
+            ``"priority"`` (closed-form recursive law, docs/design.md section 2).
         bounds: ``(lower, upper)`` hard bounds met at every level (``hqp`` only);
             ``None`` (default) for none.
         weights: :math:`W` of eq. (5): ``None`` (identity), ``n`` positive numbers

@@ -4,28 +4,24 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..exceptions import NameNotFound
-from ..virtual_link import Chain
-from .closure_task import TargetClosure
-from .joint_limits_task import JointLimits
-from .manipulability_task import Manipulability
-from .posture_task import Posture
-from .relative_pose_task import RelativePose
-from .stack import TaskStack
-from .task import Equality, Inequality, Task
-from .tracking_task import Tracking, VirtualCoordinateTask
-from .visibility_task import ObstacleAvoidance, ProximityTask, Visibility
+from vlink import vocabulary
+from vlink.exceptions import NameNotFound
+from vlink.model.virtual_link import Chain
+from vlink.tasks.closure_task import TargetClosure
+from vlink.tasks.joint_limits_task import JointLimits
+from vlink.tasks.manipulability_task import Manipulability
+from vlink.tasks.posture_task import Posture
+from vlink.tasks.relative_pose_task import RelativePose
+from vlink.tasks.stack import TaskStack
+from vlink.tasks.task import Equality, Inequality, Task
+from vlink.tasks.tracking_task import Tracking, VirtualCoordinateTask
+from vlink.tasks.visibility_task import ObstacleAvoidance, ProximityTask, Visibility
 
-TASK_TYPES: dict[str, type[Task]] = {
-    "closure": TargetClosure,
-    "joint_limits": JointLimits,
-    "manipulability": Manipulability,
-    "obstacle_avoidance": ObstacleAvoidance,
-    "posture": Posture,
-    "relative_pose": RelativePose,
-    "tracking": Tracking,
-    "visibility": Visibility,
-}
+# The class of each task type of vlink.vocabulary.TASK_TYPES, in that order.
+_CLASSES: tuple[type[Task], ...] = (
+    TargetClosure, Tracking, RelativePose, Visibility, ObstacleAvoidance, JointLimits, Posture, Manipulability,
+)
+TASK_TYPES: dict[str, type[Task]] = dict(zip(vocabulary.TASK_TYPES, _CLASSES, strict=True))
 
 
 def make_task(chain: Chain, type: str, **parameters: Any) -> Task:

@@ -6,10 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_float, as_vector
-from ..state import State
-from ..virtual_link import Chain
-from .task import Equality, Task
+from vlink.validation import as_float, as_vector
+from vlink.model.state import State
+from vlink.model.virtual_link import Chain
+from vlink.tasks.task import Equality, Task
 
 
 class TargetClosure(Task):

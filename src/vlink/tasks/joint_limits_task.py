@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._checks import as_float
-from ..state import State
-from ..virtual_link import Chain
-from .task import Equality, Inequality, Task
+from vlink.validation import as_float
+from vlink.model.state import State
+from vlink.model.virtual_link import Chain
+from vlink.tasks.task import Equality, Inequality, Task
 
 # Limits wider than this are treated as absent (continuous joints, huge base ranges).
 NO_LIMIT = 1e6

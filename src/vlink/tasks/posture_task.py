@@ -7,10 +7,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .._checks import as_float
-from ..state import State
-from ..virtual_link import Chain
-from .task import Equality, Task
+from vlink.validation import as_float
+from vlink.model.state import State
+from vlink.model.virtual_link import Chain
+from vlink.tasks.task import Equality, Task
 
 
 class Posture(Task):

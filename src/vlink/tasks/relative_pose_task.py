@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._checks import as_float
-from ..exceptions import InvalidInput
-from ..state import State
-from ..virtual_link import Chain
-from .task import Equality
-from .tracking_task import VirtualCoordinateTask
+from vlink.validation import as_float
+from vlink.exceptions import InvalidInput
+from vlink.model.state import State
+from vlink.model.virtual_link import Chain
+from vlink.tasks.task import Equality
+from vlink.tasks.tracking_task import VirtualCoordinateTask
 
 WORLD_UP = np.array([0.0, 0.0, 1.0])
 
@@ -50,7 +50,7 @@ class RelativePose(VirtualCoordinateTask):
         values = {"range": range, "pan": pan, "tilt": tilt}
         goals = {}
         for coordinate in names:
-            key = {"theta": "pan", "r": "range"}.get(coordinate, coordinate)
+            key = "pan" if coordinate == "theta" else coordinate  # the planar bearing takes the pan argument
             goals[coordinate] = as_float(key, values[key])
         low, high = virtual_link.lower, virtual_link.upper
         for i, coordinate in enumerate(names):

@@ -11,10 +11,13 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from ..exceptions import InvalidInput, ModelMismatch, NameNotFound
-from ..solvers.levels import Level
-from ..state import State
-from .task import Task
+from vlink.exceptions import InvalidInput, ModelMismatch, NameNotFound
+from vlink.solvers.levels import Level
+from vlink.model.state import State
+from vlink.tasks.closure_task import TargetClosure
+from vlink.tasks.task import Task
+from vlink.tasks.tracking_task import VirtualCoordinateTask
+from vlink.tasks.visibility_task import ProximityTask
 
 
 class TaskStack:
@@ -106,10 +109,79 @@ class TaskStack:
             # Fresh arrays built here: the trusted path skips the copies (it still
             # sends anything malformed or non-finite to the checked constructor).
             if C_rows:
-                built.append(Level._trusted(A, b, np.vstack(C_rows), np.concatenate(d_rows), name=label, activation=h))
+                built.append(Level.from_trusted(A, b, np.vstack(C_rows), np.concatenate(d_rows), name=label, activation=h))
             else:
-                built.append(Level._trusted(A, b, name=label, activation=h))
+                built.append(Level.from_trusted(A, b, name=label, activation=h))
         return built
+
+    # -- what a method can take --------------------------------------------------------
+    def check_equalities_only(self, method: str) -> None:
+        """Refuse inequality-only tasks (e.g. ``form='damper'``) for a method without inequalities.
+
+        Raises:
+            InvalidInput: naming the first such task.
+        """
+        for task in self.tasks:
+            if task.gives_inequality and not task.gives_equality:
+                raise InvalidInput(
+                    f"task {task.name!r}", "an inequality-only task (e.g. form='damper')",
+                    f"equality tasks for method {method!r}; use method='hqp' for inequalities",
+                )
+
+    def check_paper(self) -> None:
+        """Refuse a stack the ``paper`` law cannot take: the closure (eq. 3) first, proximity tasks as eq. (6) forces.
+
+        Raises:
+            InvalidInput: naming what is wrong and the method that takes it.
+        """
+        tasks = self.tasks
+        if not tasks or not isinstance(self.levels[0][0], TargetClosure):
+            raise InvalidInput("stack", self.level_names(), "for method 'paper': the target closure (eq. 3) first")
+        for task in tasks:
+            if isinstance(task, ProximityTask) and task.form != "force":
+                raise InvalidInput(
+                    f"task {task.name!r} form",
+                    task.form,
+                    "'force' (eq. 6) for method 'paper'; use 'priority' for 'distance', 'hqp' for 'damper'",
+                )
+
+    def paper_levels(self, state: State) -> list[Level]:
+        r"""The inputs of the ``paper`` law (eqs. 4, 5, 12, 20) as three levels.
+
+        Closures stacked as :math:`J_t \dot\Phi = \dot X_t` (eq. 3); every
+        virtual-coordinate task (Task 1 / Task 2) gives its joint-space motion, summed
+        into :math:`\xi_2` of eq. (20); every other task gives its joint-space motion,
+        summed into :math:`\xi` of eq. (12). The last two are levels
+        :math:`I \dot\Phi = \xi` and :math:`I \dot\Phi = \xi_2`.
+
+        Raises:
+            InvalidInput: a task with a general Jacobian (the paper's eqs. 12 and 20
+                take joint-space motions only).
+        """
+        J_rows, x_rows = [], []
+        xi = np.zeros(state.nv)
+        xi_2 = np.zeros(state.nv)
+        for task in self.tasks:
+            equality = task.compute_equality(state)
+            if equality is None or equality.inactive:
+                continue
+            if isinstance(task, TargetClosure):
+                J_rows.append(equality.J)
+                x_rows.append(equality.xdot)
+                continue
+            motion = _joint_space_motion(task.name, equality.J, equality.xdot)
+            if isinstance(task, VirtualCoordinateTask):
+                xi_2 += motion  # Task 1 / Task 2 through eq. (20)
+            else:
+                xi += motion  # Task 3 (eq. 6) and other joint-space motions, eq. (12)
+        J_t = np.vstack(J_rows) if J_rows else np.zeros((0, state.nv))
+        xdot_t = np.concatenate(x_rows) if x_rows else np.zeros(0)
+        identity = np.eye(state.nv)
+        return [
+            Level.from_trusted(J_t, xdot_t, name="closure"),
+            Level.from_trusted(identity, xi, name="eq12_xi"),
+            Level.from_trusted(identity.copy(), xi_2, name="eq20_xi2"),
+        ]
 
     def __len__(self) -> int:
         return len(self.levels)
@@ -117,3 +189,14 @@ class TaskStack:
     def __repr__(self) -> str:
         return f"TaskStack({self.level_names()})"
 
+
+
+def _joint_space_motion(name: str, J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
+    r""":math:`J^T \dot x` for a task whose rows are rows of the identity (a joint-space
+    motion, as the paper's eqs. 12 and 20 take); other tasks are refused."""
+    is_selection = np.all((J == 0.0) | (J == 1.0)) and np.all(J.sum(axis=1) == 1.0)
+    if not is_selection:
+        raise InvalidInput(
+            f"task {name!r}", "a task with a general Jacobian", "joint-space motions for method 'paper' (eqs. 12, 20)"
+        )
+    return J.T @ xdot

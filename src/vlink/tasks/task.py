@@ -11,9 +11,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import ModelMismatch
-from ..state import State
-from ..virtual_link import Chain
+from vlink.exceptions import ModelMismatch
+from vlink.model.state import State
+from vlink.model.virtual_link import Chain
 
 
 class Equality(NamedTuple):
@@ -64,7 +64,7 @@ class Task:
 
     def __init__(self, chain: Chain, name: str) -> None:
         if not isinstance(chain, Chain):
-            from ..exceptions import InvalidInput
+            from vlink.exceptions import InvalidInput
 
             raise InvalidInput("chain", type(chain).__name__, "a vlink.Chain (vlink.attach_virtual_link)")
         self.chain = chain

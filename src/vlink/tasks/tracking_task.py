@@ -6,11 +6,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .._checks import as_float
-from ..exceptions import InvalidInput
-from ..state import State
-from ..virtual_link import Chain
-from .task import Equality, Task
+from vlink.validation import as_float
+from vlink.exceptions import InvalidInput
+from vlink.model.state import State
+from vlink.model.virtual_link import Chain
+from vlink.tasks.task import Equality, Task
 
 
 class VirtualCoordinateTask(Task):
@@ -38,8 +38,6 @@ class VirtualCoordinateTask(Task):
         chosen = list(coordinates) if select is None else list(select)
         if isinstance(select, str):
             chosen = [select]
-        # "range" names the range coordinate of either kind (planar calls it "r").
-        chosen = [coordinates[-1] if c == "range" else c for c in chosen]
         for coordinate in chosen:
             if coordinate not in coordinates:
                 raise InvalidInput("select", list(chosen), "names among " + ", ".join(repr(c) for c in coordinates))
@@ -81,7 +79,7 @@ class Tracking(VirtualCoordinateTask):
         gain: Convergence rate :math:`k` in [1/s] (default 1.0).
         link: Index or name of the virtual link (default 0).
         select: Which coordinates to drive (the selection matrix :math:`S` of
-            eq. 15): names among ``("pan", "tilt", "range")`` or ``("theta", "r")``
+            eq. 15): names among ``("pan", "tilt", "range")`` or ``("theta", "range")``
             (``"range"`` also names planar's ``r``); default all.
         name: Label (default ``"tracking"``).
     """

@@ -41,13 +41,14 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_float, one_of
-from ..exceptions import InvalidInput
-from ..state import State
-from ..virtual_link import Chain
-from .task import Equality, Inequality, Task
+from vlink.vocabulary import FORCE_PROFILES as PROFILES
+from vlink.vocabulary import PROXIMITY_FORMS as FORMS
+from vlink.validation import as_float, one_of
+from vlink.exceptions import InvalidInput
+from vlink.model.state import State
+from vlink.model.virtual_link import Chain
+from vlink.tasks.task import Equality, Inequality, Task
 
-FORMS = ("force", "distance", "damper")
 
 # A line-of-sight pair whose nearest point H lies at the camera end of the segment
 # (fraction of the way to the target below this) measures how close something is to
@@ -56,7 +57,6 @@ FORMS = ("force", "distance", "damper")
 # for a rate along it would demand an unbounded velocity). Such pairs are left to the
 # robot's obstacle avoidance.
 CAMERA_END_FRACTION = 1e-3
-PROFILES = ("gaussian", "hyperbolic")
 
 
 class ProximityTask(Task):

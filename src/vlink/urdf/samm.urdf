@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  Samm: the 9-DOF mobile manipulator of the paper (vlink bundled robot, DESIGN.md section 5).
+  Samm: the 9-DOF mobile manipulator of the paper (vlink bundled robot, docs/design.md section 5).
 
   * Omnidirectional base (Nomad XR4000-like), Euclidean coordinates under the fixed root
     link `world`: base_x (prismatic along world x), base_y (prismatic along world y),

@@ -1,0 +1,249 @@
+r"""The controller: a task stack solved by ``paper``, ``priority`` or ``hqp`` each step.
+
+One call of :meth:`Controller.step` takes the extended configuration (the robot's
+``q`` and the virtual coordinates reset from the last measurement), runs the
+kinematics and distances once (:class:`vlink.State`), builds the stack's levels and
+solves them. Virtual joints are not actuated: the solver returns the whole
+:math:`\dot\Phi`; the robot gets its part :math:`\dot q`, which never exceeds the
+velocity limits: if it would, the whole command is scaled down uniformly (so its
+direction, and with it the task priorities, is kept) and the scale is reported.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import nullcontext
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vlink.validation import as_float, one_of
+from vlink.vocabulary import METHODS
+from vlink.exceptions import InvalidInput, SolverError
+from vlink.timing import PhaseTimer
+from vlink.solvers.levels import Level, Solution
+from vlink.solvers.solver import Solver, make_solver
+from vlink.model.state import State
+from vlink.tasks import ProximityTask, TargetClosure, TaskStack
+from vlink.model.virtual_link import Chain
+
+
+# Velocity limits at or below this are read as "not given" (URDFs write 0 for none).
+UNSET_VELOCITY_LIMIT = 0.0
+
+
+@dataclass(frozen=True)
+class Command:
+    r"""One control step's result.
+
+    Attributes:
+        phi_dot: The solver's extended velocity :math:`\dot\Phi` (before scaling).
+        q_dot: The robot's command (its part of :math:`\dot\Phi`, times ``scale``),
+            within the velocity limits, always finite.
+        scale: The uniform factor in (0, 1] applied to meet the velocity limits.
+        status: The solver's status (``"optimal"``, ...), or ``"scaled"`` appended as
+            ``"optimal+scaled"`` when the command was scaled.
+        solution: The solver's :class:`vlink.Solution`.
+        levels: The levels that were solved (for inspection).
+        step_time: Wall-clock time of the whole step [s] (kinematics, distances,
+            assembly, solve).
+    """
+
+    phi_dot: np.ndarray
+    q_dot: np.ndarray
+    scale: float
+    status: str
+    solution: Solution
+    levels: tuple[Level, ...]
+    step_time: float
+
+
+class Controller:
+    r"""A task stack and a method, for one chain.
+
+    Args:
+        chain: The extended chain.
+        stack: The :class:`vlink.TaskStack`.
+        method: ``"paper"``, ``"priority"`` or ``"hqp"``.
+        dt: Control period in [s] (joint limits over a step, inequality forms).
+        distances: Distance engine (:class:`vlink.DistanceQuery`) when the stack has
+            visibility or obstacle-avoidance tasks; ``None`` otherwise.
+        weights: :math:`W` of eq. (5) over the extended velocity (vector or matrix;
+            default identity).
+        damping: :math:`\lambda` of damped least squares (``paper``, ``priority``).
+        damping_threshold: :math:`\epsilon` of singular-value-dependent damping.
+        backend: QP backend of ``hqp`` (default ``"proxsuite"``).
+        strict: ``hqp``: raise on infeasible bounds or levels instead of degrading.
+        bound_virtual_joints: ``hqp``: keep the pseudo-joints inside their limits
+            (field of view, depth range) as hard bounds (default ``True``).
+        timer: A :class:`vlink.timing.PhaseTimer` to fill with the time of
+            each phase of every step (benchmarks, profiles); ``None`` for none.
+    """
+
+    def __init__(
+        self,
+        chain: Chain,
+        stack: TaskStack,
+        method: str = "priority",
+        dt: float = 0.01,
+        distances: Any = None,
+        weights: Any = None,
+        damping: float = 0.0,
+        damping_threshold: float | None = None,
+        backend: str = "proxsuite",
+        strict: bool = False,
+        bound_virtual_joints: bool = True,
+        timer: PhaseTimer | None = None,
+    ) -> None:
+        if not isinstance(chain, Chain):
+            raise InvalidInput("chain", type(chain).__name__, "a vlink.Chain")
+        if not isinstance(stack, TaskStack):
+            raise InvalidInput("stack", type(stack).__name__, "a vlink.TaskStack")
+        if stack.chain is not None and stack.chain.model is not chain.model:
+            from vlink.exceptions import ModelMismatch
+
+            raise ModelMismatch("the stack's tasks were built for another chain")
+        self.chain = chain
+        self.stack = stack
+        self.method = one_of("method", method, METHODS)
+        self.dt = as_float("dt", dt, positive=True)
+        needs_distances = any(isinstance(task, ProximityTask) for task in stack.tasks)
+        if needs_distances and distances is None:
+            raise InvalidInput("distances", None, "a vlink.DistanceQuery: the stack has visibility/avoidance tasks")
+        self.state = State(chain, distances)
+        self.timer = timer
+        self.weights = weights
+        self.damping = as_float("damping", damping, nonnegative=True)
+        self.damping_threshold = damping_threshold
+        self.backend = backend
+        self.strict = bool(strict)
+        self.bound_virtual_joints = bool(bound_virtual_joints)
+        model = chain.model
+        self._bounded_joints: tuple[bool, np.ndarray, np.ndarray] | None = None
+        limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
+        self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
+        # The method's solver, from the registry (vlink.solvers.solver): it says which
+        # rows it takes and how the stack becomes its levels.
+        self.solver: Solver = make_solver(self.method, weights=weights, damping=self.damping,
+                                          damping_threshold=damping_threshold, backend=backend, strict=strict)
+        self.solver.check_stack(stack)  # say it now, not at the first step
+
+    @property
+    def timer(self) -> PhaseTimer | None:
+        """The :class:`vlink.timing.PhaseTimer` the steps fill (``None``: no timing); settable."""
+        return self._timer
+
+    @timer.setter
+    def timer(self, timer: PhaseTimer | None) -> None:
+        if timer is not None and not isinstance(timer, PhaseTimer):
+            raise InvalidInput("timer", type(timer).__name__, "a vlink.timing.PhaseTimer or None")
+        self._timer = timer
+        self.state.timer = timer  # the state times the distance engine's update
+
+    # -- the step -------------------------------------------------------------------
+    def step(self, q: Any, t: float = 0.0, target_velocities: Any = None) -> Command:
+        r"""Solve the stack at the extended configuration ``q`` and time ``t`` [s].
+
+        Args:
+            q: Extended configuration (robot's q, then every link's coordinates).
+            t: Time [s] (moving obstacles).
+            target_velocities: :math:`\dot X_t` [m/s] for the closure tasks: one vector
+                for all links, or one per link; ``None`` keeps the tasks' current ones.
+
+        Returns:
+            A :class:`Command`.
+        """
+        start = time.perf_counter()
+        timer = self.timer
+        with timer.phase("step") if timer is not None else nullcontext():
+            if target_velocities is not None:
+                self._set_target_velocities(target_velocities)
+            with timer.phase("state") if timer is not None else nullcontext():
+                state = self.state.update(q, t)
+            with timer.phase("assembly") if timer is not None else nullcontext():
+                levels = self.solver.assemble(self.stack, state, self.dt)
+            bounds = None
+            if self.solver.uses_bounds:
+                with timer.phase("bounds") if timer is not None else nullcontext():
+                    bounds = self.bounds(state.q)
+            with timer.phase("solve") if timer is not None else nullcontext():
+                solution = self.solver.solve(levels, bounds=bounds, n=state.nv)
+            return self._command(state, levels, solution, start)
+
+    def _command(self, state: State, levels: list[Level], solution: Solution, start: float) -> Command:
+        """The robot's part of the solution, finite and within the velocity limits."""
+        phi_dot = np.asarray(solution.x, dtype=float)
+        status = str(solution.status)
+        if not np.all(np.isfinite(phi_dot)):  # never emit NaN: hold still and say so
+            if self.strict:
+                raise SolverError(f"method {self.method!r} produced a non-finite command")
+            phi_dot = np.zeros(state.nv)
+            status = "nonfinite"
+        q_dot = phi_dot[: self.chain.robot_nv].copy()
+        scale = self._scale(q_dot)
+        if scale < 1.0:
+            q_dot *= scale
+            status += "+scaled"
+        q_dot = np.clip(q_dot, -self.velocity_limit, self.velocity_limit)  # round-off only
+        return Command(phi_dot, q_dot, scale, status, solution, tuple(levels), time.perf_counter() - start)
+
+    def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r"""Hard bounds of ``hqp`` on :math:`\dot\Phi` at ``q``.
+
+        Robot joints: the velocity limits, and the position limits over one step
+        :math:`(l - q)/dt \le \dot q \le (u - q)/dt`. Pseudo-joints (with
+        ``bound_virtual_joints``): their limits over one step, so the target cannot
+        leave the field of view or the depth range while a feasible motion exists. A
+        coordinate already outside its limits may not move further out (bound 0),
+        rather than be asked to jump back in one step, so the bounds stay feasible.
+        """
+        chain, model, dt = self.chain, self.chain.model, self.dt
+        nv = int(model.nv)
+        lower, upper = np.full(nv, -np.inf), np.full(nv, np.inf)
+        # The one-coordinate joints' indices are fixed by the model: found once.
+        if self._bounded_joints is None or self._bounded_joints[0] != self.bound_virtual_joints:
+            iq: list[int] = []
+            iv: list[int] = []
+            for joint_id in range(1, model.njoints):
+                joint = model.joints[joint_id]
+                if joint.nq != 1 or joint.nv != 1:
+                    continue
+                if joint.idx_v >= chain.robot_nv and not self.bound_virtual_joints:
+                    continue
+                iq.append(joint.idx_q)
+                iv.append(joint.idx_v)
+            self._bounded_joints = (self.bound_virtual_joints, np.array(iq, dtype=int), np.array(iv, dtype=int))
+        _, q_index, v_index = self._bounded_joints
+        if q_index.size:
+            low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
+            values = np.asarray(q, dtype=float)[q_index]
+            with np.errstate(invalid="ignore", over="ignore"):
+                lower[v_index] = np.where(np.isfinite(low), np.minimum((low - values) / dt, 0.0), -np.inf)
+                upper[v_index] = np.where(np.isfinite(high), np.maximum((high - values) / dt, 0.0), np.inf)
+        robot = slice(0, chain.robot_nv)
+        lower[robot] = np.maximum(lower[robot], -self.velocity_limit)
+        upper[robot] = np.minimum(upper[robot], self.velocity_limit)
+        lower[robot] = np.minimum(lower[robot], 0.0)
+        upper[robot] = np.maximum(upper[robot], 0.0)
+        return lower, upper
+
+    # -- helpers ----------------------------------------------------------------------
+    def _scale(self, q_dot: np.ndarray) -> float:
+        finite = np.isfinite(self.velocity_limit)
+        if not np.any(finite):
+            return 1.0
+        ratios = np.abs(q_dot[finite]) / self.velocity_limit[finite]
+        peak = float(ratios.max(initial=0.0))
+        return 1.0 if peak <= 1.0 else 1.0 / peak
+
+    def _set_target_velocities(self, target_velocities: Any) -> None:
+        closures = [task for task in self.stack.tasks if isinstance(task, TargetClosure)]
+        per_link = isinstance(target_velocities, (list, tuple)) and len(target_velocities) > 0 and np.ndim(target_velocities[0]) == 1
+        array = np.zeros(0) if per_link else np.asarray(target_velocities, dtype=float)
+        for task in closures:
+            if per_link:
+                velocity = target_velocities[task.link_index]
+            else:
+                velocity = array[task.link_index] if array.ndim == 2 else array
+            task.set_target_velocity(velocity)

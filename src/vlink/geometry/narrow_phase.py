@@ -1,0 +1,264 @@
+r"""The narrow phase: Coal distances with checked witness points, and closed-form refinements of the line-of-sight segment against solids."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from vlink.exceptions import CollisionError
+from vlink.geometry.shapes import ShapeInfo
+from vlink.geometry.tolerances import GJK_TOLERANCE, REFINE_CONTACT
+
+# -- narrow phase -------------------------------------------------------------------
+
+
+def _requests() -> list[coal.DistanceRequest]:
+    settings = (
+        (GJK_TOLERANCE, coal.Default, coal.DefaultGJK),
+        (1e-9, coal.Default, coal.NesterovAcceleration),
+        (1e-6, coal.Default, coal.DefaultGJK),
+    )
+    requests = []
+    for tolerance, criterion, variant in settings:
+        request = coal.DistanceRequest()
+        request.enable_signed_distance = True
+        request.gjk_tolerance = tolerance
+        request.gjk_convergence_criterion = criterion
+        request.gjk_variant = variant
+        request.gjk_max_iterations = 256
+        request.epa_max_iterations = 256
+        requests.append(request)
+    return requests
+
+
+_REQUESTS = _requests()
+
+
+def _coal_distance(
+    a: ShapeInfo, pose_a: coal.Transform3s, b: ShapeInfo, pose_b: coal.Transform3s
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance, witness points on a and b, and the unit normal from a's side to b's."""
+    for request in _REQUESTS:
+        result = coal.DistanceResult()
+        try:
+            distance = coal.distance(a.geometry, pose_a, b.geometry, pose_b, request, result)
+        except Exception:  # noqa: BLE001 - Coal raises its own types; try looser settings
+            continue
+        point_a = result.getNearestPoint1()
+        point_b = result.getNearestPoint2()
+        # Scalar checks (a few numpy calls on 3-vectors cost more than the Coal call).
+        ax, ay, az = point_a.tolist()
+        gx, gy, gz = (point_b - point_a).tolist()
+        nx, ny, nz = result.normal.tolist()
+        length = math.sqrt(gx * gx + gy * gy + gz * gz)
+        if not (
+            math.isfinite(distance)
+            and abs(distance) < 1e299
+            and math.isfinite(ax + ay + az + gx + gy + gz + nx + ny + nz)
+            and abs(length - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
+        ):
+            continue
+        if distance > 0.0 and (a.kind, b.kind) not in _CLOSED_FORMS and (
+            _gap_to_solid(a, pose_a, point_a) > WITNESS_TOLERANCE or _gap_to_solid(b, pose_b, point_b) > WITNESS_TOLERANCE
+        ):
+            # GJK can stop on a wrong simplex and report points that are not on the
+            # shapes (seen: box vs cylinder, 3 mm instead of 133 mm); try the next setting.
+            continue
+        if length > 1e-12:
+            sign = 1.0 if distance >= 0.0 else -1.0
+            normal = np.array([sign * gx / length, sign * gy / length, sign * gz / length])
+        else:
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if norm < 1e-12:
+                continue
+            normal = np.array([nx / norm, ny / norm, nz / norm])
+        return float(distance), point_a, point_b, normal
+    raise CollisionError(a.name, b.name, "Coal's GJK/EPA did not converge with any setting")
+
+
+# Pairs Coal solves in closed form (no GJK): their witness points need no check.
+_CLOSED_FORMS = frozenset(
+    {("sphere", "sphere"), ("sphere", "capsule"), ("capsule", "sphere"), ("capsule", "capsule"),
+     ("sphere", "box"), ("box", "sphere")}
+)
+# A witness point farther than this [m] from its own shape is a GJK failure.
+WITNESS_TOLERANCE = 1e-6
+
+
+def _gap_to_solid(shape: ShapeInfo, pose: coal.Transform3s, point: np.ndarray) -> float:
+    """Distance [m] from ``point`` (world) to the solid ``shape`` at ``pose``; 0 inside or on it.
+
+    Only primitives can be checked this way; other shapes return 0.
+    """
+    x, y, z = ((point - pose.getTranslation()) @ pose.getRotation()).tolist()  # R^T (p - t)
+    if shape.kind == "sphere":
+        return max(math.sqrt(x * x + y * y + z * z) - shape.params[0], 0.0)
+    if shape.kind == "capsule":
+        radius, half = shape.params
+        zc = min(max(z, -half), half)
+        return max(math.sqrt(x * x + y * y + (z - zc) ** 2) - radius, 0.0)
+    if shape.kind in ("box", "cylinder"):
+        px, py, pz = _project(shape.kind, shape.params, x, y, z)
+        return math.sqrt((x - px) ** 2 + (y - py) ** 2 + (z - pz) ** 2)
+    return 0.0
+
+
+def _project(kind: str, params: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
+    """Closest point of a solid box or cylinder (local frame) to the point (x, y, z)."""
+    if kind == "box":
+        hx, hy, hz = params
+        return (min(max(x, -hx), hx), min(max(y, -hy), hy), min(max(z, -hz), hz))
+    radius, half = params
+    rho = math.hypot(x, y)
+    qz = min(max(z, -half), half)
+    if rho <= radius:
+        return (x, y, qz)
+    scale = radius / rho
+    return (x * scale, y * scale, qz)
+
+
+def _segment_to_solid(
+    start: Sequence[float], end: Sequence[float], kind: str, params: tuple[float, ...]
+) -> tuple[float, tuple[float, float, float], tuple[float, float, float], float] | None:
+    r"""Closest points of a segment and a solid box/cylinder, both in the solid's frame.
+
+    :math:`g(t) = d(p(t), S)` is convex along the segment and :math:`C^1` where
+    positive, with :math:`g'(t) = (p - \pi_S(p))^T d / g`. The sign of
+    :math:`h(t) = (p - \pi_S(p))^T d` brackets the minimiser; Illinois' regula falsi
+    on :math:`h` finds it to round-off. Plain floats throughout: numpy's per-call
+    overhead on 3-vectors is larger than this whole search.
+
+    Returns:
+        ``(g, point_on_segment, point_on_solid, t)`` (points as float triples), or
+        ``None`` when the segment touches or enters the solid (the caller then asks
+        Coal for the signed depth).
+    """
+    ax, ay, az = (float(c) for c in start)
+    dx, dy, dz = (float(e) - float(s) for s, e in zip(start, end))
+
+    def evaluate(t: float) -> tuple[float, float, tuple[float, float, float], tuple[float, float, float]]:
+        px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
+        qx, qy, qz = _project(kind, params, px, py, pz)
+        wx, wy, wz = px - qx, py - qy, pz - qz
+        return wx * dx + wy * dy + wz * dz, math.sqrt(wx * wx + wy * wy + wz * wz), (px, py, pz), (qx, qy, qz)
+
+    h_low, g_low, p_low, q_low = evaluate(0.0)
+    if g_low <= REFINE_CONTACT:
+        return None
+    if h_low >= 0.0:
+        best = (g_low, p_low, q_low, 0.0)
+    else:
+        h_high, g_high, p_high, q_high = evaluate(1.0)
+        if g_high <= REFINE_CONTACT:
+            return None
+        if h_high <= 0.0:
+            best = (g_high, p_high, q_high, 1.0)
+        else:
+            low, high, side, t = 0.0, 1.0, 0, 0.0
+            best = (g_low, p_low, q_low, 0.0)
+            for _ in range(200):
+                previous = t
+                t = (low * h_high - high * h_low) / (h_high - h_low)
+                if not low < t < high:  # round-off at the bracket's end
+                    t = 0.5 * (low + high)
+                h_t, g_t, p_t, q_t = evaluate(t)
+                if g_t <= REFINE_CONTACT:
+                    return None
+                best = (g_t, p_t, q_t, t)
+                if h_t == 0.0 or abs(t - previous) <= 4e-16 or high - low <= 4e-16:
+                    break
+                if h_t < 0.0:
+                    low, h_low = t, h_t
+                    if side == -1:
+                        h_high *= 0.5
+                    side = -1
+                else:
+                    high, h_high = t, h_t
+                    if side == 1:
+                        h_low *= 0.5
+                    side = 1
+    return best
+
+
+def _capsule_to_solid(
+    capsule: ShapeInfo, pose_capsule: pin.SE3, solid: ShapeInfo, pose_solid: pin.SE3
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Signed distance, witness points (world) on the capsule and on the box/cylinder, and the
+    unit normal from the solid to the capsule; None if in contact.
+
+    Scalar arithmetic on the poses' entries: a handful of numpy calls on 3-vectors
+    cost more than the refinement itself.
+    """
+    radius, half = capsule.params
+    (_, _, ax), (_, _, ay), (_, _, az) = pose_capsule.rotation.tolist()
+    cx, cy, cz = pose_capsule.translation.tolist()
+    (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = pose_solid.rotation.tolist()
+    ox, oy, oz = pose_solid.translation.tolist()
+    # The segment's ends in the solid's frame: S^T (c -/+ half axis - o).
+    ux, uy, uz = cx - half * ax - ox, cy - half * ay - oy, cz - half * az - oz
+    vx, vy, vz = cx + half * ax - ox, cy + half * ay - oy, cz + half * az - oz
+    start = (s00 * ux + s10 * uy + s20 * uz, s01 * ux + s11 * uy + s21 * uz, s02 * ux + s12 * uy + s22 * uz)
+    end = (s00 * vx + s10 * vy + s20 * vz, s01 * vx + s11 * vy + s21 * vz, s02 * vx + s12 * vy + s22 * vz)
+    found = _segment_to_solid(start, end, solid.kind, solid.params)
+    if found is None:
+        return None
+    g, (px, py, pz), (qx, qy, qz), _ = found
+    # Back to the world: S p + o.
+    px, py, pz = s00 * px + s01 * py + s02 * pz + ox, s10 * px + s11 * py + s12 * pz + oy, s20 * px + s21 * py + s22 * pz + oz
+    qx, qy, qz = s00 * qx + s01 * qy + s02 * qz + ox, s10 * qx + s11 * qy + s12 * qz + oy, s20 * qx + s21 * qy + s22 * qz + oz
+    nx, ny, nz = (px - qx) / g, (py - qy) / g, (pz - qz) / g  # from the solid to the segment
+    return (
+        g - radius,
+        np.array((px - radius * nx, py - radius * ny, pz - radius * nz)),
+        np.array((qx, qy, qz)),
+        np.array((nx, ny, nz)),
+    )
+
+
+def pair_distance(
+    a: ShapeInfo, pose_a: pin.SE3, b: ShapeInfo, pose_b: pin.SE3
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Signed distance L, witness points H (on a) and P (on b), and v = (H - P)/L (from b to a)."""
+    if a.kind == "capsule" and b.kind in ("box", "cylinder"):
+        found = _capsule_to_solid(a, pose_a, b, pose_b)
+        if found is not None:
+            return found
+    elif b.kind == "capsule" and a.kind in ("box", "cylinder"):
+        found = _capsule_to_solid(b, pose_b, a, pose_a)
+        if found is not None:
+            distance, point_b, point_a, normal = found
+            return distance, point_a, point_b, -normal
+    distance, point_a, point_b, normal = _coal_distance(
+        a, coal.Transform3s(pose_a.rotation, pose_a.translation), b, coal.Transform3s(pose_b.rotation, pose_b.translation)
+    )
+    return distance, point_a, point_b, -normal
+
+
+def skew(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def aabb_gaps(centers_a: np.ndarray, halves_a: np.ndarray, centers_b: np.ndarray, halves_b: np.ndarray) -> np.ndarray:
+    """Euclidean gaps between every pair of AABBs (0 when they overlap): lower bounds of distances."""
+    gap = np.abs(centers_a[:, None, :] - centers_b[None, :, :]) - halves_a[:, None, :] - halves_b[None, :, :]
+    np.maximum(gap, 0.0, out=gap)
+    return np.sqrt(np.einsum("ijk,ijk->ij", gap, gap))
+
+
+def bounding_radius(shape: ShapeInfo) -> float:
+    """Radius [m] of a sphere about the shape's AABB centre that holds the shape."""
+    if shape.kind == "sphere":
+        return shape.params[0]
+    if shape.kind == "capsule":
+        return shape.params[0] + shape.params[1]
+    if shape.kind == "cylinder":
+        return math.hypot(shape.params[0], shape.params[1])
+    return float(np.linalg.norm(shape.aabb_half))  # box: its half-diagonal; others: the AABB's
+
+
+# -- the query ----------------------------------------------------------------------
+

@@ -1,0 +1,242 @@
+"""Loading robots: bundled URDFs, example-robot-data names or URDF paths.
+
+:func:`load_robot` returns a :class:`Robot`: the Pinocchio model, its collision and
+visual geometry models, and lookups by frame name. ``mobile_base="omni"`` mounts
+any arm on an omnidirectional base (prismatic x, prismatic y, revolute yaw), so
+every configuration coordinate stays Euclidean.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from vlink.vocabulary import MOBILE_BASES
+from vlink.exceptions import FrameNotFound, InvalidInput, ModelFileError, RobotNotFound
+
+URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
+
+
+# Limits of the omnidirectional base added by ``mobile_base="omni"``.
+OMNI_BASE_POSITION_LIMIT = 20.0  # [m] on x and y
+OMNI_BASE_YAW_LIMIT = 2.0 * np.pi  # [rad]
+OMNI_BASE_LINEAR_VELOCITY = 1.0  # [m/s]
+OMNI_BASE_YAW_VELOCITY = 1.5  # [rad/s]
+
+
+def bundled_robot_names() -> list[str]:
+    """Names of the robots shipped with vlink (the files in ``urdf/``)."""
+    return sorted(path.stem for path in URDF_DIR.glob("*.urdf"))
+
+
+def example_robot_data_names() -> list[str]:
+    """Names that example-robot-data can load."""
+    import example_robot_data
+
+    return sorted(example_robot_data.ROBOTS)
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A robot model with its geometry.
+
+    Attributes:
+        name: The robot's name (bundled name, example-robot-data name or URDF stem).
+        model: Pinocchio kinematic model.
+        collision_model: Geometry used for distances (Coal shapes).
+        visual_model: Geometry used for display.
+        urdf_path: The URDF the model came from.
+        package_dirs: Folders where ``package://`` mesh paths are looked up.
+        mobile_base: ``"none"`` or ``"omni"``.
+    """
+
+    name: str
+    model: pin.Model
+    collision_model: pin.GeometryModel
+    visual_model: pin.GeometryModel
+    urdf_path: str
+    package_dirs: tuple[str, ...] = ()
+    mobile_base: str = "none"
+    _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        ids = {frame.name: index for index, frame in enumerate(self.model.frames)}
+        object.__setattr__(self, "_frame_ids", ids)
+
+    @property
+    def frames(self) -> dict[str, int]:
+        """Frame names mapped to their indices in ``model.frames`` (a copy)."""
+        return dict(self._frame_ids)
+
+    def frame_id(self, name: str) -> int:
+        """Index of the frame ``name``.
+
+        Raises:
+            FrameNotFound: no such frame; the error lists the frames.
+        """
+        if name not in self._frame_ids:
+            raise FrameNotFound(name, self._frame_ids)
+        return self._frame_ids[name]
+
+    @property
+    def nq(self) -> int:
+        """Size of the configuration vector."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Size of the velocity vector."""
+        return int(self.model.nv)
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration (zeros for Euclidean joints)."""
+        return pin.neutral(self.model)
+
+
+def load_robot(spec: str | Path, mobile_base: str | None = None) -> Robot:
+    """Load a robot by name or path.
+
+    Args:
+        spec: A bundled name (``"planar3"``, ``"samm"``: files in ``urdf/``), an
+            example-robot-data name (``"ur5"``, ``"panda"``, ``"tiago_no_hand"``, ...)
+            or the path of a URDF file.
+        mobile_base: ``None`` or ``"none"`` keeps the model as it is; ``"omni"``
+            puts joints ``base_x``, ``base_y`` (prismatic, [m]) and ``base_yaw``
+            (revolute, [rad]) under the root, so the arm becomes a mobile manipulator.
+
+    Returns:
+        The loaded :class:`Robot`.
+
+    Raises:
+        RobotNotFound: ``spec`` is neither a known name nor an existing file.
+        ModelFileError: the URDF does not parse, or a mesh it names is missing.
+        InvalidInput: ``mobile_base`` is not one of ``"none"``, ``"omni"``, or the
+            robot already has a floating root joint.
+    """
+    base = "none" if mobile_base is None else mobile_base
+    if base not in MOBILE_BASES:
+        raise InvalidInput("mobile_base", mobile_base, "None, " + ", ".join(repr(b) for b in MOBILE_BASES))
+    robot = _load_fixed(spec)
+    if base == "omni":
+        robot = _add_omni_base(robot)
+    return robot
+
+
+def _load_fixed(spec: str | Path) -> Robot:
+    text = str(spec)
+    if not text:
+        raise RobotNotFound(text, bundled_robot_names() + example_robot_data_names())
+    if text in bundled_robot_names():
+        return _load_urdf(URDF_DIR / f"{text}.urdf", name=text, package_dirs=(str(URDF_DIR),))
+    path = Path(text).expanduser()
+    looks_like_path = path.suffix.lower() in (".urdf", ".xml") or "/" in text or "\\" in text
+    if looks_like_path:
+        if not path.is_file():
+            raise ModelFileError(str(path), "no such file")
+        return _load_urdf(path, name=path.stem, package_dirs=(str(path.parent),))
+    if text in example_robot_data_names():
+        return _load_example_robot_data(text)
+    raise RobotNotFound(text, bundled_robot_names() + example_robot_data_names())
+
+
+def _load_urdf(path: Path, name: str, package_dirs: tuple[str, ...]) -> Robot:
+    try:
+        ElementTree.parse(path)
+    except ElementTree.ParseError as error:
+        raise ModelFileError(str(path), f"not well-formed XML: {error}") from error
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except (RuntimeError, ValueError) as error:
+        raise ModelFileError(str(path), f"Pinocchio cannot parse it: {error}") from error
+    geometry = []
+    for kind in (pin.GeometryType.COLLISION, pin.GeometryType.VISUAL):
+        try:
+            geometry.append(pin.buildGeomFromUrdf(model, str(path), kind, package_dirs=list(package_dirs)))
+        except (RuntimeError, ValueError) as error:
+            raise ModelFileError(str(path), f"its {kind.name.lower()} geometry cannot be built: {error}") from error
+    collision_model, visual_model = geometry
+    _read_capsules(path, collision_model)
+    return Robot(name, model, collision_model, visual_model, str(path), package_dirs)
+
+
+def _read_capsules(path: Path, collision_model: pin.GeometryModel) -> None:
+    r"""Read ``<collision name="capsule">`` cylinders as capsules.
+
+    urdfdom has no capsule tag. vlink's bundled URDFs mark a link's collision
+    cylinder with ``name="capsule"`` (or a name ending in ``capsule``): it is read
+    as a :class:`coal.Capsule` of the same radius whose segment is the cylinder's
+    axis (same length), i.e. the cylinder with hemispherical caps. Pinocchio names
+    the i-th collision element of link ``L`` ``"L_i"``, which is how they are matched.
+    """
+    root = ElementTree.parse(path).getroot()
+    for link in root.iter("link"):
+        for index, collision in enumerate(link.findall("collision")):
+            if not collision.get("name", "").endswith("capsule"):
+                continue
+            geometry_name = f"{link.get('name')}_{index}"
+            if not collision_model.existGeometryName(geometry_name):
+                continue
+            geometry_object = collision_model.geometryObjects[collision_model.getGeometryId(geometry_name)]
+            shape = geometry_object.geometry
+            if isinstance(shape, coal.Cylinder):
+                geometry_object.geometry = coal.Capsule(shape.radius, 2.0 * shape.halfLength)
+
+
+def _load_example_robot_data(name: str) -> Robot:
+    import example_robot_data
+
+    try:
+        wrapper = example_robot_data.load(name)
+    except Exception as error:  # the loaders raise a variety of types
+        raise ModelFileError(name, f"example-robot-data could not load it: {error}") from error
+    urdf = getattr(wrapper, "urdf", "") or name
+    return Robot(name, wrapper.model, wrapper.collision_model, wrapper.visual_model, str(urdf))
+
+
+def _add_omni_base(robot: Robot) -> Robot:
+    root_joint = robot.model.joints[1] if robot.model.njoints > 1 else None
+    if root_joint is not None and robot.model.parents[1] == 0 and root_joint.shortname() in (
+        "JointModelFreeFlyer",
+        "JointModelPlanar",
+        "JointModelSpherical",
+    ):
+        raise InvalidInput(
+            "mobile_base",
+            "omni",
+            "a fixed-base robot",
+            f"{robot.name!r} already has a {root_joint.shortname()} root joint",
+        )
+    base = pin.Model()
+    base.name = f"omni_{robot.model.name}"
+    identity = pin.SE3.Identity()
+    parent = 0
+    axes = (
+        ("base_x", pin.JointModelPX(), OMNI_BASE_POSITION_LIMIT, OMNI_BASE_LINEAR_VELOCITY),
+        ("base_y", pin.JointModelPY(), OMNI_BASE_POSITION_LIMIT, OMNI_BASE_LINEAR_VELOCITY),
+        ("base_yaw", pin.JointModelRZ(), OMNI_BASE_YAW_LIMIT, OMNI_BASE_YAW_VELOCITY),
+    )
+    for joint_name, joint_model, position_limit, velocity_limit in axes:
+        parent = base.addJoint(
+            parent,
+            joint_model,
+            identity,
+            joint_name,
+            np.array([100.0]),
+            np.array([velocity_limit]),
+            np.array([-position_limit]),
+            np.array([position_limit]),
+        )
+        base.appendBodyToJoint(parent, pin.Inertia.Zero(), identity)
+        base.addJointFrame(parent, -1)
+    frame = base.addFrame(pin.Frame("mobile_base", parent, identity, pin.FrameType.OP_FRAME))
+    model, collision_model = pin.appendModel(
+        base, robot.model, pin.GeometryModel(), robot.collision_model, frame, identity
+    )
+    _, visual_model = pin.appendModel(base, robot.model, pin.GeometryModel(), robot.visual_model, frame, identity)
+    model.name = robot.model.name
+    return Robot(robot.name, model, collision_model, visual_model, robot.urdf_path, robot.package_dirs, "omni")

@@ -1,0 +1,212 @@
+r"""From a validated :class:`vlink.Scenario` to the objects that run it.
+
+Building is kept apart from running so that a test or a benchmark can build a
+scenario's controller and look inside (its stack, its levels) without running it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vlink.control.controller import Controller
+from vlink.exceptions import NameNotFound
+from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.engine import DistanceEngine
+from vlink.geometry.obstacles import World
+from vlink.model.robot import Robot
+from vlink.model.virtual_link import Chain
+from vlink.scenario.config import Scenario
+from vlink.scenario.load import build_chain, build_robot
+from vlink.sim.target import target_trajectory
+from vlink.geometry.appearing import AppearingDistances
+from vlink.sim.faults import SensorFaults
+from vlink.sim.loop import Simulation
+from vlink import vocabulary
+from vlink.tasks import TASK_TYPES, ProximityTask, Task, TaskStack, make_task
+
+# The fault draws use seed + this, so that they are independent of the camera noise
+# (seeded with seed + link index).
+FAULT_SEED_OFFSET = 10_007
+
+
+@dataclass
+class Built:
+    """Everything a scenario run needs.
+
+    Attributes:
+        scenario: The scenario (with the method actually used).
+        robot: The robot.
+        chain: The extended chain.
+        world: The obstacles.
+        stack: The task stack.
+        controller: The controller (method, solver, distances).
+        simulation: The closed loop, ready to ``run()``.
+    """
+
+    scenario: Scenario
+    robot: Robot
+    chain: Chain
+    world: World
+    stack: TaskStack
+    controller: Controller
+    simulation: Simulation
+
+
+def _closure_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str, q0: np.ndarray) -> dict[str, Any]:
+    return dict(gain=params.get("gain", 0.0))
+
+
+def _tracking_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str, q0: np.ndarray) -> dict[str, Any]:
+    return dict(range_goal=params["range_goal"], gain=params["gain"], select=params.get("select"))
+
+
+def _relative_pose_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str,
+                             q0: np.ndarray) -> dict[str, Any]:
+    pan = params.get("theta", 0.0) if chain.links[0].kind == "planar" else params.get("pan", 0.0)
+    return dict(range=params["range"], pan=pan, tilt=params.get("tilt", 0.0), gain=params["gain"],
+                roll=params.get("roll"))
+
+
+def _proximity_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str,
+                         q0: np.ndarray) -> dict[str, Any]:
+    form = config.resolved_form(method)
+    options: dict[str, Any] = dict(influence=params["influence"], safety=params["safety"], form=form,
+                                   profile=params["profile"], f_max=params["f_max"], sigma=params["sigma"])
+    # The scenario's one gain is k of the distance/damper forms, or G of eq. (6).
+    if form == "force":
+        options.update(G=params["gain"], gain=1.0)
+    else:
+        options.update(gain=params["gain"])
+    if form == "distance":
+        options.update(blend=params.get("blend"))
+    return options
+
+
+def _joint_limits_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str,
+                            q0: np.ndarray) -> dict[str, Any]:
+    return dict(gain=params["gain"], margin=params["margin"])
+
+
+def _posture_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str, q0: np.ndarray) -> dict[str, Any]:
+    q_ref = params.get("q_ref")
+    return dict(q_ref=q0 if q_ref is None else q_ref, gain=params["gain"])
+
+
+def _manipulability_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str,
+                              q0: np.ndarray) -> dict[str, Any]:
+    return dict(frame=params["frame"], gain=params["gain"])
+
+
+# How a [[tasks]] entry's keys become the task class's arguments, per type of
+# vlink.vocabulary.TASK_TYPES (the class itself comes from vlink.tasks.TASK_TYPES).
+_ARGUMENTS: dict[str, Callable[[Chain, dict[str, Any], Any, str, np.ndarray], dict[str, Any]]] = dict(zip(
+    vocabulary.TASK_TYPES,
+    (_closure_arguments, _tracking_arguments, _relative_pose_arguments, _proximity_arguments, _proximity_arguments,
+     _joint_limits_arguments, _posture_arguments, _manipulability_arguments),
+    strict=True,
+))
+
+
+def build_task(chain: Chain, config: Any, method: str, index: int, q0: np.ndarray) -> Task:
+    """One task from a ``[[tasks]]`` entry (``config.type``, ``config.params``)."""
+    kind = config.type
+    if kind not in _ARGUMENTS:
+        raise NameNotFound("task type", kind, TASK_TYPES)
+    name = f"{kind}" if index < 0 else f"{kind}[{index}]"
+    return make_task(chain, kind, name=name, **_ARGUMENTS[kind](chain, dict(config.params), config, method, q0))
+
+
+def build_stack(scenario: Scenario, chain: Chain, method: str | None = None) -> TaskStack:
+    """The scenario's tasks as a :class:`vlink.TaskStack` for ``method``."""
+    method = method or scenario.solver.method
+    q0 = np.asarray(scenario.robot.q0, dtype=float)
+    counts: dict[str, int] = {}
+    for task in scenario.tasks:
+        counts[task.type] = counts.get(task.type, 0) + 1
+    seen: dict[str, int] = {}
+    levels = []
+    for group in scenario.levels():
+        tasks = []
+        for config in group:
+            index = seen.get(config.type, 0)
+            seen[config.type] = index + 1
+            tasks.append(build_task(chain, config, method, index if counts[config.type] > 1 else -1, q0))
+        levels.append(tasks)
+    return TaskStack(levels)
+
+
+def influence_of(stack: TaskStack) -> float:
+    """The largest influence distance of the stack's proximity tasks [m] (inf if none)."""
+    values = [task.influence for task in stack.tasks if isinstance(task, ProximityTask)]
+    return max(values) if values else math.inf
+
+
+def build(scenario: Scenario, method: str | None = None) -> Built:
+    """Build a scenario's robot, chain, world, stack, controller and simulation.
+
+    Args:
+        scenario: A validated scenario.
+        method: ``"paper"``, ``"priority"`` or ``"hqp"``; default the scenario's.
+    """
+    if method is not None and method != scenario.solver.method:
+        scenario = scenario.with_overrides(method=method)
+    method = scenario.solver.method
+    robot = build_robot(scenario)
+    chain = build_chain(scenario, robot)
+    world = World.from_data(scenario.obstacle_data())
+    stack = build_stack(scenario, chain, method)
+    radius = scenario.virtual_link.line_of_sight_radius
+    appear_times = scenario.appear_times()
+    appearing = any(time is not None for time in appear_times)
+    distances: DistanceEngine | None = None
+    if any(isinstance(task, ProximityTask) for task in stack.tasks):
+        influence = influence_of(stack)
+        if appearing:  # an obstacle absent before its appear_time, for the controller too
+            distances = AppearingDistances(chain, world, appear_times, line_of_sight_radius=radius, influence=influence)
+        else:
+            distances = DistanceQuery(chain, world, line_of_sight_radius=radius, influence=influence)
+    weights = None if scenario.solver.weights is None else np.asarray(scenario.solver.weights, dtype=float)
+    controller = Controller(
+        chain,
+        stack,
+        method=method,
+        dt=scenario.dt,
+        distances=distances,
+        weights=weights,
+        damping=scenario.solver.damping if method != "hqp" else 0.0,
+        backend=scenario.solver.backend,
+        strict=scenario.solver.strict,
+    )
+    estimator = scenario.target.estimator
+    simulation = Simulation(
+        chain,
+        controller,
+        target_trajectory(scenario.target),
+        q0=scenario.robot.q0,
+        dt=scenario.dt,
+        duration=scenario.duration,
+        world=world if len(world) else None,
+        # The controller's distance engine is of the same world (the same chain,
+        # obstacles, appear times and line-of-sight radius; its influence distance
+        # only limits what update() reports), so it serves as the truth too: the
+        # camera's occlusion test then reuses the placement the controller makes at
+        # the same (q, t) instead of placing every shape again.
+        truth=distances if distances is not None and len(world) else None,
+        line_of_sight_radius=radius,
+        noise=[scenario.sensor.noise],
+        occlusion=scenario.sensor.occlusion,
+        velocity_known=scenario.target.velocity_known,
+        estimator_tau=estimator.time_constant,
+        hold_time=estimator.hold_time,
+        gate=estimator.gate if estimator.gate > 0.0 else np.inf,
+        seed=scenario.seed,
+        faults=SensorFaults.from_config(chain, scenario.sensor.faults, seed=scenario.seed + FAULT_SEED_OFFSET)
+        if scenario.sensor.faults.active else None,
+        appear_times=appear_times if appearing else None,
+    )
+    return Built(scenario, robot, chain, world, stack, controller, simulation)

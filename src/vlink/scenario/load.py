@@ -1,0 +1,100 @@
+r"""Reading scenario files (TOML only: the loader never executes anything) and the bundled scenarios."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from vlink.exceptions import ScenarioError
+from vlink.scenario.config import Scenario
+from vlink.scenario.parsers import SCENARIO_DIR
+from vlink.scenario.validate import validate_document
+
+# -- loading ------------------------------------------------------------------------------
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Args:
+        path: A ``.toml`` file.
+
+    Raises:
+        ScenarioError: the file is missing, is not valid TOML (key ``""``), has an
+            unknown key or a bad value (the error names the dotted key).
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as error:
+        raise ScenarioError(str(path), "", error.strerror or str(error), "an existing, readable scenario file") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ScenarioError(str(path), "", f"bytes not in UTF-8 ({error.reason})", "a UTF-8 TOML file") from None
+    return loads_scenario(text, source=str(path), base_dir=path.parent, stem=path.stem)
+
+
+def loads_scenario(text: str, source: str = "<string>", base_dir: str | Path | None = None,
+                   stem: str | None = None) -> Scenario:
+    """Validate a scenario given as TOML text.
+
+    Args:
+        text: The TOML document.
+        source: What to call it in errors and in ``Scenario.source``.
+        base_dir: Folder that relative paths resolve in (default: the working directory).
+        stem: Default ``name`` (default: the stem of ``source``, or ``"scenario"``).
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(source, "", str(error), "a valid TOML document (https://toml.io)") from None
+    if stem is None:
+        stem = Path(source).stem if source != "<string>" else "scenario"
+    return validate_document(data, source, Path.cwd() if base_dir is None else Path(base_dir), stem)
+
+
+def bundled_scenarios() -> dict[str, Path]:
+    """The scenarios shipped with vlink: name (file stem) -> path of the ``.toml`` file."""
+    return {path.stem: path for path in sorted(SCENARIO_DIR.glob("*.toml"))}
+
+
+def bundled_scenario(name: str) -> Scenario:
+    """Load a bundled scenario by name.
+
+    Raises:
+        NameNotFound: no such bundled scenario (lists them).
+    """
+    from vlink.exceptions import NameNotFound
+
+    scenarios = bundled_scenarios()
+    if name not in scenarios:
+        raise NameNotFound("scenario", name, scenarios)
+    return load_scenario(scenarios[name])
+
+
+def build_robot(scenario: Scenario) -> Any:
+    """A new :class:`vlink.Robot` for the scenario's ``[robot]``."""
+    from vlink.model.robot import load_robot
+
+    return load_robot(scenario.robot.model, mobile_base=scenario.robot.mobile_base)
+
+
+def build_chain(scenario: Scenario, robot: Any = None) -> Any:
+    """The :class:`vlink.Chain` of the scenario (``robot``: reuse a loaded one)."""
+    from vlink.model.virtual_link import attach_virtual_link
+
+    link = scenario.virtual_link
+    fov = link.fov[0] if link.kind == "planar" else link.fov
+    return attach_virtual_link(robot if robot is not None else build_robot(scenario), scenario.robot.camera,
+                               kind=link.kind, fov=fov, depth_range=link.depth_range)
+
+
+def build_world(scenario: Scenario) -> Any:
+    """The scenario's obstacles as a ``vlink.World`` (``World.from_data``)."""
+    from vlink.geometry.obstacles import (
+        World,  # written alongside; imported late so scenarios load without it
+    )
+
+    return World.from_data(scenario.obstacle_data())

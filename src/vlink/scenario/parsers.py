@@ -1,0 +1,290 @@
+r"""Value parsers of the scenario schema: ``(value, context) -> normalized value``, or raise :class:`BadValue` naming what is allowed."""
+
+from __future__ import annotations
+
+import functools
+import math
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vlink.vocabulary import CHAIN_KINDS as KINDS
+from vlink.vocabulary import COORDINATES, FORM_FOR_METHOD, METHODS, MOBILE_BASES, PROXIMITY_FORMS, TASK_TYPES
+from vlink.vocabulary import FORCE_PROFILES as PROFILES
+from vlink.vocabulary import SCENARIO_SHAPE_KINDS as SHAPES
+from vlink.vocabulary import TRAJECTORY_KINDS as TRAJECTORIES
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the vlink package: scenarios/ and urdf/ ship there
+SCENARIO_DIR = PACKAGE_DIR / "scenarios"
+
+# "auto" picks the form each method can use (vlink.vocabulary.FORM_FOR_METHOD): paper ->
+# force (eqs. 6-9), priority -> distance (a 1-D equality task along v), hqp -> damper.
+FORMS = ("auto", *PROXIMITY_FORMS)
+
+# Longest run a scenario may ask for, in control steps (the soak runs 200,000).
+MAX_STEPS = 50_000_000
+# q0 may exceed a joint limit by this much (round-off in hand-written values).
+LIMIT_TOLERANCE = 1e-6
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+class _Missing:
+    def __repr__(self) -> str:
+        return "<missing>"
+
+
+MISSING: Any = _Missing()
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "required"
+
+
+REQUIRED: Any = _Required()
+
+
+@dataclass(frozen=True)
+class Derived:
+    """A default computed from other keys (``text`` is what the reference page shows)."""
+
+    text: str
+    compute: Callable[[dict[str, Any]], Any]
+
+
+class BadValue(Exception):
+    """Raised by a parser; turned into a ScenarioError with the file and the key."""
+
+    def __init__(self, allowed: str, value: Any = MISSING) -> None:
+        super().__init__(allowed)
+        self.allowed = allowed
+        self.value = value
+
+
+# -- parsers: (value, context) -> normalized value, or raise BadValue(allowed) -------------------
+
+
+def parse_number(low: float | None = None, high: float | None = None, *, low_open: bool = False,
+            high_open: bool = False, integer: bool = False) -> Callable[[Any, dict], Any]:
+    words = []
+    if low is not None:
+        words.append(f"{'>' if low_open else '>='} {low:g}")
+    if high is not None:
+        words.append(f"{'<' if high_open else '<='} {high:g}")
+    kind = "an integer" if integer else "a number"
+    allowed = kind + (" " + " and ".join(words) if words else "")
+
+    def parse(value: Any, ctx: dict) -> Any:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise BadValue(allowed)
+        if integer and not isinstance(value, int):
+            raise BadValue(allowed)
+        if not math.isfinite(value):
+            raise BadValue(allowed + " (finite)")
+        if low is not None and (value <= low if low_open else value < low):
+            raise BadValue(allowed)
+        if high is not None and (value >= high if high_open else value > high):
+            raise BadValue(allowed)
+        return int(value) if integer else float(value)
+
+    return parse
+
+
+def parse_boolean(value: Any, ctx: dict) -> bool:
+    if not isinstance(value, bool):
+        raise BadValue("true or false")
+    return value
+
+
+def parse_choice(options: Sequence[str] | Callable[[dict], Sequence[str]]) -> Callable[[Any, dict], str]:
+    def parse(value: Any, ctx: dict) -> str:
+        allowed = options(ctx) if callable(options) else options
+        if not isinstance(value, str) or value not in allowed:
+            raise BadValue("one of " + ", ".join(repr(a) for a in allowed))
+        return value
+
+    return parse
+
+
+def parse_text(value: Any, ctx: dict) -> str:
+    if not isinstance(value, str):
+        raise BadValue("a string")
+    return value
+
+
+def parse_name(value: Any, ctx: dict) -> str:
+    if not isinstance(value, str) or not NAME_PATTERN.match(value):
+        raise BadValue("a name of letters, digits, '_', '-', '.' (it names the output folder)")
+    return value
+
+
+def parse_vector(length: int | Callable[[dict], int] | None = None, *, nonnegative: bool = False,
+            positive: bool = False, what: str = "numbers") -> Callable[[Any, dict], tuple[float, ...]]:
+    def parse(value: Any, ctx: dict) -> tuple[float, ...]:
+        size = length(ctx) if callable(length) else length
+        sign = " > 0" if positive else " >= 0" if nonnegative else ""
+        allowed = f"a list of {size if size is not None else ''} {what}{sign}".replace("  ", " ")
+        if not isinstance(value, list) or (size is not None and len(value) != size):
+            raise BadValue(allowed)
+        out = []
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+                raise BadValue(allowed + " (finite)")
+            if (positive and item <= 0) or (nonnegative and item < 0):
+                raise BadValue(allowed)
+            out.append(float(item))
+        return tuple(out)
+
+    return parse
+
+
+def dimension_of(ctx: dict) -> int:
+    return 2 if ctx["kind"] == "planar" else 3
+
+
+def parse_position(value: Any, ctx: dict) -> tuple[float, ...]:
+    return parse_vector(dimension_of, what="coordinates [m] (x, y) planar, (x, y, z) spatial")(value, ctx)
+
+
+def parse_position3(value: Any, ctx: dict) -> tuple[float, ...]:
+    return parse_vector(3, what="coordinates (x, y, z)")(value, ctx)
+
+
+def parse_points(value: Any, ctx: dict) -> tuple[tuple[float, ...], ...]:
+    allowed = f"a list of at least 2 points, each a list of {dimension_of(ctx)} coordinates [m]"
+    if not isinstance(value, list) or len(value) < 2:
+        raise BadValue(allowed)
+    try:
+        return tuple(parse_position(point, ctx) for point in value)
+    except BadValue:
+        raise BadValue(allowed) from None
+
+
+def parse_times(value: Any, ctx: dict) -> tuple[float, ...]:
+    times = parse_vector(None, nonnegative=True, what="times [s]")(value, ctx)
+    if len(times) < 2 or any(b <= a for a, b in zip(times, times[1:])):
+        raise BadValue("a list of at least 2 strictly increasing times >= 0 [s], one per point")
+    return times
+
+
+def parse_fov(value: Any, ctx: dict) -> tuple[float, float]:
+    allowed = ("one angle in (0, 360) [deg]" if ctx["kind"] == "planar"
+               else "[horizontal, vertical] in (0, 360) x (0, 180) [deg], or one angle for both")
+    if isinstance(value, list):
+        if ctx["kind"] == "planar" or len(value) != 2:
+            raise BadValue(allowed)
+        pair = parse_vector(2)(value, ctx)
+    else:
+        one = parse_number()(value, ctx) if not isinstance(value, bool) and isinstance(value, (int, float)) else None
+        if one is None:
+            raise BadValue(allowed)
+        pair = (one, one)
+    if not (0.0 < pair[0] < 360.0 and 0.0 < pair[1] < 180.0):
+        raise BadValue(allowed)
+    return float(pair[0]), float(pair[1])
+
+
+def parse_interval(value: Any, ctx: dict) -> tuple[float, float]:
+    pair = parse_vector(2, nonnegative=True)(value, ctx)
+    if not pair[0] < pair[1]:
+        raise BadValue("[near, far] with 0 <= near < far [m]")
+    return float(pair[0]), float(pair[1])
+
+
+def parse_axis(value: Any, ctx: dict) -> tuple[float, ...]:
+    axis = parse_vector(3)(value, ctx)
+    if math.hypot(*axis) < 1e-9:
+        raise BadValue("a non-zero vector (x, y, z)")
+    return axis
+
+
+def parse_robot_model(value: Any, ctx: dict) -> str:
+    """A bundled or example-robot-data name, or a URDF path (see the module docstring)."""
+    from vlink.model.robot import bundled_robot_names, example_robot_data_names
+
+    if not isinstance(value, str) or not value:
+        raise BadValue("a robot name or a URDF path")
+    if not (value.lower().endswith((".urdf", ".xml")) or "/" in value or "\\" in value):
+        names = bundled_robot_names() + example_robot_data_names()
+        if value not in names:
+            raise BadValue("a bundled robot (" + ", ".join(bundled_robot_names())
+                       + "), an example-robot-data name, or a URDF path")
+        return value
+    path = Path(value)
+    if path.is_absolute():
+        resolved = path.resolve()
+    else:
+        base = Path(ctx["base_dir"]).resolve()
+        roots = (base, PACKAGE_DIR)
+        candidates = [(root / path).resolve() for root in roots]
+        inside = [c for c, root in zip(candidates, roots) if c.is_relative_to(root)]
+        escaping = [c for c, root in zip(candidates, roots) if not c.is_relative_to(root) and c.is_file()]
+        if not inside or (escaping and not any(c.is_file() for c in inside)):  # "..", or a link leading out
+            raise BadValue("a URDF path inside the scenario's folder or vlink's package data, or an absolute path")
+        resolved = next((c for c in inside if c.is_file()), inside[0])
+    if not resolved.is_file():
+        raise BadValue(f"an existing URDF file (no file at {str(resolved)!r})")
+    return str(resolved)
+
+
+def robot_of(ctx: dict) -> Any:
+    return ctx["robot"]
+
+
+def parse_frame(value: Any, ctx: dict) -> str:
+    frames = sorted(robot_of(ctx).frames)
+    if not isinstance(value, str) or value not in frames:
+        shown = ", ".join(frames[:40]) + (", ..." if len(frames) > 40 else "")
+        raise BadValue(f"a frame of robot {robot_of(ctx).name!r}: {shown}")
+    return value
+
+
+def parse_configuration(value: Any, ctx: dict) -> tuple[float, ...]:
+    robot = robot_of(ctx)
+    q = parse_vector(robot.nq, what="joint values [rad or m]")(value, ctx)
+    lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    for i, (low, x, high) in enumerate(zip(lower, q, upper)):
+        if x < low - LIMIT_TOLERANCE or x > high + LIMIT_TOLERANCE:
+            name = robot.model.names[int(np.searchsorted(robot.model.idx_qs, i, side="right")) - 1]
+            raise BadValue(f"values within the joint limits (entry {i} ({name}) must be in [{low:g}, {high:g}])")
+    return q
+
+
+def parse_weights(value: Any, ctx: dict) -> tuple[float, ...]:
+    robot_nv, virtual = robot_of(ctx).nv, dimension_of(ctx)
+    allowed = f"{robot_nv} (robot) or {robot_nv + virtual} (robot + virtual joints) numbers > 0"
+    if not isinstance(value, list) or len(value) not in (robot_nv, robot_nv + virtual):
+        raise BadValue(allowed)
+    weights = parse_vector(None, positive=True)(value, ctx)
+    return weights + (1.0,) * (robot_nv + virtual - len(weights))
+
+
+def parse_select(value: Any, ctx: dict) -> tuple[str, ...]:
+    names = COORDINATES[ctx["kind"]]
+    allowed = "a non-empty list of distinct names from " + ", ".join(repr(n) for n in names)
+    if not isinstance(value, list) or not value or len(set(map(str, value))) != len(value):
+        raise BadValue(allowed)
+    if any(not isinstance(item, str) or item not in names for item in value):
+        raise BadValue(allowed)
+    return tuple(n for n in names if n in value)  # the coordinates' order
+
+
+def parse_output_folder(value: Any, ctx: dict) -> str:
+    if not isinstance(value, str) or not value or ".." in Path(value).parts:
+        raise BadValue("a folder path without '..' (relative paths are taken from the working directory)")
+    return value
+
+
+def noise_length(ctx: dict) -> int:
+    return dimension_of(ctx)
+
+
+@functools.lru_cache(maxsize=16)
+def cached_robot(model: str, mobile_base: str) -> Any:
+    from vlink.model.robot import load_robot
+
+    return load_robot(model, mobile_base=mobile_base)

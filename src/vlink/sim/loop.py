@@ -1,0 +1,473 @@
+r"""The simulation loop: sense -> reset the virtual joints -> solve -> integrate.
+
+Each step of :class:`Simulation`:
+
+1. the true world: the robot's state, the target on its trajectory, the obstacles
+   (possibly moving);
+2. the simulated camera measures each virtual link's coordinates (noise, field of
+   view, depth range, occlusion by obstacles and by the robot's own links);
+3. the virtual coordinates are reset from the measurement, so the model never drifts
+   from the world. When the target is not seen, the last estimate of the target's
+   position (extrapolated with its estimated velocity) stands in for
+   ``hold_time`` seconds; after that the controller holds still. The log marks those
+   steps (``holding``);
+   Sensor faults (:mod:`vlink.sim.faults`: dropouts, bursts, outliers) act on the
+   measurement through the ``faults`` hook; the estimator's innovation gate refuses
+   outliers; obstacles may appear at a time (``appear_times``), before which they
+   are absent for the camera and the controller alike;
+4. the target velocity is known (feed-forward, the paper's ceiling camera) or
+   estimated from the measurements (finite differences, first-order filter);
+5. the stack is solved by the chosen method;
+6. the robot's joints are integrated with ``pinocchio.integrate`` over ``dt``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from vlink.control.controller import Controller
+from vlink.exceptions import InvalidInput, SingularConfiguration, SolverError
+from vlink.model.virtual_link import Chain
+from vlink.sim.camera import SimulatedCamera
+from vlink.sim.plant import KinematicPlant, Plant
+from vlink.sim.sensor import GeometricSensor, Sensor
+from vlink.sim.target import TargetTrajectory
+from vlink.validation import as_float
+
+# robot_clearance logged when there are no obstacles (finite, so logs stay plain numbers).
+NO_OBSTACLE_CLEARANCE = 1e9
+MISSING_VALUES = object()
+
+
+class TargetEstimator:
+    r"""Estimates the target's position and velocity from measured positions.
+
+    Velocity by finite differences of successive measured positions, through a
+    first-order low-pass filter of time constant ``tau``; an innovation gate rejects
+    outliers: a measurement farther than ``gate`` [m] from the prediction is refused
+    (after ``max_rejections`` refusals in a row the estimator accepts the measurement
+    and restarts, so a target that really jumped is followed).
+
+    Args:
+        tau: Filter time constant [s] (0: raw finite differences).
+        gate: Innovation gate [m] (``inf``: no gating).
+        max_rejections: Consecutive rejections before a restart.
+    """
+
+    def __init__(self, tau: float = 0.1, gate: float = np.inf, max_rejections: int = 5) -> None:
+        self.tau = as_float("tau", tau, nonnegative=True)
+        self.gate = float(gate) if gate == np.inf else as_float("gate", gate, positive=True)
+        self.max_rejections = int(max_rejections)
+        self.position: np.ndarray | None = None
+        self.velocity: np.ndarray | None = None
+        self.t_last = 0.0
+        self._rejections = 0
+
+    @property
+    def ready(self) -> bool:
+        """True once a measurement has been accepted."""
+        return self.position is not None
+
+    def predict(self, t: float) -> np.ndarray:
+        """Position extrapolated to ``t`` [s].
+
+        Raises:
+            SolverError: no measurement has been accepted yet (check :attr:`ready`).
+        """
+        if self.position is None or self.velocity is None:
+            raise SolverError("the target estimator has no measurement yet; check TargetEstimator.ready first")
+        return self.position + self.velocity * (t - self.t_last)
+
+    def update(self, t: float, measured: np.ndarray) -> bool:
+        """Feed a measured position at ``t``; returns False if the gate rejected it."""
+        if self.position is None or self.velocity is None:
+            self.position, self.velocity, self.t_last = measured.copy(), np.zeros_like(measured), t
+            return True
+        elapsed = t - self.t_last
+        if elapsed <= 0.0:
+            return True
+        if np.linalg.norm(measured - self.predict(t)) > self.gate and self._rejections < self.max_rejections:
+            self._rejections += 1
+            return False
+        restart = self._rejections >= self.max_rejections
+        self._rejections = 0
+        raw = (measured - self.position) / elapsed
+        alpha = 1.0 if self.tau == 0.0 else elapsed / (self.tau + elapsed)
+        self.velocity = np.zeros_like(measured) if restart else self.velocity + alpha * (raw - self.velocity)
+        self.position, self.t_last = measured.copy(), t
+        return True
+
+
+@dataclass
+class SimulationLog:
+    """Per-step records, turned into the arrays of ``log.npz`` by :meth:`arrays`."""
+
+    columns: dict[str, list] = field(default_factory=dict)
+
+    def add(self, **values: Any) -> None:
+        for key, value in values.items():
+            self.columns.setdefault(key, []).append(value)
+
+    def arrays(self, extra: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
+        arrays = {key: np.asarray(values) for key, values in self.columns.items()}
+        for key in ("status", "sensor_status", "fault"):
+            if key in arrays:
+                arrays[key] = arrays[key].astype(str)
+        if extra:
+            arrays.update({key: np.asarray(value) for key, value in extra.items()})
+        return arrays
+
+    def __len__(self) -> int:
+        return len(next(iter(self.columns.values()), []))
+
+
+class Simulation:
+    r"""A closed-loop run of a controller on a chain in a world.
+
+    Args:
+        chain: The extended chain.
+        controller: The :class:`vlink.Controller` (its stack and method).
+        trajectory: The target's motion (``position(t)``, ``velocity(t)``); one target
+            seen by every virtual link.
+        q0: Initial robot configuration.
+        dt: Control period [s].
+        duration: Length of the run [s].
+        world: Obstacles (:class:`vlink.World`) or ``None``.
+        truth: The distance engine of the true world (:class:`vlink.DistanceQuery`),
+            used by the camera's occlusion test and for the log's clearances; built
+            from ``world`` (and ``line_of_sight_radius``) when not given.
+        line_of_sight_radius: Radius [m] of the lines of sight for occlusion (the
+            target's size); 0 for the bare segment.
+        noise: Measurement noise std per link (range first, docs/design.md section 6).
+        occlusion: Whether obstacles and the robot hide the target (default True).
+        velocity_known: Feed the true target velocity forward (default True); else
+            estimate it from measurements.
+        estimator_tau: Time constant [s] of the velocity filter.
+        hold_time: How long [s] to go on with the last estimate when the target is
+            not seen, before holding still.
+        gate: Outlier gate [m] of the estimator.
+        seed: Seed of the camera noise.
+        faults: Optional callable ``faults(k, t, link_index, measurement) -> measurement``
+            applied to each measurement (sensor fault injection, e.g.
+            :class:`vlink.SensorFaults`); a changed measurement says why in its
+            ``fault`` field, which the log keeps.
+        appear_times: One time [s] or ``None`` per obstacle of ``world``: an obstacle
+            with a time is absent (for the camera and the log's clearances) before it.
+            The controller's own distance engine must be built the same way
+            (:class:`vlink.AppearingDistances`; :func:`vlink.build` does).
+        plant: What the command drives (:class:`vlink.sim.Plant`); default the
+            kinematic integrator (:class:`vlink.sim.KinematicPlant`). Its
+            ``apply`` extras join the step's log record.
+        sensor: What measures the target (:class:`vlink.sim.Sensor`); default one
+            :class:`vlink.SimulatedCamera` per link with ``noise``, ``seed`` and
+            ``occlusion`` (:class:`vlink.sim.GeometricSensor`). Its ``extras`` join
+            the step's log record.
+
+    The log (LOG CONTRACT, :data:`vlink.app.metrics.LOG_KEYS`; N steps, L links) marks
+    the faults: ``in_view`` (N, L) the camera could see the target (field of view,
+    depth range, occlusion); ``visible`` (N, L) a measurement was delivered (not
+    lost to a fault); ``rejected`` (N, L) the estimator's gate refused it;
+    ``measured`` (N, L) it was delivered and used; ``sensor_status`` (N, L) the
+    camera's status after the faults (``"ok"``, ``"out_of_fov"``, ...,
+    ``"dropout"``); ``fault`` (N,) the faults of the step joined by ``"+"``
+    (``"dropout"``, ``"burst"``, ``"outlier"``, ``"jump"`` of the target,
+    ``"appear"`` of an obstacle; ``""`` for none).
+    """
+
+    def __init__(
+        self,
+        chain: Chain,
+        controller: Controller,
+        trajectory: TargetTrajectory,
+        q0: Any,
+        dt: float,
+        duration: float,
+        world: Any = None,
+        truth: Any = None,
+        line_of_sight_radius: float = 0.0,
+        noise: Sequence[Any] | None = None,
+        occlusion: bool = True,
+        velocity_known: bool = True,
+        estimator_tau: float = 0.1,
+        hold_time: float = 0.5,
+        gate: float = np.inf,
+        seed: int = 0,
+        faults: Callable[..., Any] | None = None,
+        appear_times: Sequence[float | None] | None = None,
+        plant: Plant | None = None,
+        sensor: Sensor | None = None,
+    ) -> None:
+        self.chain = chain
+        self.controller = controller
+        self.trajectory = trajectory
+        self.q_robot = chain.check_q_robot(q0)
+        self.dt = as_float("dt", dt, positive=True)
+        self.duration = as_float("duration", duration, positive=True)
+        self.steps = int(round(self.duration / self.dt))
+        self.world = world
+        self.appear_times = tuple(appear_times) if appear_times is not None else None
+        if self.appear_times is not None and (world is None or len(self.appear_times) != len(world)):
+            raise InvalidInput("appear_times", list(self.appear_times),
+                               f"one time [s] or None per obstacle of world ({0 if world is None else len(world)})")
+        if truth is None and world is not None:
+            if self.appear_times is not None and any(a is not None for a in self.appear_times):
+                from vlink.geometry.appearing import AppearingDistances
+
+                truth = AppearingDistances(chain, world, self.appear_times, line_of_sight_radius=line_of_sight_radius)
+            else:
+                from vlink.geometry.distance_query import DistanceQuery
+
+                truth = DistanceQuery(chain, world, line_of_sight_radius=line_of_sight_radius)
+        self.truth = truth
+        if faults is not None and not callable(faults):
+            raise InvalidInput("faults", faults, "a callable faults(k, t, link_index, measurement) -> measurement, or None")
+        self._events = self._world_events()
+        self.velocity_known = bool(velocity_known)
+        self.hold_time = as_float("hold_time", hold_time, nonnegative=True)
+        self.faults = faults
+        self._time = 0.0
+        occluded = self._occluded if (occlusion and self.truth is not None) else None
+        noises = list(noise) if noise is not None else [None] * len(chain.links)
+        if sensor is None:
+            sensor = GeometricSensor([
+                SimulatedCamera(chain, i, noise=noises[i] if i < len(noises) else None, seed=seed + i, occlusion=occluded)
+                for i in range(len(chain.links))
+            ])
+        elif not isinstance(sensor, Sensor):
+            raise InvalidInput("sensor", type(sensor).__name__, "a vlink.sim.Sensor (measure(q_robot, target, t), extras())")
+        self.sensor = sensor
+        if plant is None:
+            plant = KinematicPlant(chain.robot.model, self.q_robot)
+        elif not isinstance(plant, Plant):
+            raise InvalidInput("plant", type(plant).__name__, "a vlink.sim.Plant (reset(q), configuration(), apply(q_dot, t, dt))")
+        plant.reset(self.q_robot)
+        self.plant = plant
+        self.estimators = [TargetEstimator(estimator_tau, gate) for _ in chain.links]
+        self._last_seen = [-np.inf] * len(chain.links)
+        self._s_last: list[np.ndarray | None] = [None] * len(chain.links)
+        self.log = SimulationLog()
+        self.interrupted = False
+        self._data = chain.model.createData()  # for the target position implied by a measurement
+        # The robot's position limits, for the log's joint_limit_violation (constant: read once).
+        model = chain.robot.model
+        self._position_limits = (np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit))
+
+    # -- occlusion through the true world's distance engine ------------------------------
+    def _occluded(self, q: np.ndarray, link: int) -> bool:
+        self.truth.place(q, self._time)
+        return bool(self.truth.is_occluded(link))
+
+    # -- the loop ---------------------------------------------------------------------------
+    def run(self, progress: bool = False, on_step: Callable[[int, dict[str, Any]], None] | None = None) -> dict[str, np.ndarray]:
+        """Run every step (or until interrupted by Ctrl-C) and return the log arrays.
+
+        Args:
+            progress: Show a progress bar (tqdm) on stderr.
+            on_step: Called after each step with ``(k, record)`` (a viewer, say).
+
+        Returns:
+            The log (the arrays of ``log.npz``; see :meth:`SimulationLog.arrays`). On
+            KeyboardInterrupt the steps done so far are returned and
+            :attr:`interrupted` is set.
+        """
+        steps = range(self.steps)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=self.steps, unit="step", desc="vlink run", leave=False)
+        try:
+            for k in steps:
+                record = self.step(k)
+                if on_step is not None:
+                    on_step(k, record)
+                if bar is not None:
+                    bar.update(1)
+        except KeyboardInterrupt:
+            self.interrupted = True
+        finally:
+            if bar is not None:
+                bar.close()
+        return self.arrays()
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The log so far as arrays (the LOG CONTRACT of ``log.npz``)."""
+        return self.log.arrays({"link_sizes": [link.dim for link in self.chain.links], "dt": self.dt})
+
+    def step(self, k: int) -> dict[str, Any]:
+        """One control step at ``t = k dt``; returns what it logged."""
+        chain, dt = self.chain, self.dt
+        t = k * dt
+        self._time = t
+        start = time.perf_counter()
+        target = np.asarray(self.trajectory.position(t), dtype=float)
+        s_parts, s_true_parts, s_meas_parts = [], [], []
+        measured, holding = [], False
+        velocities = []
+        marks: dict[str, list] = {"in_view": [], "visible": [], "rejected": [], "sensor_status": []}
+        faults = [event for time, event in self._events if t - dt < time <= t]
+        measurements = self.sensor.measure(self.q_robot, target, t)
+        if len(measurements) != len(chain.links):
+            raise InvalidInput("sensor.measure(...) result", len(measurements),
+                               f"one measurement per virtual link ({len(chain.links)})")
+        for i, estimator in enumerate(self.estimators):
+            link = chain.links[i]
+            measurement = measurements[i]
+            marks["in_view"].append(measurement.visible)
+            if self.faults is not None:
+                measurement = self._checked(self.faults(k, t, i, measurement), link)
+                if measurement.fault and measurement.fault not in faults:
+                    faults.append(measurement.fault)
+            marks["visible"].append(measurement.visible)
+            marks["sensor_status"].append(measurement.status)
+            true_values = measurement.true_values if measurement.true_values is not None else np.zeros(link.dim)
+            s_true_parts.append(true_values)
+            seen = measurement.visible
+            rejected = False
+            if seen and measurement.values is not None:
+                s_i = measurement.values
+                position = self._target_from(i, s_i)
+                accepted = estimator.update(t, position)
+                if not accepted:
+                    seen, rejected = False, True
+                else:
+                    self._last_seen[i] = t
+            marks["rejected"].append(rejected)
+            if not seen:
+                s_i, stale = self._stand_in(i, t, link)
+                holding = holding or stale
+            measured.append(seen)
+            s_meas_parts.append(measurement.values if measurement.visible else np.zeros(link.dim))
+            s_parts.append(s_i)
+            self._s_last[i] = s_i
+            if self.velocity_known:
+                velocities.append(np.asarray(self.trajectory.velocity(t), dtype=float)[: link.dim])
+            else:
+                velocities.append(estimator.velocity[: link.dim] if estimator.velocity is not None else np.zeros(link.dim))
+        q = np.concatenate([self.q_robot, *s_parts])
+        command = self.controller.step(q, t, _stack(velocities))
+        q_dot = command.q_dot if not holding else np.zeros_like(command.q_dot)
+        step_time = time.perf_counter() - start
+        record = self._record(k, t, q, target, s_true_parts, s_meas_parts, measured, command, q_dot, holding, step_time,
+                              marks, "+".join(faults))
+        record.update(self.sensor.extras())
+        record.update(self.plant.apply(q_dot, t, dt))
+        self.q_robot = self.plant.configuration()
+        self.log.add(**record)
+        return record
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _world_events(self) -> list[tuple[float, str]]:
+        """Times [s] of the world's faults: the target's jump, obstacles appearing."""
+        events = []
+        jump_time = getattr(self.trajectory, "jump_time", None)
+        if jump_time is not None:
+            events.append((float(jump_time), "jump"))
+        for time in self.appear_times or ():
+            if time is not None:
+                events.append((float(time), "appear"))
+        return events
+
+    def _checked(self, measurement: Any, link: Any) -> Any:
+        """A fault hook's answer, checked: a measurement with finite values of the link's size."""
+        values = getattr(measurement, "values", MISSING_VALUES)
+        if values is MISSING_VALUES or not hasattr(measurement, "status"):
+            raise InvalidInput("faults(...) result", type(measurement).__name__, "a vlink.Measurement")
+        if values is not None:
+            values = np.asarray(values, dtype=float)
+            if values.shape != (link.dim,) or not np.all(np.isfinite(values)):
+                raise InvalidInput("faults(...) result values", values.tolist(),
+                                   f"None or {link.dim} finite pseudo-joint values")
+        return measurement
+
+    def _target_from(self, link: int, s: np.ndarray) -> np.ndarray:
+        """The target position in the world implied by measured coordinates (3-D)."""
+        q = np.concatenate([self.q_robot, np.zeros(self.chain.model.nq - self.chain.robot_nq)])
+        q[self.chain.links[link].q_indices] = s
+        pin.framesForwardKinematics(self.chain.model, self._data, q)
+        return self._data.oMf[self.chain.links[link].target_frame_id].translation.copy()
+
+
+    def _stand_in(self, link_index: int, t: float, link: Any) -> tuple[np.ndarray, bool]:
+        """Virtual coordinates when the target is not seen: from the extrapolated
+        estimate while it is fresh; stale (hold) after ``hold_time``."""
+        estimator = self.estimators[link_index]
+        stale = (t - self._last_seen[link_index]) > self.hold_time or not estimator.ready
+        if estimator.ready and estimator.position is not None:
+            guess = estimator.predict(t) if not stale else estimator.position
+            try:
+                return self.chain.virtual_coordinates(self.q_robot, guess[: 3], link_index), stale
+            except SingularConfiguration:  # the estimate is at the camera: keep the last coordinates
+                pass
+        last = self._s_last[link_index]
+        if last is None:
+            last = np.zeros(link.dim)
+            last[-1] = link.depth_range[0]
+        return np.asarray(last, dtype=float), True
+
+    def _record(self, k, t, q, target, s_true, s_meas, measured, command, q_dot, holding, step_time, marks,
+                fault) -> dict[str, Any]:
+        chain = self.chain
+        q_true = np.concatenate([self.q_robot, *s_true])
+        los, occluded, robot_clearance = self._clearances(q_true, t)
+        closure = 0.0
+        state = self.controller.state  # updated at this step's q by controller.step: no second FK
+        for i, link in enumerate(chain.links):
+            if measured[i]:
+                error = state.target_position(i) - target[: link.dim]
+                closure = max(closure, float(np.linalg.norm(error)))
+        lower, upper = self._position_limits
+        violation = float(
+            max(0.0, np.max(lower - self.q_robot, initial=0.0), np.max(self.q_robot - upper, initial=0.0))
+        )
+        record = dict(
+            t=t,
+            q=q,
+            q_robot=self.q_robot.copy(),
+            s_true=np.concatenate(s_true),
+            s_measured=np.concatenate(s_meas),
+            measured=np.array(measured, dtype=bool),
+            visible=np.array(marks["visible"], dtype=bool),
+            in_view=np.array(marks["in_view"], dtype=bool),
+            rejected=np.array(marks["rejected"], dtype=bool),
+            sensor_status=np.array(marks["sensor_status"], dtype=str),
+            fault=fault,
+            occluded=occluded,
+            los_clearance=los,
+            robot_clearance=robot_clearance,
+            target=np.tile(target[:3] if target.shape[0] >= 3 else np.append(target, 0.0), (len(chain.links), 1)),
+            command=q_dot.copy(),
+            phi_dot=command.phi_dot.copy(),
+            closure_error=closure,
+            joint_limit_violation=violation,
+            status=command.status,
+            holding=holding,
+            step_time=step_time,
+        )
+        return record
+
+    def _clearances(self, q_true: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        n_links = len(self.chain.links)
+        if self.truth is None:
+            return np.full(n_links, NO_OBSTACLE_CLEARANCE), np.zeros(n_links, dtype=bool), NO_OBSTACLE_CLEARANCE
+        self.truth.place(q_true, t)
+        # The clearance to the world's obstacles: the robot's own links right behind the
+        # camera would pin it to their constant distance. Self-occlusion still counts
+        # in ``occluded`` (and so in what the camera sees).
+        los = np.array([self.truth.line_of_sight_clearance(i, robot=False) for i in range(n_links)], dtype=float)
+        occluded = np.array([self.truth.is_occluded(i) for i in range(n_links)], dtype=bool)
+        robot = float(self.truth.robot_clearance())
+        return np.minimum(los, NO_OBSTACLE_CLEARANCE), occluded, min(robot, NO_OBSTACLE_CLEARANCE)
+
+
+def _stack(velocities: list[np.ndarray]) -> np.ndarray | list[np.ndarray]:
+    sizes = {v.shape[0] for v in velocities}
+    if len(sizes) == 1:
+        return np.array(velocities)
+    return velocities

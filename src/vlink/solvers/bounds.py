@@ -1,0 +1,60 @@
+r"""Hard bounds of the hierarchical QP, and the tolerances its levels are solved and checked with."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from vlink.exceptions import InvalidInput
+
+# A level whose inequality violation ||max(0, C x - d)|| exceeds this is infeasible.
+FEASIBILITY_TOL = 1e-8
+# Rows within this (times 1 + |bound|) of a bound are taken as active when polishing.
+ACTIVE_SET_TOL = 1e-7
+# A polished point may violate a row by this (times 1 + |bound|) at most.
+POLISH_TOL = 1e-10
+# Rows of the reduced constraint matrix smaller than this are constant: dropped.
+ZERO_ROW = 1e-14
+# KKT multipliers more negative than this (times max(1, ||R^T c||)) are wrong-signed.
+DUAL_TOL = 1e-9
+# Rows whose multiplier exceeds this (same scale) are active on the whole optimal set
+# and become equalities for the lower levels.
+STRONG_TOL = 1e-7
+
+
+def check_bounds(bounds: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
+    r"""Return ``(lower, upper)`` as float vectors of length ``n`` (``None`` -> :math:`\mp\infty`).
+
+    Infinite entries are allowed (no bound), NaN is not. ``lower > upper`` is *not*
+    rejected here: the solver reports it as ``"bounds_infeasible"``.
+
+    Raises:
+        InvalidInput: not a pair, wrong length, NaN, ``-inf`` upper or ``+inf`` lower.
+    """
+    if bounds is None:
+        return np.full(n, -np.inf), np.full(n, np.inf)
+    if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
+        raise InvalidInput("bounds", bounds, "None or a pair (lower, upper) of vectors of length n")
+    vectors = []
+    for side, value, default in (("lower", bounds[0], -np.inf), ("upper", bounds[1], np.inf)):
+        name = f"bounds.{side}"
+        if value is None:
+            vectors.append(np.full(n, default))
+            continue
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidInput(name, value, f"a vector of {n} numbers (+-inf for no bound)") from None
+        if array.ndim == 0:
+            array = np.full(n, float(array))
+        if array.shape != (n,):
+            raise InvalidInput(name, f"array of shape {array.shape}", f"a vector of length {n}")
+        if np.any(np.isnan(array)):
+            raise InvalidInput(name, value, "numbers or +-inf, no NaN")
+        if np.any(array == -default):
+            raise InvalidInput(name, value, f"no {-default} in the {side} bound")
+        vectors.append(array.copy())
+    return vectors[0], vectors[1]
+
+

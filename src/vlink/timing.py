@@ -1,0 +1,60 @@
+"""Where a control step spends its time: a per-phase timer the controller fills.
+
+Benchmarks and profiles pass a :class:`PhaseTimer` to :class:`vlink.Controller`
+(``timer=``) instead of wrapping vlink's functions: the controller times its own
+phases, in wall time and thread CPU time:
+
+- ``"state"``: kinematics and distances (:meth:`vlink.State.update`), which
+  includes ``"distances"``: the distance engine's update alone;
+- ``"assembly"``: the solver's levels built from the stack;
+- ``"bounds"``: the hard bounds (``hqp`` only);
+- ``"solve"``: the solver itself;
+- ``"step"``: the whole :meth:`vlink.Controller.step`.
+
+Phases nest (``"state"`` contains ``"distances"``, ``"step"`` contains them all),
+so they are not summed. Without a timer the controller pays for none of this.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+PHASES = ("state", "distances", "assembly", "bounds", "solve", "step")
+
+
+class PhaseTimer:
+    """Durations of named phases: of the last step, and every step's, in [s].
+
+    Attributes:
+        last_wall, last_cpu: phase -> wall / thread CPU time of its last run [s].
+        wall, cpu: phase -> list of every run's wall / thread CPU time [s].
+    """
+
+    def __init__(self) -> None:
+        self.last_wall: dict[str, float] = {}
+        self.last_cpu: dict[str, float] = {}
+        self.wall: dict[str, list[float]] = {}
+        self.cpu: dict[str, list[float]] = {}
+
+    @contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        """Time the block as phase ``name``."""
+        wall, cpu = time.perf_counter(), time.thread_time()
+        try:
+            yield
+        finally:
+            wall, cpu = time.perf_counter() - wall, time.thread_time() - cpu
+            self.last_wall[name], self.last_cpu[name] = wall, cpu
+            self.wall.setdefault(name, []).append(wall)
+            self.cpu.setdefault(name, []).append(cpu)
+
+    def clear(self) -> None:
+        """Forget every recorded time."""
+        for store in (self.last_wall, self.last_cpu, self.wall, self.cpu):
+            store.clear()
+
+    def __repr__(self) -> str:
+        shown = ", ".join(f"{name}={1e6 * value:.0f}us" for name, value in self.last_wall.items())
+        return f"PhaseTimer({shown})"

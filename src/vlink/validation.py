@@ -1,0 +1,85 @@
+"""Input checks shared by every module: arrays of the right shape, finite, positive."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from vlink.exceptions import InvalidInput
+
+
+def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite float vector, of length ``size`` if given.
+
+    Raises:
+        InvalidInput: not convertible, wrong length, or holding NaN/inf.
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InvalidInput(name, value, "a sequence of numbers", str(error)) from None
+    if array.ndim == 0:
+        array = array.reshape(1)
+    if array.ndim != 1:
+        raise InvalidInput(name, value, f"a 1-D vector{'' if size is None else f' of length {size}'}")
+    if size is not None and array.shape[0] != size:
+        raise InvalidInput(name, value, f"a vector of length {size}", f"got length {array.shape[0]}")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInput(name, value, "finite numbers (no NaN or inf)")
+    return array.copy()
+
+
+def as_matrix(name: str, value: Any, cols: int | None = None, rows: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite 2-D float array with the given column/row count."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise InvalidInput(name, value, "a 2-D array of numbers", str(error)) from None
+    if array.ndim == 1 and cols is not None and array.shape[0] == cols:
+        array = array.reshape(1, cols)
+    if array.ndim != 2:
+        raise InvalidInput(name, f"array of shape {array.shape}", "a 2-D array")
+    if cols is not None and array.shape[1] != cols:
+        raise InvalidInput(name, f"array of shape {array.shape}", f"{cols} columns")
+    if rows is not None and array.shape[0] != rows:
+        raise InvalidInput(name, f"array of shape {array.shape}", f"{rows} rows")
+    if not np.all(np.isfinite(array)):
+        raise InvalidInput(name, f"array of shape {array.shape} with NaN/inf", "finite numbers")
+    return array.copy()
+
+
+def as_float(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
+    """Return ``value`` as a finite float, optionally > 0 or >= 0."""
+    if isinstance(value, bool):
+        raise InvalidInput(name, value, "a number")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInput(name, value, "a number") from None
+    if not np.isfinite(number):
+        raise InvalidInput(name, value, "a finite number")
+    if positive and number <= 0.0:
+        raise InvalidInput(name, value, "a number > 0")
+    if nonnegative and number < 0.0:
+        raise InvalidInput(name, value, "a number >= 0")
+    return number
+
+
+def as_interval(name: str, value: Sequence[float], *, positive: bool = False) -> tuple[float, float]:
+    """Return a finite ``(low, high)`` pair with ``low < high`` (and ``low >= 0`` if positive)."""
+    pair = as_vector(name, value, 2)
+    low, high = float(pair[0]), float(pair[1])
+    if not low < high:
+        raise InvalidInput(name, tuple(value), "an interval (low, high) with low < high")
+    if positive and low < 0.0:
+        raise InvalidInput(name, tuple(value), "an interval with low >= 0")
+    return low, high
+
+
+def one_of(name: str, value: Any, allowed: Sequence[str]) -> str:
+    """Return ``value`` if it is one of ``allowed`` (strings), else raise."""
+    if not isinstance(value, str) or value not in allowed:
+        raise InvalidInput(name, value, "one of " + ", ".join(repr(a) for a in allowed))
+    return value
