@@ -31,6 +31,12 @@
   Efforts are approximate Puma 560 peak torques (N m); base efforts are plausible guesses.
   Masses/inertias of links 2..6 follow Corke's Puma560 model (COM in DH frame i, diagonal
   inertia about the COM); link 1 (m = 0 in Corke, fixed pedestal) gets a plausible 10 kg.
+  Principal moments must satisfy the triangle inequality (A + B >= C, else no mass
+  distribution has them; MuJoCo refuses them). Corke's link 1 (Ixx, Iyy, Izz) = (0.1, 0.35, 0.1)
+  and link 3 (0.066, 0.086, 0.0125) violate it: each keeps Corke's moment about its joint
+  axis (Iyy: the DH frame's y is the joint axis for links 1 and 3) and the two others are raised
+  equally by the least amount that satisfies it: link 1 (0.175, 0.35, 0.175), link 3
+  (0.06975, 0.086, 0.01625) kg m^2.
   Geometry: primitives only (cylinders, spheres, boxes); each visual duplicates its collision.
   Pinocchio 4.1's URDF parser (urdfdom) does not accept <capsule>, hence cylinders + spheres.
 -->
@@ -109,7 +115,7 @@
     <inertial>
       <origin xyz="0 -0.1 0" rpy="0 0 0"/>
       <mass value="10"/>
-      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.35" iyz="0" izz="0.1"/>
+      <inertia ixx="0.175" ixy="0" ixz="0" iyy="0.35" iyz="0" izz="0.175"/>
     </inertial>
     <visual>
       <origin xyz="0 -0.0975 0" rpy="1.5707963267948966 0 0"/>
@@ -200,7 +206,7 @@
     <inertial>
       <origin xyz="-0.0203 -0.0141 0.07" rpy="0 0 0"/>
       <mass value="4.8"/>
-      <inertia ixx="0.066" ixy="0" ixz="0" iyy="0.086" iyz="0" izz="0.0125"/>
+      <inertia ixx="0.06975" ixy="0" ixz="0" iyy="0.086" iyz="0" izz="0.01625"/>
     </inertial>
     <visual>
       <origin xyz="0 0 0.185" rpy="0 0 0"/>
