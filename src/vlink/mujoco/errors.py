@@ -21,7 +21,7 @@ class RenderingUnavailable(VlinkError, RuntimeError):
     """
 
     INSTALL_HINT = (
-        "install the EGL libraries (Debian: apt-get install libegl1 libgl1-mesa-dri) and use "
+        "install the EGL libraries (Debian: apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri libopengl0) and use "
         "MUJOCO_GL=egl, or OSMesa (Debian: apt-get install libosmesa6) and use MUJOCO_GL=osmesa; "
         "MUJOCO_GL must be set before mujoco is first imported"
     )
