@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from vlink.vocabulary import METHODS
+from vlink.vocabulary import ENGINES, METHODS
 from vlink.exceptions import VlinkError
 
 DEMO_SCENARIOS = ("samm-tracking", "samm-visibility")
@@ -33,6 +33,17 @@ DEMO_ROWS = (
     ("bearing_rms", "rad"),
     ("max_closure_error", "m"),
     ("max_joint_limit_violation", "rad|m"),
+)
+# What the runs through MuJoCo add: what the rendered images and the servos tell.
+MUJOCO_ROWS = (
+    ("image_visible_fraction", ""),
+    ("partial_steps", "steps"),
+    ("visible_fraction", ""),
+    ("occluded_steps", "steps"),
+    ("min_los_clearance", "m"),
+    ("final_range", "m"),
+    ("render_time_ms", "ms"),
+    ("physics_time_ms", "ms"),
 )
 
 
@@ -72,13 +83,16 @@ def _parser() -> argparse.ArgumentParser:
         "demo",
         help="reproduce the paper's Fig. 2: Samm tracking a target past a pillar, without and with visibility",
         description="Run samm-tracking and samm-visibility, print their key metrics side by side, and write "
-        "the plots (Fig. 2 among them) and one MeshCat animation.html per scenario.",
+        "the plots (Fig. 2 among them) and one MeshCat animation.html per scenario; then run the same pair "
+        "through MuJoCo (physics and a rendered camera) and write a contact sheet of both cameras' images at "
+        "the same instants and each camera's view as camera.gif.",
     )
     demo.add_argument("--method", choices=METHODS, help="solve both scenarios with this method (default: the files')")
     demo.add_argument("--out", type=Path, help="output folder (default: ./vlink-demo, or the next free vlink-demo-N)")
     demo.add_argument("--force", action="store_true", help="write into --out even if it holds an earlier run")
     demo.add_argument("--duration", type=float, help="shorten the runs to this many seconds")
     demo.add_argument("--no-animation", action="store_true", help="do not write animation.html")
+    demo.add_argument("--no-mujoco", action="store_true", help="skip the runs through MuJoCo's physics and rendered camera")
     demo.set_defaults(handler=_demo)
 
     run = commands.add_parser(
@@ -92,6 +106,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="also print metrics.json to stdout")
     run.add_argument("--force", action="store_true", help="write into --out even if it holds an earlier run")
     run.add_argument("--duration", type=float, help="override the scenario's duration [s]")
+    run.add_argument("--engine", choices=ENGINES, help="override the scenario's simulator.engine: kinematic, or "
+                     "mujoco (physics and a rendered camera)")
     run.add_argument("--viz", action="store_true", help="show the run live in MeshCat (a server on 127.0.0.1)")
     run.add_argument("--zmq-url", help="with --viz: connect to this running MeshCat server instead of starting one")
     run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
@@ -148,7 +164,7 @@ def _bench_sweep(args: argparse.Namespace) -> int:
     return 1 if result.failed else 0
 
 
-def load_sweep_scenario(file: str):
+def _load(file: str):
     from vlink.scenario.load import bundled_scenarios, load_scenario
 
     path = Path(file)
@@ -172,9 +188,11 @@ def _scenarios(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from vlink.app.runner import metrics_json, run_scenario
 
-    scenario = load_sweep_scenario(args.file)
+    scenario = _load(args.file)
     if args.duration is not None:
         scenario = scenario.with_overrides(duration=args.duration)
+    if args.engine is not None:
+        scenario = scenario.with_overrides(engine=args.engine)
     from vlink.scenario.build import build
 
     built = build(scenario, args.method)
@@ -245,14 +263,48 @@ def _demo(args: argparse.Namespace) -> int:
     for result in results:
         extra = "  (animation.html)" if "animation.html" in result.files else ""
         print(f"{result.built.scenario.name}: {result.folder}{extra}")
+    if args.no_mujoco:
+        return 0
+    return _demo_mujoco(args, root)
+
+
+def _demo_mujoco(args: argparse.Namespace, root: Path) -> int:
+    """Fig. 2 closed through MuJoCo: servoed robot, rendered camera, detector on the pixels."""
+    from vlink.app.camera_views import write_contact_sheet
+    from vlink.app.runner import run_scenario
+    from vlink.scenario.load import bundled_scenario
+
+    results = []
+    for name in DEMO_SCENARIOS:
+        scenario = bundled_scenario(name).with_overrides(engine="mujoco", name=f"{name}-mujoco")
+        if args.duration is not None:
+            scenario = scenario.with_overrides(duration=args.duration)
+        print(f"vlink demo: running {name} through MuJoCo ...", file=sys.stderr)
+        results.append(run_scenario(scenario, method=args.method, out=root / f"{name}-mujoco", force=args.force,
+                                    plots=False, animation=False, progress=sys.stderr.isatty()))
+        if results[-1].interrupted:
+            print(f"vlink demo: interrupted; the log so far is in {results[-1].folder}", file=sys.stderr)
+            return 130
+    rows = [("tracking only", results[0].frames.snapshots if results[0].frames else {}),
+            ("keeping visibility", results[1].frames.snapshots if results[1].frames else {})]
+    sheet = None
+    if all(snapshots for _, snapshots in rows):
+        sheet = write_contact_sheet(root / "fig2_camera.png", rows,
+                                    title="Fig. 2 through MuJoCo: what each run's camera saw")
+    print("\nThrough MuJoCo (physics, rendered camera, colour-blob detector):")
+    print(_table(results, MUJOCO_ROWS))
+    if sheet is not None:
+        print(f"\ncamera images at the same instants: {sheet}")
+    for result in results:
+        print(f"{result.built.scenario.name}: {result.folder}  (camera.gif)")
     return 0
 
 
-def _table(results: list[Any]) -> str:
+def _table(results: list[Any], keys: Sequence[tuple[str, str]] = ()) -> str:
     """The demo's metrics side by side, one column per run."""
     headers = [f"{r.built.scenario.name} ({r.metrics['method']})" for r in results]
     rows = [("metric", *headers)]
-    for key, unit in DEMO_ROWS:
+    for key, unit in keys or DEMO_ROWS:
         label = f"{key} [{unit}]" if unit else key
         rows.append((label, *(_format(r.metrics.get(key)) for r in results)))
     timing = [r.metrics.get("step_time_us") or {} for r in results]

@@ -50,20 +50,21 @@ def as_matrix(name: str, value: Any, cols: int | None = None, rows: int | None =
     return array.copy()
 
 
-def as_float(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
-    """Return ``value`` as a finite float, optionally > 0 or >= 0."""
+def as_float(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False, unit: str = "") -> float:
+    """Return ``value`` as a finite float, optionally > 0 or >= 0 (``unit`` shown in the error)."""
+    suffix = f" [{unit}]" if unit else ""
     if isinstance(value, bool):
-        raise InvalidInput(name, value, "a number")
+        raise InvalidInput(name, value, "a number" + suffix)
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise InvalidInput(name, value, "a number") from None
+        raise InvalidInput(name, value, "a number" + suffix) from None
     if not np.isfinite(number):
-        raise InvalidInput(name, value, "a finite number")
+        raise InvalidInput(name, value, "a finite number" + suffix)
     if positive and number <= 0.0:
-        raise InvalidInput(name, value, "a number > 0")
+        raise InvalidInput(name, value, "a number > 0" + suffix)
     if nonnegative and number < 0.0:
-        raise InvalidInput(name, value, "a number >= 0")
+        raise InvalidInput(name, value, "a number >= 0" + suffix)
     return number
 
 
@@ -83,3 +84,44 @@ def one_of(name: str, value: Any, allowed: Sequence[str]) -> str:
     if not isinstance(value, str) or value not in allowed:
         raise InvalidInput(name, value, "one of " + ", ".join(repr(a) for a in allowed))
     return value
+
+
+# Largest image a rendered camera renders [px]: (width, height). Bigger costs seconds a
+# frame on a software renderer and is never needed for a blob detector.
+MAX_IMAGE_SIZE = (1920, 1080)
+
+
+def as_count(name: str, value: Any, minimum: int = 1) -> int:
+    """``value`` as an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise InvalidInput(name, value, f"an integer >= {minimum}")
+    return int(value)
+
+
+def as_colour(name: str, value: Any) -> np.ndarray:
+    """``value`` as an RGB colour: 3 floats in [0, 1]."""
+    allowed = "an RGB colour: 3 numbers in [0, 1]"
+    if isinstance(value, (str, bytes)):
+        raise InvalidInput(name, value, allowed)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidInput(name, value, allowed) from None
+    if array.shape != (3,) or not np.all(np.isfinite(array)) or np.any(array < 0.0) or np.any(array > 1.0):
+        raise InvalidInput(name, value, allowed)
+    return array.copy()
+
+
+def as_image_size(name: str, value: Any) -> tuple[int, int]:
+    """``value`` as an image size (width, height) [px], each > 0 and at most :data:`MAX_IMAGE_SIZE`."""
+    allowed = f"(width, height) [px], integers in [1, {MAX_IMAGE_SIZE[0]}] x [1, {MAX_IMAGE_SIZE[1]}]"
+    try:
+        width, height = value
+    except (TypeError, ValueError):
+        raise InvalidInput(name, value, allowed) from None
+    for number in (width, height):
+        if isinstance(number, bool) or not isinstance(number, (int, np.integer)):
+            raise InvalidInput(name, value, allowed)
+    if not (1 <= width <= MAX_IMAGE_SIZE[0] and 1 <= height <= MAX_IMAGE_SIZE[1]):
+        raise InvalidInput(name, value, allowed)
+    return int(width), int(height)

@@ -29,6 +29,10 @@ contiguous, angles first and range last):
   without a goal); ``bearing_rms`` [rad] = RMS of the bearing;
 - ``max_closure_error`` [m], ``max_joint_limit_violation`` [rad or m];
 - ``step_time_us`` = ``{"median", "p95"}`` of the controller's time per step [us].
+
+Runs closed through MuJoCo's physics and rendered camera add what only images can
+tell (:func:`image_metrics`): ``image_visible_fraction``, ``partial_steps``,
+``detector_rms``, ``servo_error``, ``render_time_ms``, ``physics_time_ms``.
 """
 
 from __future__ import annotations
@@ -178,7 +182,43 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
         rejected_steps=(int(np.count_nonzero(np.any(_per_step(log["rejected"], steps, "rejected").astype(bool)
                                                      .reshape(steps, -1), axis=1))) if "rejected" in log else None),
     )
+    if "render_time" in log:  # a rendered camera closed the loop (vlink.mujoco)
+        metrics.update(image_metrics(log, steps, size))
     return metrics
+
+
+def image_metrics(log: Mapping[str, Any], steps: int, size: int) -> dict[str, Any]:
+    """What only images can tell (a run through ``[simulator] engine = "mujoco"``).
+
+    - ``image_visible_fraction``: steps on which the detector found the target in every
+      link's rendered image (before injected faults);
+    - ``partial_steps``: steps with a detection touching the image edge or an occluder;
+    - ``detector_rms``: RMS error of the detected coordinates against the true ones
+      (``pan``, ``tilt`` [rad], ``range`` [m]; planar ``theta``, ``range``), over the
+      steps where the first link's target was found;
+    - ``servo_error``: the plant's largest and median tracking error of its position
+      reference [rad or m];
+    - ``render_time_ms``, ``physics_time_ms``: median per step [ms].
+    """
+    in_view = _per_step(log["in_view"], steps, "in_view").astype(bool).reshape(steps, -1)
+    status = np.asarray(log["sensor_status"]).astype(str).reshape(steps, -1) if "sensor_status" in log else None
+    s_true = _per_step(log["s_true"], steps, "s_true").astype(float)[:, :size]
+    s_meas = _per_step(log["s_measured"], steps, "s_measured").astype(float)[:, :size]
+    found = in_view[:, 0]
+    names = ("pan", "tilt", "range") if size == 3 else ("theta", "range")
+    errors = s_meas[found] - s_true[found]
+    out: dict[str, Any] = {
+        "image_visible_fraction": float(np.mean(np.all(in_view, axis=1))),
+        "partial_steps": int(np.count_nonzero(np.any(status == "partial", axis=1))) if status is not None else None,
+        "detector_rms": {name: _rms(errors[:, i]) for i, name in enumerate(names)},
+        "render_time_ms": _nan_reduce(np.asarray(log["render_time"], dtype=float) * 1e3, np.median),
+    }
+    if "servo_error" in log:
+        servo = np.asarray(log["servo_error"], dtype=float)
+        out["servo_error"] = {"max": _nan_reduce(servo, np.max), "median": _nan_reduce(servo, np.median)}
+    if "physics_time" in log:
+        out["physics_time_ms"] = _nan_reduce(np.asarray(log["physics_time"], dtype=float) * 1e3, np.median)
+    return out
 
 
 def _fault_counts(fault: np.ndarray) -> dict[str, int]:

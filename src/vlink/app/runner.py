@@ -9,6 +9,7 @@ written as a valid log and the run says where it is.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 
 from vlink.scenario.build import Built, build
 from vlink.app.metrics import compute_metrics
+from vlink.app.camera_views import FrameRecorder, write_gif
 from vlink.outputs import prepare_run_folder, write_json, write_npz, write_text
 from vlink.scenario.config import Scenario
 
@@ -32,6 +34,9 @@ class RunResult:
         files: Every file written, by name.
         built: The objects the run used (robot, chain, world, stack, controller).
         interrupted: True when the run was stopped early (Ctrl-C).
+        frames: With a rendered camera (``[simulator] engine = "mujoco"``), the camera
+            images kept during the run (:class:`vlink.app.camera_views.FrameRecorder`);
+            ``None`` otherwise.
     """
 
     folder: Path
@@ -40,6 +45,7 @@ class RunResult:
     files: dict[str, Path]
     built: Built
     interrupted: bool = False
+    frames: FrameRecorder | None = None
 
 
 def free_folder(path: str | Path) -> Path:
@@ -106,6 +112,10 @@ def run_scenario(
     else:
         folder = prepare_run_folder(out, force=force)
     simulation = built.simulation
+    frames = None
+    if hasattr(simulation.sensor, "last_images"):  # a rendered camera: keep what it saw
+        frames = FrameRecorder(simulation.sensor, scenario.dt)
+        on_step = _both(frames, on_step)
     log = simulation.run(progress=progress, on_step=on_step)
     files: dict[str, Path] = {}
     files["log.npz"] = write_npz(folder / "log.npz", log)
@@ -114,8 +124,10 @@ def run_scenario(
         metrics["interrupted"] = True
     files["metrics.json"] = write_json(folder / "metrics.json", metrics)
     files["scenario.toml"] = write_text(folder / "scenario.toml", _dump(scenario))
+    if frames is not None and frames.frames:
+        files["camera.gif"] = write_gif(folder / "camera.gif", frames.frames)
     if simulation.interrupted:
-        return RunResult(folder, metrics, log, files, built, interrupted=True)
+        return RunResult(folder, metrics, log, files, built, interrupted=True, frames=frames)
     if plots if plots is not None else scenario.output.plots:
         from vlink.app.plots import plot_run
 
@@ -127,7 +139,19 @@ def run_scenario(
         files["animation.html"] = Path(
             write_animation(folder / "animation.html", built.chain, built.world, log, appear_times=scenario.appear_times())
         )
-    return RunResult(folder, metrics, log, files, built)
+    return RunResult(folder, metrics, log, files, built, frames=frames)
+
+
+def _both(first: Callable[[int, Any], None], second: Callable[[int, Any], None] | None) -> Callable[[int, Any], None]:
+    """One ``on_step`` callback calling ``first`` then ``second`` (if any)."""
+    if second is None:
+        return first
+
+    def call(k: int, record: Any) -> None:
+        first(k, record)
+        second(k, record)
+
+    return call
 
 
 def _dump(scenario: Scenario) -> str:

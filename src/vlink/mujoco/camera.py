@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from vlink import InvalidInput, Measurement, SingularConfiguration
+from vlink.exceptions import InvalidInput, SingularConfiguration
+from vlink.sim.camera import Measurement
+from vlink.validation import as_float, as_image_size, as_vector
 
-from . import _validate
 from .detector import BlobDetector
 from .render import RGBDRenderer
 from .scene import MujocoScene
@@ -67,8 +68,8 @@ class RenderedCamera:
     ) -> None:
         if not isinstance(scene, MujocoScene):
             raise InvalidInput("scene", type(scene).__name__, "a vlink.mujoco.MujocoScene")
-        self.width, self.height = _validate.image_size("size", size)
-        self.fov_tolerance = _validate.nonnegative("fov_tolerance", fov_tolerance, "deg")
+        self.width, self.height = as_image_size("size", size)
+        self.fov_tolerance = as_float("fov_tolerance", fov_tolerance, nonnegative=True, unit="deg")
         self.scene = scene
         self.chain = scene.chain
         self.detector = BlobDetector(scene.target_rgb, scene.target_radius, **(detector or {}))
@@ -114,7 +115,7 @@ class RenderedCamera:
             raise InvalidInput("q_robot", q_robot.tolist(), "the configuration the scene shows (plant.configuration())",
                                f"it differs by {np.max(np.abs(shown - q_robot)):.3g}")
         t = float(t)
-        target = _validate.vector("target_in_world", target_in_world, 3, "m")
+        target = as_vector("target_in_world", target_in_world, 3)
         scene.place(t, target)
         mujoco.mj_kinematics(scene.model, scene.data)
         mujoco.mj_camlight(scene.model, scene.data)

@@ -40,9 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from vlink import InvalidInput
-
-from . import _validate
+from vlink.exceptions import InvalidInput
+from vlink.validation import as_colour, as_count, as_float
 
 STATUSES = ("ok", "partial", "not_found")
 
@@ -95,18 +94,18 @@ class BlobDetector:
         min_pixels: int = 6,
         occlusion_margin: float = 0.01,
     ) -> None:
-        self.rgb = _validate.colour("rgb", rgb)
+        self.rgb = as_colour("rgb", rgb)
         if not np.any(self.rgb > 0.0):
             raise InvalidInput("rgb", rgb, "a colour other than black")
-        self.radius = _validate.positive("radius", radius, "m")
-        self.max_angle = _validate.positive("max_angle", max_angle, "deg")
+        self.radius = as_float("radius", radius, positive=True, unit="m")
+        self.max_angle = as_float("max_angle", max_angle, positive=True, unit="deg")
         if self.max_angle >= 90.0:
             raise InvalidInput("max_angle", max_angle, "an angle in (0, 90) [deg]")
-        self.min_value = _validate.nonnegative("min_value", min_value, "1")
+        self.min_value = as_float("min_value", min_value, nonnegative=True, unit="1")
         if self.min_value >= 1.0:
             raise InvalidInput("min_value", min_value, "a value in [0, 1)")
-        self.min_pixels = _validate.count("min_pixels", min_pixels, 1)
-        self.occlusion_margin = _validate.nonnegative("occlusion_margin", occlusion_margin, "m")
+        self.min_pixels = as_count("min_pixels", min_pixels, 1)
+        self.occlusion_margin = as_float("occlusion_margin", occlusion_margin, nonnegative=True, unit="m")
         self._unit = self.rgb / np.linalg.norm(self.rgb)
         self._cos_max = math.cos(math.radians(self.max_angle))
 
@@ -125,7 +124,7 @@ class BlobDetector:
             depth: (H, W) depth along the optical axis [m] (``inf`` or <= 0 where nothing).
             focal: Focal length [px] (``(H / 2) / tan(fovy / 2)``).
         """
-        focal = _validate.positive("focal", focal, "px")
+        focal = as_float("focal", focal, positive=True, unit="px")
         image = _as_image(rgb)
         depth = np.asarray(depth, dtype=float)
         height, width = image.shape[:2]
@@ -176,8 +175,8 @@ def _occluded_boundary(mask: np.ndarray, depth: np.ndarray, margin: float) -> in
         neighbour_mask = np.roll(mask, shift, axis=axis)
         neighbour_depth = np.roll(near, shift, axis=axis)
         valid = np.ones_like(mask)  # np.roll wraps around: ignore the wrapped row/column
-        index = [slice(None), slice(None)]
-        index[axis] = 0 if shift == 1 else -1
-        valid[tuple(index)] = False
+        edge: list[int | slice] = [slice(None), slice(None)]
+        edge[axis] = 0 if shift == 1 else -1
+        valid[tuple(edge)] = False
         hits |= mask & valid & ~neighbour_mask & (neighbour_depth < near - margin)
     return int(hits.sum())

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from vlink import ModelFileError, NameNotFound, VlinkError
+from vlink.exceptions import ModelFileError, NameNotFound, VlinkError
 
 
 class RenderingUnavailable(VlinkError, RuntimeError):

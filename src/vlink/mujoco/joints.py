@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from vlink import InvalidInput
+from vlink.exceptions import InvalidInput
 
 from .errors import JointNotFound
 

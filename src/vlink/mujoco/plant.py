@@ -30,9 +30,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from vlink import InvalidInput
+from vlink.exceptions import InvalidInput
+from vlink.validation import as_float, as_vector
 
-from . import _validate
 from .scene import MujocoScene
 
 DEFAULT_OMEGA = 30.0  # [rad/s] servo natural frequency
@@ -71,8 +71,8 @@ class MujocoPlant:
             raise InvalidInput("target", type(target).__name__, "a trajectory with position(t) and velocity(t), or None")
         self.scene = scene
         self.target = target
-        self.omega = _validate.positive("omega", omega, "rad/s")
-        self.zeta = _validate.positive("zeta", zeta, "1")
+        self.omega = as_float("omega", omega, positive=True, unit="rad/s")
+        self.zeta = as_float("zeta", zeta, positive=True, unit="1")
         model, joints = scene.model, scene.joint_map
         self.nv = joints.nv
         limited = model.jnt_limited[[pair.mujoco_id for pair in joints.pairs]].astype(bool)
@@ -125,10 +125,10 @@ class MujocoPlant:
         """
         import mujoco
 
-        q_dot = _validate.vector("q_dot", q_dot, self.nv, "rad/s or m/s")
+        q_dot = as_vector("q_dot", q_dot, self.nv)
         if isinstance(t, bool) or not isinstance(t, (int, float, np.floating, np.integer)) or not math.isfinite(t):
             raise InvalidInput("t", t, "a finite time [s]")
-        dt = _validate.positive("dt", dt, "s")
+        dt = as_float("dt", dt, positive=True, unit="s")
         scene, model, data = self.scene, self.scene.model, self.scene.data
         steps = max(1, round(dt / scene.timestep))
         h = dt / steps

@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from vlink import InvalidInput
+from vlink.exceptions import InvalidInput
+from vlink.validation import as_image_size
 
-from . import GL_CHOICE, _validate
+from . import GL_CHOICE
 from .errors import RenderingUnavailable
 
 DRAWN_GROUPS = (1, 2)
@@ -52,7 +53,7 @@ class RGBDRenderer:
     def __init__(self, model, width: int, height: int) -> None:
         import mujoco
 
-        self.width, self.height = _validate.image_size("size", (width, height))
+        self.width, self.height = as_image_size("size", (width, height))
         self.model = model
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
@@ -107,6 +108,7 @@ class RGBDRenderer:
         """OpenGL depth-buffer values -> depth along the optical axis [m] (float32 constants, as GL's)."""
         near, far = np.float32(self.near), np.float32(self.far)
         z = buffer.astype(np.float64)
+        depth: np.ndarray
         if self.reversed_depth:
             # Reversed Z: window depth = c' + d' / z_eye with c' = -0.5 c - 0.5, d' = -0.5 d of
             # glFrustum's c = -(f + n) / (f - n), d = -2 f n / (f - n); depth = d' / (buffer + c').

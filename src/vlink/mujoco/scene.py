@@ -30,9 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from vlink import Box, Capsule, Chain, ConvexMesh, Cylinder, InvalidInput, Sphere, World
+from vlink.exceptions import InvalidInput
+from vlink.geometry.obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
+from vlink.model.virtual_link import Chain
+from vlink.validation import as_colour, as_float, as_vector
 
-from . import _validate
 from .errors import MujocoModelError
 from .joints import JointMap
 from .urdf import prepare_urdf
@@ -106,10 +108,10 @@ class MujocoScene:
         if not isinstance(world, World):
             raise InvalidInput("world", type(world).__name__, "a vlink.World or None")
         self.chain, self.world, self.robot = chain, world, chain.robot
-        self.target_radius = _validate.positive("target_radius", target_radius, "m")
-        self.target_rgb = _validate.colour("target_rgb", target_rgb)
-        start = _validate.vector("target_position", target_position, 3, "m")
-        self.timestep = _validate.positive("timestep", timestep, "s")
+        self.target_radius = as_float("target_radius", target_radius, positive=True, unit="m")
+        self.target_rgb = as_colour("target_rgb", target_rgb)
+        start = as_vector("target_position", target_position, 3)
+        self.timestep = as_float("timestep", timestep, positive=True, unit="s")
         self.appear_times = _appear_times(appear_times, len(world))
 
         urdf = prepare_urdf(self.robot)
@@ -162,7 +164,7 @@ class MujocoScene:
         model = self.robot.model
         given = {} if armature is None else dict(armature)
         for name, value in given.items():
-            _validate.nonnegative(f"armature[{name!r}]", value, "kg m^2 or kg")
+            as_float(f"armature[{name!r}]", value, nonnegative=True, unit="kg m^2 or kg")
         for joint in spec.joints:
             if joint.name in given:
                 joint.armature = float(given[joint.name])
@@ -236,7 +238,7 @@ class MujocoScene:
         (appearing ones shown from their time on). Kinematics are not recomputed (see :meth:`forward`)."""
         import mujoco
 
-        self.data.mocap_pos[self._target_mocap] = _validate.vector("target_position", target_position, 3, "m")
+        self.data.mocap_pos[self._target_mocap] = as_vector("target_position", target_position, 3)
         quat = np.zeros(4)
         for index, obstacle in enumerate(self.world):
             mocap = self._obstacle_mocap[index]
@@ -288,7 +290,7 @@ def _appear_times(value: Sequence[float | None] | None, count: int) -> tuple[flo
         return (None,) * count
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != count:
         raise InvalidInput("appear_times", value, f"one time [s] or None per obstacle ({count})")
-    return tuple(None if t is None else _validate.nonnegative(f"appear_times[{i}]", t, "s") for i, t in enumerate(value))
+    return tuple(None if t is None else as_float(f"appear_times[{i}]", t, nonnegative=True, unit="s") for i, t in enumerate(value))
 
 
 def _load(text: str, source: str):

@@ -30,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from vlink import ModelFileError, Robot
+from vlink.exceptions import ModelFileError
+from vlink.model.robot import Robot
 
 # Mesh formats MuJoCo's compiler decodes without plugins.
 SUPPORTED_MESH_EXTENSIONS = (".stl", ".obj", ".msh")
@@ -134,12 +135,12 @@ def _resolve(filename: str, urdf_dir: Path, meshes: list[str]) -> str | None:
             if candidate.endswith("/" + rest):
                 return candidate
         for folder in (urdf_dir, *urdf_dir.parents):
-            candidate = folder / rest
-            if candidate.is_file():
-                return str(candidate)
+            path = folder / rest
+            if path.is_file():
+                return str(path)
         return None
-    candidate = Path(filename) if Path(filename).is_absolute() else urdf_dir / filename
-    return str(candidate) if candidate.is_file() else None
+    path = Path(filename) if Path(filename).is_absolute() else urdf_dir / filename
+    return str(path) if path.is_file() else None
 
 
 def _fix_link_meshes(link: ElementTree.Element, urdf_dir: Path, meshes: list[str], fallbacks: list[str]) -> None:
@@ -179,12 +180,13 @@ def _fix_link_meshes(link: ElementTree.Element, urdf_dir: Path, meshes: list[str
 
 
 def _add_omni_base(root: ElementTree.Element, robot: Robot) -> None:
-    children = {joint.find("child").get("link") for joint in root.findall("joint") if joint.find("child") is not None}
+    child_elements = [joint.find("child") for joint in root.findall("joint")]
+    children = {child.get("link") for child in child_elements if child is not None}
     roots = [link for link in root.findall("link") if link.get("name") not in children]
     if len(roots) != 1:
         raise ModelFileError(robot.urdf_path, f"expected one root link for the omni base, found {len(roots)}")
     base_root = roots[0]
-    root_name = base_root.get("name")
+    root_name = base_root.get("name", "")
     model = robot.model
     if root_name != "world":
         # MuJoCo makes a root link other than "world" a static body: the whole robot,
@@ -221,6 +223,8 @@ def _add_omni_base(root: ElementTree.Element, robot: Robot) -> None:
     if root_name != "world":
         return
     carrier = root.find(f"link[@name='{OMNI_BODIES[-1]}']")
+    if carrier is None:
+        raise ModelFileError(robot.urdf_path, f"the omni base's link {OMNI_BODIES[-1]!r} was not added")
     for element in list(base_root):
         if element.tag in ("visual", "collision", "inertial"):
             base_root.remove(element)

@@ -22,7 +22,9 @@ from vlink.model.robot import Robot
 from vlink.model.virtual_link import Chain
 from vlink.scenario.config import Scenario
 from vlink.scenario.load import build_chain, build_robot
-from vlink.sim.target import target_trajectory
+from vlink.sim.plant import Plant
+from vlink.sim.sensor import Sensor
+from vlink.sim.target import TargetMotion, target_trajectory
 from vlink.geometry.appearing import AppearingDistances
 from vlink.sim.faults import SensorFaults
 from vlink.sim.loop import Simulation
@@ -183,10 +185,12 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         strict=scenario.solver.strict,
     )
     estimator = scenario.target.estimator
+    trajectory = target_trajectory(scenario.target)
+    plant, sensor = engine_of(scenario, chain, world, trajectory)
     simulation = Simulation(
         chain,
         controller,
-        target_trajectory(scenario.target),
+        trajectory,
         q0=scenario.robot.q0,
         dt=scenario.dt,
         duration=scenario.duration,
@@ -208,5 +212,26 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         faults=SensorFaults.from_config(chain, scenario.sensor.faults, seed=scenario.seed + FAULT_SEED_OFFSET)
         if scenario.sensor.faults.active else None,
         appear_times=appear_times if appearing else None,
+        plant=plant,
+        sensor=sensor,
     )
     return Built(scenario, robot, chain, world, stack, controller, simulation)
+
+
+def engine_of(scenario: Scenario, chain: Chain, world: World, trajectory: TargetMotion) -> tuple[Plant | None, Sensor | None]:
+    """The plant and sensor of ``[simulator] engine``: ``(None, None)`` for the kinematic
+    engine (the simulation's own integrator and geometric camera), MuJoCo's servoed robot and
+    rendered camera sharing one scene for ``"mujoco"`` (imported only then)."""
+    simulator = scenario.simulator
+    if simulator.engine == "kinematic":
+        return None, None
+    from vlink.mujoco import MujocoPlant, MujocoScene, RenderedCamera
+
+    scene = MujocoScene(
+        chain, world if len(world) else None, appear_times=scenario.appear_times(),
+        target_radius=simulator.target_radius, target_rgb=simulator.target_color,
+        target_position=trajectory.position(0.0), timestep=simulator.timestep,
+    )
+    plant = MujocoPlant(scene, target=trajectory, omega=simulator.servo_frequency, zeta=simulator.servo_damping)
+    sensor = RenderedCamera(scene, size=(simulator.camera_width, simulator.camera_height))
+    return plant, sensor

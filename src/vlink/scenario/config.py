@@ -105,6 +105,21 @@ class SensorConfig:
 
 
 @dataclass(frozen=True)
+class SimulatorConfig:
+    """``[simulator]``: what closes the loop (``engine``) and, for MuJoCo, the camera images,
+    the target's look and the servos (docs/mujoco.md)."""
+
+    engine: str
+    camera_width: int
+    camera_height: int
+    target_radius: float
+    target_color: tuple[float, float, float]
+    servo_frequency: float
+    servo_damping: float
+    timestep: float
+
+
+@dataclass(frozen=True)
 class TaskConfig:
     """One ``[[tasks]]`` entry.
 
@@ -174,6 +189,7 @@ class Scenario:
     virtual_link: VirtualLinkConfig
     target: TargetConfig
     sensor: SensorConfig
+    simulator: SimulatorConfig
     obstacles: tuple[Mapping[str, Any], ...]
     tasks: tuple[TaskConfig, ...]
     solver: SolverConfig
@@ -234,7 +250,7 @@ class Scenario:
         data = self.to_dict()
         shortcuts = {"method": "solver", "backend": "solver", "damping": "solver", "strict": "solver",
                      "folder": "output", "plots": "output", "animation": "output",
-                     "noise": "sensor", "occlusion": "sensor"}
+                     "noise": "sensor", "occlusion": "sensor", "engine": "simulator"}
         dotted = dict(overrides or {})
         for key, value in changes.items():
             if key in shortcuts:

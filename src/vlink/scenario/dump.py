@@ -33,6 +33,7 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     data["obstacles"] = [table("obstacles", obstacle) for obstacle in scenario.obstacles]
     data["tasks"] = [{"type": t.type, "level": t.level, **table(f"tasks.{t.type}", t.params)}
                      for t in scenario.tasks]
+    data["simulator"] = table("simulator", vars(scenario.simulator))
     data["solver"] = table("solver", vars(scenario.solver))
     data["output"] = table("output", vars(scenario.output))
     return data

@@ -94,6 +94,15 @@ def parse_number(low: float | None = None, high: float | None = None, *, low_ope
     return parse
 
 
+def parse_colour(value: Any, ctx: dict) -> tuple[float, float, float]:
+    allowed = "an RGB colour: 3 numbers in [0, 1], e.g. [0.9, 0.08, 0.08]"
+    if not isinstance(value, list) or len(value) != 3:
+        raise BadValue(allowed)
+    if any(isinstance(c, bool) or not isinstance(c, (int, float)) or not 0.0 <= c <= 1.0 for c in value):
+        raise BadValue(allowed)
+    return float(value[0]), float(value[1]), float(value[2])
+
+
 def parse_boolean(value: Any, ctx: dict) -> bool:
     if not isinstance(value, bool):
         raise BadValue("true or false")

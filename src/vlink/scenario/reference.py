@@ -21,6 +21,7 @@ _TITLES = {
     "target.estimator": "`[target.estimator]` (used when `velocity_known = false` and when the target is unseen)",
     "sensor": "`[sensor]`",
     "sensor.faults": "`[sensor.faults]` (fault injection; all off by default)",
+    "simulator": "`[simulator]` (what closes the loop: the kinematic model, or MuJoCo's physics and rendered camera)",
     "obstacles": "`[[obstacles]]` (any number)",
     "tasks": "`[[tasks]]`: keys of every task (highest priority first)",
     "solver": "`[solver]`",

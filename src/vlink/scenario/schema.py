@@ -2,10 +2,13 @@ r"""The scenario schema: one table (:data:`SCHEMA`) of every key with its type, 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from vlink.validation import MAX_IMAGE_SIZE
+from vlink.vocabulary import ENGINES
 from vlink.scenario.parsers import (
     COORDINATES,
     FORMS,
@@ -22,6 +25,7 @@ from vlink.scenario.parsers import (
     noise_length,
     parse_axis,
     parse_boolean,
+    parse_colour,
     parse_choice,
     parse_configuration,
     parse_fov,
@@ -96,6 +100,15 @@ def _k(section: str, name: str, type_: str, unit: str, default: Any, allowed: st
 _GAIN = "number > 0"
 _SPATIAL = ("kind", ("spatial",))
 _PLANAR = ("kind", ("planar",))
+
+
+def _image_height(ctx: dict) -> int:
+    """The image height whose vertical field of view matches the link's, at ``camera_width``."""
+    fov = ctx["fov"]
+    if ctx["kind"] == "planar":
+        return int(ctx["camera_width"]) * 3 // 4
+    ratio = math.tan(math.radians(fov[1]) / 2.0) / math.tan(math.radians(fov[0]) / 2.0)
+    return max(8, min(MAX_IMAGE_SIZE[1], int(round(ctx["camera_width"] * ratio))))
 
 
 def _mid_depth(ctx: dict) -> float:
@@ -267,6 +280,32 @@ def _schema() -> tuple[Key, ...]:
            "same length as noise, numbers >= 0",
            "Standard deviations of an outlier's error, range first.",
            parse_vector(noise_length, nonnegative=True), [0.5, 0.2, 0.2]),
+        # [simulator]
+        _k("simulator", "engine", "string", "", "kinematic", ", ".join(ENGINES),
+           "kinematic: the joints follow the command exactly and the camera measures the true geometry; "
+           "mujoco: MuJoCo's physics (position + velocity servos) and a rendered camera with a colour-blob "
+           "detector (docs/mujoco.md).", parse_choice(ENGINES), "mujoco"),
+        _k("simulator", "camera_width", "int", "px", 160, f"integer in [8, {MAX_IMAGE_SIZE[0]}]",
+           "mujoco: width of each rendered camera image.", parse_number(8, MAX_IMAGE_SIZE[0], integer=True), 160),
+        _k("simulator", "camera_height", "int", "px", Derived("camera_width times the field of view's aspect",
+                                                               _image_height),
+           f"integer in [8, {MAX_IMAGE_SIZE[1]}]",
+           "mujoco: height of each rendered camera image (MuJoCo's fovy is the vertical field of view).",
+           parse_number(8, MAX_IMAGE_SIZE[1], integer=True), 115),
+        _k("simulator", "target_radius", "float", "m", 0.05, "number in (0, 1]",
+           "mujoco: radius of the target sphere the camera sees.", parse_number(0.0, 1.0, low_open=True), 0.05),
+        _k("simulator", "target_color", "list of floats", "", (0.9, 0.08, 0.08), "3 numbers in [0, 1] (RGB)",
+           "mujoco: colour of the target sphere; the detector looks for it (a saturated colour no other "
+           "object has).", parse_colour, [0.9, 0.08, 0.08]),
+        _k("simulator", "servo_frequency", "float", "rad/s", 30.0, "number in [1, 200]",
+           "mujoco: natural frequency of each joint's servo (kp = m w^2, kv = 2 zeta m w).",
+           parse_number(1.0, 200.0), 30.0),
+        _k("simulator", "servo_damping", "float", "", 1.0, "number in (0, 10]",
+           "mujoco: damping ratio zeta of each joint's servo (1: critically damped).",
+           parse_number(0.0, 10.0, low_open=True), 1.0),
+        _k("simulator", "timestep", "float", "s", 0.002, "number in [0.0001, 0.01], at most dt",
+           "mujoco: physics time step; each control period runs dt / timestep substeps.",
+           parse_number(1e-4, 0.01), 0.002),
         # [[obstacles]]
         *_obstacle_keys(),
         # [[tasks]]: every task
@@ -346,10 +385,10 @@ def _schema() -> tuple[Key, ...]:
 SCHEMA: tuple[Key, ...] = _schema()
 """Every key of a scenario file, in the order of the reference page."""
 
-SECTIONS = ("", "robot", "virtual_link", "target", "target.estimator", "sensor", "sensor.faults",
+SECTIONS = ("", "robot", "virtual_link", "target", "target.estimator", "sensor", "sensor.faults", "simulator",
             "obstacles", "tasks", *(f"tasks.{t}" for t in TASK_TYPES), "solver", "output")
 SUBTABLES = {"target": ("estimator",), "sensor": ("faults",)}
-TOP_TABLES = ("robot", "virtual_link", "target", "sensor", "solver", "output")
+TOP_TABLES = ("robot", "virtual_link", "target", "sensor", "simulator", "solver", "output")
 
 
 def keys_of(section: str) -> tuple[Key, ...]:

@@ -9,7 +9,7 @@ from types import MappingProxyType
 from typing import Any
 
 from vlink.exceptions import ScenarioError, VlinkError
-from vlink.scenario.config import EstimatorConfig, FaultsConfig, OutputConfig, RobotConfig, Scenario, SensorConfig, SolverConfig, TargetConfig, TaskConfig, VirtualLinkConfig
+from vlink.scenario.config import EstimatorConfig, FaultsConfig, OutputConfig, RobotConfig, Scenario, SensorConfig, SimulatorConfig, SolverConfig, TargetConfig, TaskConfig, VirtualLinkConfig
 from vlink.scenario.parsers import (
     MAX_STEPS,
     MISSING,
@@ -131,6 +131,11 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
     sensor = _section(sensor_raw, "sensor", "sensor.", ctx, subtables=SUBTABLES["sensor"])
     faults = _section(sensor_raw.get("faults", {}), "sensor.faults", "sensor.faults.", ctx)
 
+    ctx.update(fov=link["fov"])
+    simulator = _section(data.get("simulator", {}), "simulator", "simulator.", ctx)
+    if simulator["engine"] == "mujoco" and simulator["timestep"] > top["dt"]:
+        raise _fail(ctx, "simulator.timestep", simulator["timestep"], f"at most dt ({top['dt']} s)")
+
     obstacles = _obstacles(data.get("obstacles", []), ctx)
     tasks = _tasks(data.get("tasks", MISSING), ctx)
     solver = _section(data.get("solver", {}), "solver", "solver.", ctx)
@@ -145,6 +150,7 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
         virtual_link=VirtualLinkConfig(**link),
         target=TargetConfig(**target, estimator=EstimatorConfig(**estimator)),
         sensor=SensorConfig(**sensor, faults=FaultsConfig(**faults)),
+        simulator=SimulatorConfig(**simulator),
         obstacles=obstacles,
         tasks=tasks,
         solver=SolverConfig(**solver),
