@@ -101,7 +101,7 @@ def check_pinocchio_model(chain: Chain, model: Any, checked: list[pin.Model]) ->
     if list(model.names) != list(reference.names):
         problems.append(f"joints {list(model.names)[1:]}, expected {list(reference.names)[1:]}")
     elif any(
-        a.shortname() != b.shortname() or not pin.isApprox(pa, pb, 1e-9)
+        a.shortname() != b.shortname() or not pa.isApprox(pb, 1e-9)
         for a, b, pa, pb in zip(model.joints, reference.joints, model.jointPlacements, reference.jointPlacements)
     ):
         problems.append("same joint names but different joint types or placements")
