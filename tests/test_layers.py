@@ -19,7 +19,7 @@ import vlink
 PACKAGE = Path(vlink.__file__).resolve().parent
 # Lowest first. A module's layer is its subpackage, or its own name for top-level modules.
 LAYERS = (
-    ("exceptions", "validation", "vocabulary", "timing", "outputs"),
+    ("exceptions", "validation", "vocabulary", "timing", "outputs", "version"),
     ("solvers",),
     ("model",),
     ("geometry",),
@@ -100,7 +100,7 @@ def test_no_module_imports_a_private_name_of_another(path):
     for line, module, names in imported_vlink_modules(path):
         private_module = [part for part in module.split(".")[1:] if part.startswith("_") and part != "__init__"]
         assert not private_module, f"{path.relative_to(PACKAGE)}:{line} imports private module {module}"
-        private = [name for name in names if name.startswith("_")]
+        private = [name for name in names if name.startswith("_") and not name.endswith("__")]  # __version__ is public
         assert not private, f"{path.relative_to(PACKAGE)}:{line} imports {private} from {module}"
 
 

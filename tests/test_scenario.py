@@ -110,7 +110,7 @@ def data_with_key(key: vs.Key) -> tuple[dict[str, Any], Any]:
     if section == "":
         data[key.name] = value
         return data, (key.name,)
-    if section in ("robot", "virtual_link", "sensor", "solver", "output"):
+    if section in ("robot", "virtual_link", "sensor", "simulator", "solver", "output"):
         data.setdefault(section, {})[key.name] = value
         return data, (section, key.name)
     if section == "target":
@@ -206,11 +206,13 @@ def test_the_page_example_loads_and_uses_every_section():
 
 def test_the_page_states_the_defaults_the_code_has():
     scenario = load(samm_data())
-    for key in vs.keys_of("solver") + vs.keys_of("sensor.faults") + vs.keys_of("target.estimator"):
+    sections = {"solver": scenario.solver, "sensor.faults": scenario.sensor.faults,
+                "target.estimator": scenario.target.estimator, "simulator": scenario.simulator}
+    for key in vs.keys_of("solver") + vs.keys_of("sensor.faults") + vs.keys_of("target.estimator") \
+            + vs.keys_of("simulator"):
         if key.default is None or isinstance(key.default, vs.Derived):
             continue
-        section = scenario.solver if key.section == "solver" else (
-            scenario.sensor.faults if key.section == "sensor.faults" else scenario.target.estimator)
+        section = sections[key.section]
         assert plain(getattr(section, key.name)) == plain(key.default), key.dotted
 
 
@@ -240,6 +242,7 @@ SECTIONS_FOR_UNKNOWN = [
     ("sensor", lambda d: d.setdefault("sensor", {}), "sensor.bogus_key"),
     ("sensor.faults", lambda d: d.setdefault("sensor", {}).setdefault("faults", {}), "sensor.faults.bogus_key"),
     ("obstacles", lambda d: d["obstacles"][0], "obstacles[0].bogus_key"),
+    ("simulator", lambda d: d.setdefault("simulator", {}), "simulator.bogus_key"),
     ("solver", lambda d: d.setdefault("solver", {}), "solver.bogus_key"),
     ("output", lambda d: d.setdefault("output", {}), "output.bogus_key"),
 ] + [

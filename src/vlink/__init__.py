@@ -48,7 +48,7 @@ from vlink.sim.faults import SensorFaults
 from vlink.scenario.build import Built, build
 from vlink.app.runner import RunResult, run_scenario
 
-__version__ = "0.1.0"
+from vlink.version import __version__
 
 __all__ = [
     "AppearingDistances",

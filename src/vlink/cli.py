@@ -15,8 +15,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from vlink.version import __version__
 from vlink.vocabulary import ENGINES, METHODS
-from vlink.exceptions import VlinkError
+from vlink.exceptions import NameNotFound, VlinkError
 
 DEMO_SCENARIOS = ("samm-tracking", "samm-visibility")
 
@@ -77,6 +78,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="vlink",
         description="Visual servoing by redundancy control: virtual links, null-space laws and hierarchical QP.",
     )
+    parser.add_argument("--version", action="version", version=f"vlink {__version__}")
     commands = parser.add_subparsers(title="commands", metavar="COMMAND")
 
     demo = commands.add_parser(
@@ -171,6 +173,9 @@ def _load(file: str):
     bundled = bundled_scenarios()
     if not path.exists() and file in bundled:
         path = bundled[file]
+    elif not path.exists() and path.suffix != ".toml" and "/" not in file:
+        # Neither a file nor a bundled name: most likely a mistyped bundled name.
+        raise NameNotFound("scenario", file, bundled, hint="or give the path of a scenario .toml file")
     return load_scenario(path)
 
 
@@ -187,6 +192,7 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     from vlink.app.runner import metrics_json, run_scenario
+    from vlink.app.verdict import run_verdict
 
     scenario = _load(args.file)
     if args.duration is not None:
@@ -225,7 +231,20 @@ def _run(args: argparse.Namespace) -> int:
     state = "interrupted after" if result.interrupted else "finished:"
     print(f"vlink: {scenario.name} ({result.metrics['method']}) {state} {result.metrics['steps']} steps; "
           f"outputs in {result.folder}", file=sys.stderr)
+    print(f"vlink: verdict: {run_verdict(result.metrics, result.log, _first_blockers(result))}", file=sys.stderr)
     return 130 if result.interrupted else 0
+
+
+def _first_blockers(result: Any) -> list[str]:
+    """What blocked the first link's line of sight at the first step (to say why a target was never seen)."""
+    import numpy as np
+
+    truth, log = result.built.simulation.truth, result.log
+    if truth is None or not len(log.get("t", ())):
+        return []
+    q_true = np.concatenate([np.asarray(log["q_robot"][0], dtype=float), np.asarray(log["s_true"][0], dtype=float)])
+    truth.place(q_true, float(log["t"][0]))
+    return list(truth.blockers(0)) if truth.is_occluded(0) else []
 
 
 def _demo(args: argparse.Namespace) -> int:

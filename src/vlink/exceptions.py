@@ -9,6 +9,7 @@ its message.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable
 from typing import Any
 
@@ -43,16 +44,21 @@ class NameNotFound(VlinkError, KeyError):
         kind: What sort of name was looked up ("robot", "frame", ...).
         name: The name asked for.
         available: The names that exist.
+        suggestions: The available names closest to ``name`` (a typo's likely meaning).
     """
 
     def __init__(self, kind: str, name: str, available: Iterable[str], hint: str = "") -> None:
         self.kind = kind
         self.name = name
         self.available = sorted(str(a) for a in available)
+        self.suggestions = difflib.get_close_matches(str(name), self.available, n=3, cutoff=0.6)
         shown = ", ".join(self.available[:60])
         if len(self.available) > 60:
             shown += f", ... ({len(self.available)} in all)"
-        message = f"unknown {kind} {name!r}; available: {shown or '(none)'}"
+        message = f"unknown {kind} {name!r}"
+        if self.suggestions:
+            message += "; did you mean " + " or ".join(repr(s) for s in self.suggestions) + "?"
+        message += f"; available: {shown or '(none)'}"
         if hint:
             message += f". {hint}"
         super().__init__(message)

@@ -20,9 +20,15 @@ contiguous, angles first and range last):
 - ``fault_counts`` = steps with each injected fault (``dropout``, ``burst``,
   ``outlier``, ``jump``, ``appear``; the log's ``fault`` column), ``rejected_steps``
   = steps on which the gate refused a measurement on any link;
-- ``occluded_steps`` = steps on which any link's line of sight was blocked;
-- ``min_los_clearance``, ``min_robot_clearance`` [m]: least clearance over the run;
-  ``None`` when there is nothing to clear (every value >= :data:`NO_OBSTACLE`);
+- ``occluded_steps`` = steps on which any link's line of sight was blocked, by a world
+  obstacle or by the robot itself; ``self_occluded_steps`` = those on which the robot
+  itself blocked it (the links that hold the camera excepted; ``None`` for logs without
+  the ``self_occluded`` column);
+- ``min_los_clearance`` [m]: least clearance of the lines of sight from the world's
+  obstacles (the robot left out, so a self-occluded run can show a positive clearance:
+  read it with ``self_occluded_steps``); ``min_robot_clearance`` [m]: least clearance of
+  the robot's links from the obstacles; ``None`` when there is nothing to clear (every
+  value >= :data:`NO_OBSTACLE`);
 - ``collisions`` = steps with ``robot_clearance <= 0``;
 - ``final_range`` [m], ``final_bearing`` [rad] at the last step;
 - ``range_rms_error`` [m] = RMS of ``range - range_goal`` over all steps (``None``
@@ -53,6 +59,7 @@ LOG_KEYS = (
     "t", "q", "q_robot", "s_true", "s_measured", "measured", "visible", "occluded", "los_clearance",
     "robot_clearance", "target", "command", "phi_dot", "closure_error", "joint_limit_violation",
     "status", "holding", "step_time", "link_sizes", "in_view", "rejected", "sensor_status", "fault",
+    "self_occluded",
 )
 # The keys compute_metrics reads.
 REQUIRED_KEYS = (
@@ -141,7 +148,7 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
         metrics.update({field: None for field in METRIC_FIELDS[4:]})
         metrics.update(occluded_steps=0, collisions=0, step_time_us={"median": None, "p95": None},
                        duration=0.0, measured_fraction=None, holding_steps=0, status_counts={},
-                       in_view_fraction=None, fault_counts={}, rejected_steps=0)
+                       in_view_fraction=None, fault_counts={}, rejected_steps=0, self_occluded_steps=0)
         return metrics
 
     s_true = _per_step(log["s_true"], steps, "s_true").astype(float)
@@ -182,6 +189,9 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
         rejected_steps=(int(np.count_nonzero(np.any(_per_step(log["rejected"], steps, "rejected").astype(bool)
                                                      .reshape(steps, -1), axis=1))) if "rejected" in log else None),
     )
+    metrics["self_occluded_steps"] = (
+        int(np.count_nonzero(np.any(_per_step(log["self_occluded"], steps, "self_occluded").astype(bool)
+                                    .reshape(steps, -1), axis=1))) if "self_occluded" in log else None)
     if "render_time" in log:  # a rendered camera closed the loop (vlink.mujoco)
         metrics.update(image_metrics(log, steps, size))
     return metrics

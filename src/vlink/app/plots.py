@@ -18,6 +18,7 @@ circles and rectangles, and below each the line-of-sight clearance against time.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -142,28 +143,64 @@ def plot_clearance(log: Mapping[str, Any], path: str | Path, title: str = "") ->
 
 
 def plot_joints(log: Mapping[str, Any], path: str | Path, joint_names: Sequence[str] | None = None,
-                title: str = "") -> Path:
-    """The robot's joint positions and velocity commands against time."""
+                title: str = "", limits: tuple[Sequence[float], Sequence[float]] | None = None,
+                units: Sequence[str] | None = None) -> Path:
+    """One small panel per joint coordinate: its position against time, the region
+    outside its limits shaded, and its velocity command (grey, right axis).
+
+    Args:
+        log: The run's log (``t``, ``q_robot``, optionally ``command``).
+        path: The PNG to write.
+        joint_names: One label per coordinate of ``q_robot``.
+        title: The figure's title.
+        limits: ``(lower, upper)`` position limits per coordinate (infinite: none shown).
+        units: Per coordinate ``"rad"``, ``"m"`` or ``""`` (a cos/sin pair of a continuous joint).
+    """
     t = np.asarray(log["t"], dtype=float)
     index = _thin(t.size)
     q = _column(log, "q_robot").astype(float)
     command = _column(log, "command").astype(float) if "command" in log else None
-    figure = Figure(figsize=(9, 6 if command is not None else 4), layout="constrained")
-    axes = figure.subplots(2 if command is not None else 1, 1, sharex=True, squeeze=False)[:, 0]
-    names = list(joint_names) if joint_names is not None and len(joint_names) == q.shape[1] else \
-        [f"q[{i}]" for i in range(q.shape[1])]
-    for i in range(q.shape[1]):
-        axes[0].plot(t[index], q[index, i], label=names[i], lw=1.2)
-    axes[0].set_ylabel("position [rad or m]")
-    if command is not None:
-        for i in range(command.shape[1]):
-            axes[1].plot(t[index], command[index, i], lw=1.0, label=names[i] if i < len(names) else None)
-        axes[1].set_ylabel("velocity command [rad/s or m/s]")
-    axes[-1].set_xlabel("time [s]")
-    for ax in axes:
+    count = q.shape[1]
+    names = list(joint_names) if joint_names is not None and len(joint_names) == count else \
+        [f"q[{i}]" for i in range(count)]
+    unit_of = list(units) if units is not None and len(units) == count else ["rad or m"] * count
+    columns = min(3, max(1, count))
+    rows = int(math.ceil(count / columns))
+    figure = Figure(figsize=(3.4 * columns, 1.9 * rows + 0.6), layout="constrained")
+    axes = figure.subplots(rows, columns, sharex=True, squeeze=False).ravel()
+    lower = np.asarray(limits[0], dtype=float) if limits is not None else np.full(count, -np.inf)
+    upper = np.asarray(limits[1], dtype=float) if limits is not None else np.full(count, np.inf)
+    for i in range(count):
+        ax = axes[i]
+        ax.plot(t[index], q[index, i], lw=1.2, color="C0")
+        # Zoomed on the motion (a limit far away would flatten it), with a limit drawn
+        # when the motion comes near it: the shaded band is what lies beyond it.
+        finite = q[np.isfinite(q[:, i]), i]
+        if finite.size:
+            least, most = float(finite.min()), float(finite.max())
+            pad = max(0.25 * (most - least), 0.05)
+            low, high = least - pad, most + pad
+            if np.isfinite(lower[i]) and lower[i] > low - pad:
+                low = min(low, lower[i] - pad)
+                ax.axhspan(low, lower[i], color="C3", alpha=0.15, lw=0)
+            if np.isfinite(upper[i]) and upper[i] < high + pad:
+                high = max(high, upper[i] + pad)
+                ax.axhspan(upper[i], high, color="C3", alpha=0.15, lw=0)
+            ax.set_ylim(low, high)
+        unit = unit_of[i]
+        ax.set_title(f"{names[i]}" + (f" [{unit}]" if unit else ""), fontsize=8)
+        ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
-    figure.suptitle(title or "Joint trajectories")
+        if command is not None and i < command.shape[1] and command.shape[1] == count:
+            twin = ax.twinx()
+            twin.plot(t[index], command[index, i], lw=0.7, color="0.55")
+            twin.tick_params(labelsize=6, colors="0.45")
+    for ax in axes[count:]:
+        ax.set_visible(False)
+    for ax in axes[max(0, count - columns):count]:
+        ax.set_xlabel("time [s]", fontsize=8)
+    figure.suptitle((title or "Joint trajectories") + "  (blue: position; grey, right axis: velocity command "
+                    "per second; shaded, when near: beyond the limits)", fontsize=9)
     return _save(figure, Path(path))
 
 
@@ -351,14 +388,19 @@ def plot_run(log: Mapping[str, Any], scenario: Scenario | None, folder: str | Pa
     name = scenario.name if scenario is not None else "run"
     goal = None
     joint_names = None
+    limits: tuple[np.ndarray, np.ndarray] | None = None
+    units: list[str] | None = None
     if scenario is not None:
         goal = next((task.params["range_goal"] for task in scenario.tasks if task.type == "tracking"), None)
         robot = cached_robot(scenario.robot.model, scenario.robot.mobile_base)
         joint_names = _coordinate_labels(robot.model)
+        limits = (np.asarray(robot.model.lowerPositionLimit), np.asarray(robot.model.upperPositionLimit))
+        units = _coordinate_units(robot.model)
     return [
         plot_range_angles(log, folder / "range_angles.png", range_goal=goal, title=f"{name}: range and bearing"),
         plot_clearance(log, folder / "clearance.png", title=f"{name}: clearance"),
-        plot_joints(log, folder / "joints.png", joint_names=joint_names, title=f"{name}: joints"),
+        plot_joints(log, folder / "joints.png", joint_names=joint_names, title=f"{name}: joints", limits=limits,
+                    units=units),
         plot_topdown(log, scenario, folder / "topdown.png", title=name),
     ]
 
@@ -371,3 +413,17 @@ def _coordinate_labels(model: Any) -> list[str]:
         name = model.names[joint_id]
         labels += [name] if nq == 1 else [f"{name}[{i}]" for i in range(nq)]
     return labels
+
+
+def _coordinate_units(model: Any) -> list[str]:
+    """One unit per configuration coordinate: "m" for prismatic joints, "rad" for revolute
+    ones, "" for the cos/sin pair of a continuous joint (and free-flyer quaternions)."""
+    units: list[str] = []
+    for joint_id in range(1, model.njoints):
+        joint = model.joints[joint_id]
+        kind = joint.shortname()
+        if joint.nq == 1:
+            units.append("m" if "Prismatic" in kind or kind.startswith("JointModelP") else "rad")
+        else:
+            units += [""] * joint.nq
+    return units

@@ -90,6 +90,9 @@ class AppearingDistances:
     def is_occluded(self, link: int | str | None = None) -> bool:
         return self._active.is_occluded(link)
 
+    def blockers(self, link: int | str = 0) -> list[str]:
+        return self._active.blockers(link)
+
     def closest(self, kind: str | None = None) -> Proximity | None:
         return self._active.closest(kind)
 

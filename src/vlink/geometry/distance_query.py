@@ -480,6 +480,17 @@ class DistanceQuery:
                     return True
         return False
 
+    def blockers(self, link: int | str = 0) -> list[str]:
+        """Names of what a line of sight touches or enters at the last placement: world
+        obstacles first, then robot geometries (empty when it is clear)."""
+        self._require_placed()
+        k = self._link_index(link)
+        names = [str(self.world[int(j)].name) for j in np.nonzero(self._gap_los[k] <= 0.0)[0]
+                 if self._narrow_los(k, int(j), on_robot=False)[0] <= 0.0]
+        names += [self._bodies[int(i)].shape.name for i in np.nonzero(self._gap_self[k] <= 0.0)[0]
+                  if self._narrow_los(k, int(i), on_robot=True)[0] <= 0.0]
+        return names
+
     def _require_placed(self) -> None:
         if not self._placed:
             raise InvalidInput("query state", "not placed", "a call to update(q) or place(q) first")

@@ -215,7 +215,9 @@ class Simulation:
         if self.appear_times is not None and (world is None or len(self.appear_times) != len(world)):
             raise InvalidInput("appear_times", list(self.appear_times),
                                f"one time [s] or None per obstacle of world ({0 if world is None else len(world)})")
-        if truth is None and world is not None:
+        # With occlusion on, the robot's own links can hide the target even in an empty
+        # world: the camera's occlusion test needs a distance engine then too.
+        if truth is None and (world is not None or occlusion):
             if self.appear_times is not None and any(a is not None for a in self.appear_times):
                 from vlink.geometry.appearing import AppearingDistances
 
@@ -415,7 +417,7 @@ class Simulation:
                 fault) -> dict[str, Any]:
         chain = self.chain
         q_true = np.concatenate([self.q_robot, *s_true])
-        los, occluded, robot_clearance = self._clearances(q_true, t)
+        los, occluded, self_occluded, robot_clearance = self._clearances(q_true, t)
         closure = 0.0
         state = self.controller.state  # updated at this step's q by controller.step: no second FK
         for i, link in enumerate(chain.links):
@@ -439,6 +441,7 @@ class Simulation:
             sensor_status=np.array(marks["sensor_status"], dtype=str),
             fault=fault,
             occluded=occluded,
+            self_occluded=self_occluded,
             los_clearance=los,
             robot_clearance=robot_clearance,
             target=np.tile(target[:3] if target.shape[0] >= 3 else np.append(target, 0.0), (len(chain.links), 1)),
@@ -452,18 +455,25 @@ class Simulation:
         )
         return record
 
-    def _clearances(self, q_true: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+    def _clearances(self, q_true: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         n_links = len(self.chain.links)
         if self.truth is None:
-            return np.full(n_links, NO_OBSTACLE_CLEARANCE), np.zeros(n_links, dtype=bool), NO_OBSTACLE_CLEARANCE
+            none = np.zeros(n_links, dtype=bool)
+            return np.full(n_links, NO_OBSTACLE_CLEARANCE), none, none.copy(), NO_OBSTACLE_CLEARANCE
         self.truth.place(q_true, t)
         # The clearance to the world's obstacles: the robot's own links right behind the
         # camera would pin it to their constant distance. Self-occlusion still counts
         # in ``occluded`` (and so in what the camera sees).
         los = np.array([self.truth.line_of_sight_clearance(i, robot=False) for i in range(n_links)], dtype=float)
         occluded = np.array([self.truth.is_occluded(i) for i in range(n_links)], dtype=bool)
+        # Blocked by the robot itself (the camera's own body excluded): reported apart,
+        # since the world clearance above leaves the robot out.
+        self_occluded = np.array([
+            bool(occluded[i]) and self.truth.line_of_sight_clearance(i, obstacles=False, robot=True) <= 0.0
+            for i in range(n_links)
+        ], dtype=bool)
         robot = float(self.truth.robot_clearance())
-        return np.minimum(los, NO_OBSTACLE_CLEARANCE), occluded, min(robot, NO_OBSTACLE_CLEARANCE)
+        return np.minimum(los, NO_OBSTACLE_CLEARANCE), occluded, self_occluded, min(robot, NO_OBSTACLE_CLEARANCE)
 
 
 def _stack(velocities: list[np.ndarray]) -> np.ndarray | list[np.ndarray]:
