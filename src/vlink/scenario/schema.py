@@ -156,7 +156,7 @@ def _avoidance_keys(section: str, influence: float, safety: float) -> list[Key]:
         _k(section, "gain", "float", "1/s", 1.0, _GAIN, "Gain xi_d of the velocity damper, or G of eq. (6).",
            parse_number(0.0, low_open=True), 1.0),
         _k(section, "form", "string", "", "auto", "auto, damper, distance, force",
-           "damper: inequality L_dot >= -gain (L - L_s) / (L_i - L_s) (hqp); distance: 1-D equality task "
+           "damper: inequality L_dot >= -gain (L - L_s) (hqp); distance: 1-D equality task "
            "along v (priority); force: eqs. (6)-(9) (paper); auto: the form of the method "
            "(paper: force, priority: distance, hqp: damper).", parse_choice(FORMS), "auto"),
         _k(section, "profile", "string", "", "gaussian", "gaussian, hyperbolic",
