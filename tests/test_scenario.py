@@ -229,6 +229,8 @@ def test_every_documented_key_is_accepted(key):
         assert value == 1  # renumbered densely: closure 0, then this task
     elif key.name == "fov" and not isinstance(key.example, list):
         assert value == (key.example, key.example)
+    elif key.name == "locked_joints":  # names in, name -> the value it is locked at out (from q0 here)
+        assert list(value) == key.example and all(isinstance(v, float) for v in value.values())
     else:
         assert plain(value) == plain(key.example)
 

@@ -143,7 +143,7 @@ def plot_clearance(log: Mapping[str, Any], path: str | Path, title: str = "") ->
 
 
 def plot_joints(log: Mapping[str, Any], path: str | Path, joint_names: Sequence[str] | None = None,
-                title: str = "", limits: tuple[Sequence[float], Sequence[float]] | None = None,
+                title: str = "", limits: tuple[Any, Any] | None = None,
                 units: Sequence[str] | None = None) -> Path:
     """One small panel per joint coordinate: its position against time, the region
     outside its limits shaded, and its velocity command (grey, right axis).

@@ -9,18 +9,24 @@ every configuration coordinate stays Euclidean.
 from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import coal
 import numpy as np
 import pinocchio as pin
 
 from vlink.vocabulary import MOBILE_BASES
-from vlink.exceptions import FrameNotFound, InvalidInput, ModelFileError, RobotNotFound
+from vlink.exceptions import FrameNotFound, InvalidInput, ModelFileError, NameNotFound, RobotNotFound
+from vlink.validation import as_float
 
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 
+
+# A locked value may exceed its joint's limit by this much (round-off in hand-written values).
+LOCK_TOLERANCE = 1e-9
 
 # Limits of the omnidirectional base added by ``mobile_base="omni"``.
 OMNI_BASE_POSITION_LIMIT = 20.0  # [m] on x and y
@@ -53,6 +59,8 @@ class Robot:
         urdf_path: The URDF the model came from.
         package_dirs: Folders where ``package://`` mesh paths are looked up.
         mobile_base: ``"none"`` or ``"omni"``.
+        locked_joints: Joints held fixed (removed from the model by
+            ``pinocchio.buildReducedModel``), name -> value [rad or m].
     """
 
     name: str
@@ -62,6 +70,7 @@ class Robot:
     urdf_path: str
     package_dirs: tuple[str, ...] = ()
     mobile_base: str = "none"
+    locked_joints: Mapping[str, float] = field(default_factory=dict)
     _frame_ids: dict[str, int] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
@@ -98,7 +107,8 @@ class Robot:
         return pin.neutral(self.model)
 
 
-def load_robot(spec: str | Path, mobile_base: str | None = None) -> Robot:
+def load_robot(spec: str | Path, mobile_base: str | None = None,
+               locked_joints: Sequence[str] | Mapping[str, float] | None = None) -> Robot:
     """Load a robot by name or path.
 
     Args:
@@ -108,6 +118,11 @@ def load_robot(spec: str | Path, mobile_base: str | None = None) -> Robot:
         mobile_base: ``None`` or ``"none"`` keeps the model as it is; ``"omni"``
             puts joints ``base_x``, ``base_y`` (prismatic, [m]) and ``base_yaw``
             (revolute, [rad]) under the root, so the arm becomes a mobile manipulator.
+        locked_joints: Joints to hold fixed (a gripper's fingers, a torso lift, a head):
+            names, each locked at its neutral value moved inside its limits, or a
+            mapping name -> value [rad or m]. They leave the model (Pinocchio's reduced
+            model): no task, solver or limit sees them, and frames and geometry below
+            them stay where the locked value puts them.
 
     Returns:
         The loaded :class:`Robot`.
@@ -116,7 +131,9 @@ def load_robot(spec: str | Path, mobile_base: str | None = None) -> Robot:
         RobotNotFound: ``spec`` is neither a known name nor an existing file.
         ModelFileError: the URDF does not parse, or a mesh it names is missing.
         InvalidInput: ``mobile_base`` is not one of ``"none"``, ``"omni"``, or the
-            robot already has a floating root joint.
+            robot already has a floating root joint; a locked value outside the joint's
+            limits, or a joint of more than one coordinate.
+        NameNotFound: a locked joint the robot does not have (the error lists its joints).
     """
     base = "none" if mobile_base is None else mobile_base
     if base not in MOBILE_BASES:
@@ -124,7 +141,45 @@ def load_robot(spec: str | Path, mobile_base: str | None = None) -> Robot:
     robot = _load_fixed(spec)
     if base == "omni":
         robot = _add_omni_base(robot)
+    if locked_joints:
+        robot = lock_joints(robot, locked_joints)
     return robot
+
+
+def lock_joints(robot: Robot, locked: Sequence[str] | Mapping[str, float]) -> Robot:
+    """A copy of ``robot`` without the ``locked`` joints, each held at its value (see :func:`load_robot`)."""
+    model = robot.model
+    names = [str(model.names[i]) for i in range(1, model.njoints)]
+    if isinstance(locked, str) or not isinstance(locked, (Mapping, Sequence)):
+        raise InvalidInput("locked_joints", locked, "a list of joint names or a mapping name -> value")
+    values: dict[str, Any] = dict(locked) if isinstance(locked, Mapping) else {str(name): None for name in locked}
+    q_reference = pin.neutral(model)
+    lower, upper = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    joint_ids = []
+    for name, value in values.items():
+        if name not in names:
+            raise NameNotFound("joint", name, names, hint=f"joints of {robot.name!r}, in order: {', '.join(names)}")
+        joint_id = int(model.getJointId(name))
+        joint = model.joints[joint_id]
+        if joint.nq != 1:
+            raise InvalidInput(f"locked_joints[{name!r}]", joint.shortname(), "a joint of one coordinate")
+        index = joint.idx_q
+        low, high = float(lower[index]), float(upper[index])
+        if value is None:  # the neutral value, moved inside the limits (a finger's 0 may be outside)
+            number = float(np.clip(q_reference[index], low, high)) if low <= high else float(q_reference[index])
+        else:
+            number = as_float(f"locked_joints[{name!r}]", value, unit="rad or m")
+            if not low - LOCK_TOLERANCE <= number <= high + LOCK_TOLERANCE:
+                raise InvalidInput(f"locked_joints[{name!r}]", number, f"a value in the joint's limits [{low:.6g}, {high:.6g}]")
+        q_reference[index] = number
+        values[name] = number
+        joint_ids.append(joint_id)
+    reduced, (collision, visual) = pin.buildReducedModel(
+        model, [robot.collision_model, robot.visual_model], sorted(joint_ids), q_reference)
+    reduced.name = model.name
+    all_locked = {**robot.locked_joints, **{name: float(v) for name, v in values.items() if v is not None}}
+    return Robot(robot.name, reduced, collision, visual, robot.urdf_path, robot.package_dirs, robot.mobile_base,
+                 all_locked)
 
 
 def _load_fixed(spec: str | Path) -> Robot:
@@ -239,4 +294,5 @@ def _add_omni_base(robot: Robot) -> Robot:
     )
     _, visual_model = pin.appendModel(base, robot.model, pin.GeometryModel(), robot.visual_model, frame, identity)
     model.name = robot.model.name
-    return Robot(robot.name, model, collision_model, visual_model, robot.urdf_path, robot.package_dirs, "omni")
+    return Robot(robot.name, model, collision_model, visual_model, robot.urdf_path, robot.package_dirs, "omni",
+                 dict(robot.locked_joints))

@@ -20,6 +20,7 @@ class RobotConfig:
 
     model: str
     mobile_base: str
+    locked_joints: Mapping[str, float]
     camera: str
     q0: tuple[float, ...]
 

@@ -44,15 +44,20 @@ def dumps_scenario(scenario: Scenario) -> str:
     lines: list[str] = []
     data = scenario.to_dict()
 
-    def emit(table: Mapping[str, Any]) -> None:
+    def emit(table: Mapping[str, Any], subtables: tuple[str, ...] = ()) -> None:
+        # Sub-tables and arrays of tables get sections of their own; other mappings
+        # (robot.locked_joints) are inline tables.
         for key, value in table.items():
-            if not isinstance(value, dict) and not (isinstance(value, list) and value and isinstance(value[0], dict)):
-                lines.append(f"{key} = {toml_value(value)}")
+            if key in subtables or (isinstance(value, list) and value and isinstance(value[0], dict)):
+                continue
+            if isinstance(value, dict) and not value:
+                continue
+            lines.append(f"{key} = {toml_value(value)}")
 
-    emit(data)
+    emit(data, tuple(TOP_TABLES) + ("obstacles", "tasks"))
     for name in TOP_TABLES:
         lines.append(f"\n[{name}]")
-        emit(data[name])
+        emit(data[name], SUBTABLES.get(name, ()))
         for sub in SUBTABLES.get(name, ()):
             lines.append(f"\n[{name}.{sub}]")
             emit(data[name][sub])
@@ -72,6 +77,8 @@ def toml_value(value: Any) -> str:
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, list):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{toml_value(str(k))} = {toml_value(v)}" for k, v in value.items()) + "}"
     raise TypeError(f"cannot write {value!r} as TOML")
 
 

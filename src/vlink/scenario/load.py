@@ -78,7 +78,8 @@ def build_robot(scenario: Scenario) -> Any:
     """A new :class:`vlink.Robot` for the scenario's ``[robot]``."""
     from vlink.model.robot import load_robot
 
-    return load_robot(scenario.robot.model, mobile_base=scenario.robot.mobile_base)
+    return load_robot(scenario.robot.model, mobile_base=scenario.robot.mobile_base,
+                      locked_joints=dict(scenario.robot.locked_joints) or None)
 
 
 def build_chain(scenario: Scenario, robot: Any = None) -> Any:

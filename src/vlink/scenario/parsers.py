@@ -103,6 +103,20 @@ def parse_colour(value: Any, ctx: dict) -> tuple[float, float, float]:
     return float(value[0]), float(value[1]), float(value[2])
 
 
+def parse_locked_joints(value: Any, ctx: dict) -> dict[str, float | None]:
+    """Names (locked at their neutral value: ``None`` here) or a table name -> value [rad or m]."""
+    allowed = 'a list of joint names, or a table {name = value [rad or m]}'
+    if isinstance(value, list):
+        if not all(isinstance(name, str) and name for name in value) or len(set(value)) != len(value):
+            raise BadValue(allowed + " (distinct, non-empty names)")
+        return {name: None for name in value}
+    if isinstance(value, dict):
+        if not all(not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) for v in value.values()):
+            raise BadValue(allowed + " (finite numbers)")
+        return {str(name): float(v) for name, v in value.items()}
+    raise BadValue(allowed)
+
+
 def parse_boolean(value: Any, ctx: dict) -> bool:
     if not isinstance(value, bool):
         raise BadValue("true or false")
@@ -293,7 +307,10 @@ def noise_length(ctx: dict) -> int:
 
 
 @functools.lru_cache(maxsize=16)
-def cached_robot(model: str, mobile_base: str) -> Any:
-    from vlink.model.robot import load_robot
+def cached_robot(model: str, mobile_base: str, locked_joints: tuple[tuple[str, float | None], ...] = ()) -> Any:
+    """The robot of a scenario's ``[robot]``, loaded once per (model, base, locked joints)."""
+    from vlink.model.robot import load_robot, lock_joints
 
+    if locked_joints:
+        return lock_joints(cached_robot(model, mobile_base), dict(locked_joints))
     return load_robot(model, mobile_base=mobile_base)

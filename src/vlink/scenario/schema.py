@@ -31,6 +31,7 @@ from vlink.scenario.parsers import (
     parse_fov,
     parse_frame,
     parse_interval,
+    parse_locked_joints,
     parse_name,
     parse_number,
     parse_output_folder,
@@ -193,6 +194,11 @@ def _schema() -> tuple[Key, ...]:
         _k("robot", "mobile_base", "string", "", "none", "none, omni",
            "omni mounts the arm on an omnidirectional base (base_x, base_y, base_yaw).",
            parse_choice(MOBILE_BASES), "none"),
+        _k("robot", "locked_joints", "list of strings or table", "rad or m", {},
+           "joint names (each locked at its neutral value, moved inside its limits), or a table name = value",
+           "Joints held fixed and removed from the model (a gripper's fingers, a torso lift): no task or "
+           "solver moves them. q0 may list the whole robot (the joints locked by name keep its values) "
+           "or only the joints that move.", parse_locked_joints, ["puma_joint6"]),
         _k("robot", "camera", "string", "", "camera", "a frame of the robot",
            "Frame where the virtual link starts (optical frame: z forward, x right, y down).",
            parse_frame, "camera"),

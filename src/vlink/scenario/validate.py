@@ -100,7 +100,7 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
             raise _fail(ctx, f"robot.{name}", robot_raw[name],
                         "a known key; robot takes: " + ", ".join(k.name for k in robot_keys))
     head = {}
-    for key in robot_keys[:2]:  # model, mobile_base
+    for key in robot_keys[:3]:  # model, mobile_base, locked_joints: the robot the other keys are checked on
         if key.name in robot_raw:
             try:
                 head[key.name] = key.parse(robot_raw[key.name], ctx)
@@ -114,7 +114,11 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
         ctx["robot"] = cached_robot(head["model"], head["mobile_base"])
     except VlinkError as error:
         raise _fail(ctx, "robot.model", robot_raw.get("model"), f"a loadable robot ({error})") from None
+    if head["locked_joints"]:
+        robot_raw = _with_locked_joints(robot_raw, head, ctx)
     robot_section = _section(robot_raw, "robot", "robot.", ctx)
+    # The values the robot was locked at (neutral ones resolved), so a dumped scenario says them.
+    robot_section["locked_joints"] = dict(ctx["robot"].locked_joints) if head["locked_joints"] else {}
     ctx.update(q0=robot_section["q0"], camera=robot_section["camera"])
 
     link = _section(data.get("virtual_link", {}), "virtual_link", "virtual_link.", ctx)
@@ -158,6 +162,37 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
         source=source,
         description=top["description"],
     )
+
+
+def _with_locked_joints(robot_raw: dict[str, Any], head: dict[str, Any], ctx: dict) -> dict[str, Any]:
+    """Lock ``robot.locked_joints`` (ctx["robot"] becomes the reduced robot) and return the
+    ``[robot]`` table to validate against it. A ``q0`` of the whole robot (every joint, the
+    locked ones too) is taken as it is meant: the joints locked by name keep its values, and
+    the rest of it is the reduced robot's ``q0``."""
+    full = ctx["robot"]
+    locked = dict(head["locked_joints"])
+    raw_q0 = robot_raw.get("q0")
+    whole_q0 = isinstance(raw_q0, list) and len(raw_q0) == full.model.nq and len(raw_q0) > 0
+    names = [str(full.model.names[i]) for i in range(1, full.model.njoints)]
+    if whole_q0:
+        for name, value in locked.items():
+            if value is None and name in names:
+                index = full.model.joints[full.model.getJointId(name)].idx_q
+                number = raw_q0[index]
+                if not isinstance(number, bool) and isinstance(number, (int, float)):
+                    locked[name] = float(number)
+    try:
+        robot = cached_robot(head["model"], head["mobile_base"], tuple(locked.items()))
+    except VlinkError as error:
+        raise _fail(ctx, "robot.locked_joints", robot_raw.get("locked_joints"), str(error)) from None
+    ctx["robot"] = robot
+    if not whole_q0:
+        return robot_raw
+    kept = []
+    for joint_id in range(1, robot.model.njoints):
+        joint = full.model.joints[full.model.getJointId(robot.model.names[joint_id])]
+        kept += list(range(joint.idx_q, joint.idx_q + joint.nq))
+    return {**robot_raw, "q0": [raw_q0[i] for i in kept]}
 
 
 def _check_waypoints(target: dict[str, Any], ctx: dict) -> None:
