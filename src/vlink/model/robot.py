@@ -108,7 +108,7 @@ class Robot:
 
 
 def load_robot(spec: str | Path, mobile_base: str | None = None,
-               locked_joints: Sequence[str] | Mapping[str, float] | None = None) -> Robot:
+               locked_joints: Sequence[str] | Mapping[str, float | None] | None = None) -> Robot:
     """Load a robot by name or path.
 
     Args:
@@ -146,7 +146,7 @@ def load_robot(spec: str | Path, mobile_base: str | None = None,
     return robot
 
 
-def lock_joints(robot: Robot, locked: Sequence[str] | Mapping[str, float]) -> Robot:
+def lock_joints(robot: Robot, locked: Sequence[str] | Mapping[str, float | None]) -> Robot:
     """A copy of ``robot`` without the ``locked`` joints, each held at its value (see :func:`load_robot`)."""
     model = robot.model
     names = [str(model.names[i]) for i in range(1, model.njoints)]

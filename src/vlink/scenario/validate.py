@@ -171,8 +171,9 @@ def _with_locked_joints(robot_raw: dict[str, Any], head: dict[str, Any], ctx: di
     the rest of it is the reduced robot's ``q0``."""
     full = ctx["robot"]
     locked = dict(head["locked_joints"])
-    raw_q0 = robot_raw.get("q0")
-    whole_q0 = isinstance(raw_q0, list) and len(raw_q0) == full.model.nq and len(raw_q0) > 0
+    given = robot_raw.get("q0")
+    raw_q0: list[Any] = given if isinstance(given, list) else []
+    whole_q0 = bool(raw_q0) and len(raw_q0) == full.model.nq
     names = [str(full.model.names[i]) for i in range(1, full.model.njoints)]
     if whole_q0:
         for name, value in locked.items():
