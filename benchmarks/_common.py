@@ -26,10 +26,8 @@ import numpy as np
 import pinocchio as pin
 
 import vlink
-import vlink.geometry.narrow_phase as _collision
 from vlink.scenario.build import Built, build
 from vlink.scenario import Scenario, bundled_scenario
-from vlink.solvers import backends as _backends
 from vlink.tasks import ProximityTask
 from vlink.timing import PhaseTimer
 
@@ -287,115 +285,60 @@ class StepProbe:
 
 
 class Instrument:
-    """Wraps the phases of a built scenario's step to time them (a breakdown), and
-    records the Coal pairs and ProxSuite timers of each step (the floor).
+    """Times the phases of a built scenario's step (a breakdown) and records its
+    compiled calls (the floor), through vlink's public hooks only:
 
-    Used on a separate copy of the scene: the wrappers cost a few microseconds each,
-    so the headline medians come from an untouched run.
+    - the controller's :class:`vlink.timing.PhaseTimer` (``controller.timer``) for
+      the phases;
+    - ``DistanceQuery.record_pairs`` for every narrow-phase pair the step evaluated
+      (the controller's query, and the simulation's true-world query when it is
+      another one);
+    - ``hqp``: ProxSuite's own timers (``backend_options={"compute_timings": True}``
+      of :class:`vlink.HierarchicalQP`, read as ``Solution.backend_time``).
+
+    Used on a separate copy of the scene: the timers and records cost a few
+    microseconds each, so the headline medians come from an untouched run.
     """
 
     def __init__(self, built: Built) -> None:
         self.built = built
         self.probe = StepProbe()
-        # The controller times its own phases (vlink.timing.PhaseTimer): nothing of
-        # vlink is wrapped for the breakdown.
         self.timer = PhaseTimer()
-        built.controller.timer = self.timer
+        controller = built.controller
+        controller.timer = self.timer
+        queries = [controller.state.distances, built.simulation.truth]
+        self.queries = [query for n, query in enumerate(queries)
+                        if isinstance(query, vlink.DistanceQuery) and all(query is not q for q in queries[:n])]
+        for query in self.queries:
+            query.record_pairs = True
+        solver = controller.solver
+        if isinstance(solver, vlink.HierarchicalQP) and solver.backend == "proxsuite":
+            solver.backend_options = {**(solver.backend_options or {}), "compute_timings": True}
 
     def step(self, k: int) -> StepProbe:
-        self.probe = StepProbe()
+        self.probe = probe = StepProbe()
         self.timer.clear()
-        with _recording(self.probe):
-            record = self.built.simulation.step(k)
-        probe = self.probe
+        for query in self.queries:
+            query.recorded_pairs.clear()
+        record = self.built.simulation.step(k)
         phases = probe.phases
         phases.update({PHASE_NAMES.get(name, name): value for name, value in self.timer.last_wall.items()})
         phases["total"] = record["step_time"]
-        state = self.built.controller.state
-        probe.active_pairs = len(state.proximities)
+        for query in self.queries:
+            probe.coal_pairs += [(p.geometry_a, p.pose_a, p.geometry_b, p.pose_b) for p in query.recorded_pairs]
+        controller = self.built.controller
+        command = controller.last_command
+        if command is not None:
+            solution = command.solution
+            probe.qp_calls = solution.qp_solves
+            probe.proxsuite_us = 1e6 * (solution.backend_time or 0.0)  # setup + solve [us]
+            probe.levels = command.levels
+        probe.active_pairs = len(controller.state.proximities)
         return probe
 
 
 # The controller's phase names (vlink.timing.PHASES) as the breakdown calls them.
 PHASE_NAMES = {"step": "controller", "solve": "solve"}
-
-
-class _recording:
-    """Context: module-level wrappers that record the compiled calls of a step."""
-
-    _active: StepProbe | None = None
-    _installed = False
-
-    def __init__(self, probe: StepProbe) -> None:
-        self.probe = probe
-        _recording._install()
-
-    def __enter__(self) -> StepProbe:
-        _recording._active = self.probe
-        return self.probe
-
-    def __exit__(self, *exc: Any) -> None:
-        _recording._active = None
-
-    @staticmethod
-    def _install() -> None:
-        if _recording._installed:
-            return
-        _recording._installed = True
-        coal_distance = _collision._coal_distance
-        capsule_to_solid = _collision._capsule_to_solid
-
-        def recorded_coal(a: Any, pose_a: Any, b: Any, pose_b: Any) -> Any:
-            if _recording._active is not None:
-                _recording._active.coal_pairs.append((a.geometry, pose_a, b.geometry, pose_b))
-            return coal_distance(a, pose_a, b, pose_b)
-
-        def recorded_capsule(a: Any, pose_a: pin.SE3, b: Any, pose_b: pin.SE3) -> Any:
-            # vlink's own segment-to-solid search (in Python) stands for one Coal call here.
-            if _recording._active is not None:
-                _recording._active.coal_pairs.append((
-                    a.geometry, coal.Transform3s(pose_a.rotation, pose_a.translation),
-                    b.geometry, coal.Transform3s(pose_b.rotation, pose_b.translation),
-                ))
-            return capsule_to_solid(a, pose_a, b, pose_b)
-
-        _collision._coal_distance = recorded_coal
-        _collision._capsule_to_solid = recorded_capsule
-
-        # ProxSuite's own timers: compute_timings on every QP object vlink creates.
-        real = _backends._proxsuite
-
-        class _Dense:
-            def __getattr__(self, name: str) -> Any:
-                return getattr(real.proxqp.dense, name)
-
-            @staticmethod
-            def QP(*args: Any) -> Any:
-                qp = real.proxqp.dense.QP(*args)
-                qp.settings.compute_timings = True
-                return qp
-
-        class _ProxQP:
-            dense = _Dense()
-
-            def __getattr__(self, name: str) -> Any:
-                return getattr(real.proxqp, name)
-
-        class _Proxsuite:
-            proxqp = _ProxQP()
-
-        _backends._proxsuite = _Proxsuite()
-
-        solve = _backends.ProxSuiteBackend._solve
-
-        def timed_solve(self: Any, problem: Any, warm: bool) -> Any:
-            result = solve(self, problem, warm)
-            if _recording._active is not None and self._qp is not None:
-                _recording._active.proxsuite_us += float(self._qp.results.info.run_time)  # setup + solve [us]
-                _recording._active.qp_calls += 1
-            return result
-
-        _backends.ProxSuiteBackend._solve = timed_solve
 
 
 def breakdown_us(probe: StepProbe, method: str) -> dict[str, float]:
@@ -501,20 +444,13 @@ def instrumented(built: Built, steps: int, warmup: int = 3) -> tuple[dict[str, f
         probe = instrument.step(k)
         if k < warmup:
             continue
-        rows.append(breakdown_us(probe, method))  # before _last_levels: it runs the (timed) assembly again
-        probe.levels = _last_levels(built)
+        rows.append(breakdown_us(probe, method))
         floors.append(floor_us(built, probe, method))
         counts.append({"coal_pairs": len(probe.coal_pairs), "active_pairs": probe.active_pairs,
                        "qp_calls": probe.qp_calls})
     median = lambda dicts: {key: float(np.median([d[key] for d in dicts])) for key in dicts[0]}  # noqa: E731
     mean = lambda dicts: {key: float(np.mean([d[key] for d in dicts])) for key in dicts[0]}  # noqa: E731
     return median(rows), median(floors), mean(counts)
-
-
-def _last_levels(built: Built) -> tuple[Any, ...]:
-    """The levels the controller solved in its last step (rebuilt from its state)."""
-    controller = built.controller
-    return tuple(controller.solver.assemble(controller.stack, controller.state, controller.dt))
 
 
 __all__ = [

@@ -6,17 +6,20 @@ assembly and the solve; logging is excluded. Cases: ``planar-visibility`` (plana
 1 obstacle) and ``samm-visibility`` with its pillar alone and with 4 more obstacles
 (5), each under ``paper``, ``priority`` and ``hqp``.
 
-The total comes from a plain run (nothing wrapped). The breakdown comes from a second
-run of the same scenario in which a few methods are wrapped with timers (a wrapper
-costs ~0.3 us, so the parts add up to a little more than the plain total):
+The total comes from a plain run (no timer). The breakdown comes from a second
+run of the same scenario whose controller fills a :class:`vlink.timing.PhaseTimer`
+(``controller.timer``; nothing of vlink is wrapped or replaced). Its clocks cost a
+few microseconds per step, so the parts add up to a little more than the plain total:
 
-- ``sense``: ``SimulatedCamera.measure`` (incl. the occlusion test);
-- ``kinematics``: ``State.update`` without the distance query;
-- ``distances``: ``DistanceQuery.update`` of the controller's state;
-- ``assembly``: ``TaskStack.build`` (paper: the tasks' rows inside its step);
-- ``solve``: the solver (``PrioritySolver.solve``, ``HierarchicalQP.solve``,
-  ``paper_law_unchecked``, the law the controller calls);
-- ``other``: the rest of the step (estimator, controller's scaling, ...).
+- ``sense``: the rest of ``Simulation.step`` around the controller (the camera
+  with its occlusion test, the estimator);
+- ``kinematics``: ``State.update`` without the distance query (phases ``state``
+  minus ``distances``);
+- ``distances``: the distance engine's update (phase ``distances``);
+- ``assembly``: the solver's levels built from the stack (phase ``assembly``);
+- ``solve``: the solver, with ``hqp``'s hard bounds (phases ``solve`` + ``bounds``);
+- ``other``: the rest of ``Controller.step`` (target velocities, scaling, the
+  command).
 
 Usage::
 
@@ -31,16 +34,13 @@ from __future__ import annotations
 import argparse
 import cProfile
 import pstats
-import time
-from collections import defaultdict
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-import vlink.control.controller as controller_module
 from vlink.scenario.build import build
 from vlink.scenario import bundled_scenario
+from vlink.timing import PhaseTimer
 
 METHODS = ("paper", "priority", "hqp")
 
@@ -76,83 +76,27 @@ def plain_run(case: str, method: str, steps: int | None) -> np.ndarray:
     return np.asarray(log["step_time"], dtype=float)
 
 
-class Timers:
-    """Wraps methods of live objects with accumulating timers (per step lists)."""
-
-    def __init__(self) -> None:
-        self.current: dict[str, float] = defaultdict(float)
-        self.steps: list[dict[str, float]] = []
-
-    def wrap(self, owner: Any, attribute: str, part: str) -> None:
-        function = getattr(owner, attribute)
-        current = self.current
-
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            start = time.perf_counter()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                current[part] += time.perf_counter() - start
-
-        setattr(owner, attribute, timed)
-
-    def end_step(self) -> None:
-        self.steps.append(dict(self.current))
-        self.current.clear()
-
-
 def breakdown_run(case: str, method: str, steps: int | None) -> dict[str, np.ndarray]:
+    """Per-step phase times [s] of one run, from the controller's own timer."""
     built = build(scenario_of(case, steps), method)
     simulation, controller = built.simulation, built.controller
-    timers = Timers()
-    for camera in simulation.sensor.cameras:
-        timers.wrap(camera, "measure", "sense")
-    state = controller.state
-    timers.wrap(state, "update", "state")
-    if state.distances is not None:
-        timers.wrap(state.distances, "update", "distances")
-    timers.wrap(controller.stack, "build", "assembly")
-    if method == "paper":
-        timers.wrap(controller, "_solve_paper", "paper")
-    if method == "priority":
-        timers.wrap(controller._priority, "solve", "solve")
-    elif method == "hqp":
-        timers.wrap(controller._qp, "solve", "solve")
-    original_paper_law = controller_module.paper_law_unchecked
-
-    def timed_paper_law(*args: Any, **kwargs: Any) -> Any:
-        start = time.perf_counter()
-        try:
-            return original_paper_law(*args, **kwargs)
-        finally:
-            timers.current["solve"] += time.perf_counter() - start
-
-    controller_module.paper_law_unchecked = timed_paper_law
-    try:
-        totals = []
-        for k in range(simulation.steps):
-            record = simulation.step(k)
-            totals.append(record["step_time"])
-            timers.end_step()
-    finally:
-        controller_module.paper_law_unchecked = original_paper_law
-    parts = {name: np.array([step.get(name, 0.0) for step in timers.steps]) for name in
-             ("sense", "state", "distances", "assembly", "solve")}
-    total = np.array(totals)
-    if method == "paper":
-        # The paper step assembles its rows inside Controller._solve_paper (no stack.build).
-        parts["assembly"] = np.array([step.get("paper", 0.0) for step in timers.steps]) - parts["solve"]
-    kinematics = parts["state"] - parts["distances"]
-    other = total - parts["sense"] - parts["state"] - parts["assembly"] - parts["solve"]
-    return {
-        "total": total,
-        "sense": parts["sense"],
-        "kinematics": kinematics,
-        "distances": parts["distances"],
-        "assembly": parts["assembly"],
-        "solve": parts["solve"],
-        "other": other,
-    }
+    timer = PhaseTimer()
+    controller.timer = timer
+    rows = []
+    for k in range(simulation.steps):
+        timer.clear()
+        record = simulation.step(k)
+        phase = timer.last_wall
+        rows.append({
+            "total": record["step_time"],
+            "sense": record["step_time"] - phase["step"],
+            "kinematics": phase["state"] - phase.get("distances", 0.0),
+            "distances": phase.get("distances", 0.0),
+            "assembly": phase["assembly"],
+            "solve": phase["solve"] + phase.get("bounds", 0.0),
+            "other": phase["step"] - phase["state"] - phase["assembly"] - phase["solve"] - phase.get("bounds", 0.0),
+        })
+    return {name: np.array([row[name] for row in rows]) for name in rows[0]}
 
 
 COLUMNS = ("sense", "kinematics", "distances", "assembly", "solve", "other")

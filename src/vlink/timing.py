@@ -18,8 +18,10 @@ so they are not summed. Without a timer the controller pays for none of this.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Iterable, Iterator
+from contextlib import AbstractContextManager, contextmanager, nullcontext
+
+from vlink.exceptions import InvalidInput
 
 PHASES = ("state", "distances", "assembly", "bounds", "solve", "step")
 
@@ -27,20 +29,40 @@ PHASES = ("state", "distances", "assembly", "bounds", "solve", "step")
 class PhaseTimer:
     """Durations of named phases: of the last step, and every step's, in [s].
 
+    Args:
+        phases: The phases to time (names of :data:`PHASES`); ``None`` (default)
+            times every phase. A benchmark that reads only ``"step"`` times only it,
+            so the step's own figure does not carry the clocks of the phases
+            nested in it (a few microseconds per step).
+
     Attributes:
+        phases: The timed phases (a frozenset).
         last_wall, last_cpu: phase -> wall / thread CPU time of its last run [s].
         wall, cpu: phase -> list of every run's wall / thread CPU time [s].
+
+    Raises:
+        InvalidInput: a name in ``phases`` that is not a phase.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, phases: Iterable[str] | None = None) -> None:
+        chosen = PHASES if phases is None else tuple([phases] if isinstance(phases, str) else phases)
+        for name in chosen:
+            if name not in PHASES:
+                raise InvalidInput("phases", name, f"names of vlink.timing.PHASES {PHASES}")
+        self.phases = frozenset(chosen)
         self.last_wall: dict[str, float] = {}
         self.last_cpu: dict[str, float] = {}
         self.wall: dict[str, list[float]] = {}
         self.cpu: dict[str, list[float]] = {}
 
+    def phase(self, name: str) -> AbstractContextManager[None]:
+        """Time the block as phase ``name`` (a no-op context if ``name`` is not timed)."""
+        if name not in self.phases:
+            return nullcontext()
+        return self._timed(name)
+
     @contextmanager
-    def phase(self, name: str) -> Iterator[None]:
-        """Time the block as phase ``name``."""
+    def _timed(self, name: str) -> Iterator[None]:
         wall, cpu = time.perf_counter(), time.thread_time()
         try:
             yield

@@ -74,11 +74,19 @@ class Controller:
         damping: :math:`\lambda` of damped least squares (``paper``, ``priority``).
         damping_threshold: :math:`\epsilon` of singular-value-dependent damping.
         backend: QP backend of ``hqp`` (default ``"proxsuite"``).
+        backend_options: ``hqp``: the backend's keyword options
+            (:func:`vlink.solvers.backends.make_backend`), e.g.
+            ``{"compute_timings": True}`` to have ProxSuite time itself.
         strict: ``hqp``: raise on infeasible bounds or levels instead of degrading.
         bound_virtual_joints: ``hqp``: keep the pseudo-joints inside their limits
             (field of view, depth range) as hard bounds (default ``True``).
         timer: A :class:`vlink.timing.PhaseTimer` to fill with the time of
             each phase of every step (benchmarks, profiles); ``None`` for none.
+
+    Attributes:
+        last_command: The :class:`Command` of the last :meth:`step` (``None``
+            before the first), so that whoever drives the loop from outside (a
+            simulation, a benchmark) can read its solution and levels.
     """
 
     def __init__(
@@ -95,6 +103,7 @@ class Controller:
         strict: bool = False,
         bound_virtual_joints: bool = True,
         timer: PhaseTimer | None = None,
+        backend_options: dict[str, Any] | None = None,
     ) -> None:
         if not isinstance(chain, Chain):
             raise InvalidInput("chain", type(chain).__name__, "a vlink.Chain")
@@ -117,6 +126,7 @@ class Controller:
         self.damping = as_float("damping", damping, nonnegative=True)
         self.damping_threshold = damping_threshold
         self.backend = backend
+        self.backend_options = backend_options
         self.strict = bool(strict)
         self.bound_virtual_joints = bool(bound_virtual_joints)
         model = chain.model
@@ -126,8 +136,10 @@ class Controller:
         # The method's solver, from the registry (vlink.solvers.solver): it says which
         # rows it takes and how the stack becomes its levels.
         self.solver: Solver = make_solver(self.method, weights=weights, damping=self.damping,
-                                          damping_threshold=damping_threshold, backend=backend, strict=strict)
+                                          damping_threshold=damping_threshold, backend=backend, strict=strict,
+                                          backend_options=backend_options)
         self.solver.check_stack(stack)  # say it now, not at the first step
+        self.last_command: Command | None = None
 
     @property
     def timer(self) -> PhaseTimer | None:
@@ -186,7 +198,9 @@ class Controller:
             q_dot *= scale
             status += "+scaled"
         q_dot = np.clip(q_dot, -self.velocity_limit, self.velocity_limit)  # round-off only
-        return Command(phi_dot, q_dot, scale, status, solution, tuple(levels), time.perf_counter() - start)
+        command = Command(phi_dot, q_dot, scale, status, solution, tuple(levels), time.perf_counter() - start)
+        self.last_command = command
+        return command
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r"""Hard bounds of ``hqp`` on :math:`\dot\Phi` at ``q``.

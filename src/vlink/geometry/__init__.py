@@ -17,6 +17,7 @@ from .line_of_sight import (
 )
 from .narrow_phase import (
     WITNESS_TOLERANCE,
+    NarrowPair,
     pair_distance,
     skew,
     aabb_gaps,
@@ -81,6 +82,7 @@ __all__ = [
     "LEVI_CIVITA",
     "line_of_sight_clearance",
     "LWA",
+    "NarrowPair",
     "Obstacle",
     "pair_distance",
     "Proximity",

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch, NameNotFound
-from vlink.geometry.narrow_phase import aabb_gaps, bounding_radius, pair_distance, skew
+from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, bounding_radius, pair_distance, skew
 from vlink.geometry.obstacles import World, as_world
 from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo, describe_shape, robot_geometry
@@ -62,6 +62,18 @@ class DistanceQuery:
             line of sight (added to the links that carry each camera).
         robot_pairs: Report robot-link x obstacle pairs (default True).
         line_of_sight_pairs: Report line-of-sight pairs (default True).
+        record_pairs: Record every narrow-phase evaluation in :attr:`recorded_pairs`
+            (default False; settable later as ``query.record_pairs``).
+
+    Attributes:
+        record_pairs: While True, each narrow-phase evaluation (of :meth:`update`,
+            :meth:`line_of_sight_clearance`, :meth:`robot_clearance`,
+            :meth:`is_occluded`) appends a :class:`vlink.geometry.NarrowPair` (Coal
+            geometries and placements) to :attr:`recorded_pairs`. Benchmarks replay
+            them as bare Coal calls to find the compiled floor of a step; off, it
+            costs one attribute test per pair.
+        recorded_pairs: The records, oldest first; never emptied by the query
+            (the caller clears it, e.g. once per step).
 
     Raises:
         InvalidInput: bad ``collision``, radius or influence, or ``chain`` not a Chain.
@@ -78,6 +90,7 @@ class DistanceQuery:
         exclude: Iterable[str] = (),
         robot_pairs: bool = True,
         line_of_sight_pairs: bool = True,
+        record_pairs: bool = False,
     ) -> None:
         if not isinstance(chain, Chain):
             raise InvalidInput("chain", type(chain).__name__, "a vlink Chain (vlink.attach_virtual_link)")
@@ -93,6 +106,8 @@ class DistanceQuery:
         self.influence = float(influence)
         self.robot_pairs = bool(robot_pairs)
         self.line_of_sight_pairs = bool(line_of_sight_pairs)
+        self.record_pairs = bool(record_pairs)
+        self.recorded_pairs: list[NarrowPair] = []
         self._data = self.model.createData()
 
         # Robot bodies.
@@ -489,13 +504,19 @@ class DistanceQuery:
         return pin.SE3(self._obstacle_rotations[j], self._obstacle_positions_t[j])
 
     def _narrow_robot(self, i: int, j: int) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        return pair_distance(self._bodies[i].shape, self._body_poses[i], self._obstacles[j], self._obstacle_pose(j))
+        shape, pose = self._bodies[i].shape, self._body_poses[i]
+        obstacle, obstacle_pose = self._obstacles[j], self._obstacle_pose(j)
+        if self.record_pairs:
+            self.recorded_pairs.append(NarrowPair.of(shape, pose, obstacle, obstacle_pose))
+        return pair_distance(shape, pose, obstacle, obstacle_pose)
 
     def _narrow_los(self, k: int, index: int, on_robot: bool) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         if on_robot:
             other, pose = self._bodies[index].shape, self._body_poses[index]
         else:
             other, pose = self._obstacles[index], self._obstacle_pose(index)
+        if self.record_pairs:
+            self.recorded_pairs.append(NarrowPair.of(self._los_shapes[k], self._los_poses[k], other, pose))
         return pair_distance(self._los_shapes[k], self._los_poses[k], other, pose)
 
     def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:

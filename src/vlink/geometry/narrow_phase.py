@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import coal
 import numpy as np
@@ -217,6 +218,36 @@ def _capsule_to_solid(
         np.array((qx, qy, qz)),
         np.array((nx, ny, nz)),
     )
+
+
+@dataclass(frozen=True)
+class NarrowPair:
+    """One narrow-phase evaluation: the two Coal shapes and where they were.
+
+    What :class:`vlink.DistanceQuery` records (``record_pairs``) so that a benchmark
+    can replay a step's distances as bare ``coal.distance`` calls (the compiled
+    floor of the step) without wrapping vlink's functions. A line-of-sight capsule
+    against a box or cylinder is refined in Python, not by Coal; it is recorded all
+    the same, as the one Coal call that could answer it.
+
+    Attributes:
+        name_a, name_b: The shapes' names (robot geometry, line of sight, obstacle).
+        geometry_a, geometry_b: The Coal geometries.
+        pose_a, pose_b: Their placements in the world (``coal.Transform3s``).
+    """
+
+    name_a: str
+    geometry_a: coal.CollisionGeometry
+    pose_a: coal.Transform3s
+    name_b: str
+    geometry_b: coal.CollisionGeometry
+    pose_b: coal.Transform3s
+
+    @classmethod
+    def of(cls, a: ShapeInfo, pose_a: pin.SE3, b: ShapeInfo, pose_b: pin.SE3) -> NarrowPair:
+        """The record of ``pair_distance(a, pose_a, b, pose_b)`` (the poses copied)."""
+        return cls(a.name, a.geometry, coal.Transform3s(pose_a.rotation, pose_a.translation),
+                   b.name, b.geometry, coal.Transform3s(pose_b.rotation, pose_b.translation))
 
 
 def pair_distance(

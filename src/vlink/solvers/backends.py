@@ -19,7 +19,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from vlink.exceptions import BackendNotFound
+from vlink.exceptions import BackendNotFound, InvalidInput
 
 try:  # the registry is filled by what imports
     import proxsuite as _proxsuite
@@ -80,6 +80,10 @@ class QPResult(NamedTuple):
         message: The backend's own status or error text.
         z: Multipliers of the rows of ``D`` if the backend gives them (> 0 for a row
             pushing on its upper bound, < 0 on its lower bound), else ``None``.
+        backend_time: The backend's own run time of this solve [s], as it measures
+            it (ProxSuite with ``compute_timings``: setup + solve, both tries of a
+            cold retry), or ``None`` when it does not time itself. What is left of
+            the solve once vlink's Python around it is taken away.
     """
 
     y: np.ndarray | None
@@ -87,6 +91,7 @@ class QPResult(NamedTuple):
     iterations: int = 0
     message: str = ""
     z: np.ndarray | None = None
+    backend_time: float | None = None
 
 
 class QPBackend(Protocol):
@@ -125,16 +130,26 @@ class ProxSuiteBackend:
             constraint rows), and ProxSuite's tolerances then hold in the original
             units; with its own Ruiz scaling they hold in the scaled ones and the
             answer is several decades less accurate.
+        compute_timings: Let ProxSuite time itself (``settings.compute_timings``)
+            and report it as :attr:`QPResult.backend_time` (default ``False``:
+            ProxSuite's timers are not free, and only benchmarks read them).
     """
 
     name = "proxsuite"
 
     def __init__(
-        self, eps_abs: float = PROXSUITE_EPS_ABS, max_iter: int = PROXSUITE_MAX_ITER, preconditioner: bool = False
+        self,
+        eps_abs: float = PROXSUITE_EPS_ABS,
+        max_iter: int = PROXSUITE_MAX_ITER,
+        preconditioner: bool = False,
+        compute_timings: bool = False,
     ) -> None:
         self.eps_abs = eps_abs
         self.max_iter = max_iter
         self.preconditioner = preconditioner
+        if not isinstance(compute_timings, (bool, np.bool_)):
+            raise InvalidInput("compute_timings", compute_timings, "True or False")
+        self.compute_timings = bool(compute_timings)
         self._qp: Any = None
         self._shape: tuple[int, int] | None = None
 
@@ -146,7 +161,10 @@ class ProxSuiteBackend:
             # A warm start from a different problem can mislead ProxSuite (e.g. into a
             # false infeasibility); it must never cost correctness: retry cold.
             cold = self._solve(problem, False)
-            result = cold._replace(iterations=cold.iterations + result.iterations)
+            time = None
+            if cold.backend_time is not None and result.backend_time is not None:
+                time = cold.backend_time + result.backend_time
+            result = cold._replace(iterations=cold.iterations + result.iterations, backend_time=time)
         return result
 
     def _solve(self, problem: QPProblem, warm: bool) -> QPResult:
@@ -175,6 +193,7 @@ class ProxSuiteBackend:
                 settings.check_duality_gap = True
                 settings.eps_duality_gap_abs = self.eps_abs
                 settings.eps_duality_gap_rel = 0.0
+                settings.compute_timings = self.compute_timings
                 self._qp.init(
                     problem.H, problem.g, None, None, D, lower, upper, compute_preconditioner=self.preconditioner
                 )
@@ -188,14 +207,16 @@ class ProxSuiteBackend:
         y = np.array(results.x, dtype=float)
         z = np.array(results.z, dtype=float) if n_in else np.zeros(0)
         iterations = int(results.info.iter)
+        # ProxSuite's run_time is setup + solve, in microseconds.
+        time = 1e-6 * float(results.info.run_time) if self.compute_timings else None
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
             self._qp, self._shape = None, None
-            return QPResult(None, "failed", iterations, f"proxsuite: {status} (non-finite)")
+            return QPResult(None, "failed", iterations, f"proxsuite: {status} (non-finite)", backend_time=time)
         if status == outputs.PROXQP_SOLVED:
-            return QPResult(y, "solved", iterations, str(status), z)
+            return QPResult(y, "solved", iterations, str(status), z, time)
         if status == outputs.PROXQP_MAX_ITER_REACHED:
-            return QPResult(y, "max_iter", iterations, str(status), z)
-        return QPResult(y, "failed", iterations, str(status), z)
+            return QPResult(y, "max_iter", iterations, str(status), z, time)
+        return QPResult(y, "failed", iterations, str(status), z, time)
 
 
 class QpsolversBackend:

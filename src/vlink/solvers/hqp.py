@@ -55,10 +55,13 @@ from vlink.validation import as_float
 class _LevelOutcome:
     """Internal: the result of one level solve."""
 
-    __slots__ = ("x", "Z", "status", "iterations")
+    __slots__ = ("x", "Z", "status", "iterations", "qp_solves", "backend_time")
 
-    def __init__(self, x: np.ndarray, Z: np.ndarray, status: Status, iterations: int) -> None:
+    def __init__(self, x: np.ndarray, Z: np.ndarray, status: Status, iterations: int, qp_solves: int = 0,
+                 backend_time: float | None = 0.0) -> None:
         self.x, self.Z, self.status, self.iterations = x, Z, status, iterations
+        # QPs handed to the backend for this level (0 or 1) and its own time of them [s].
+        self.qp_solves, self.backend_time = qp_solves, backend_time
 
 
 class HierarchicalQP:
@@ -81,7 +84,10 @@ class HierarchicalQP:
             :math:`\|A_k\|` (default :data:`~vlink.solvers.pseudo_inverse.RCOND`).
         tolerance: Inequality violation above which a level is infeasible, in the
             rows' units (default :data:`FEASIBILITY_TOL`).
-        backend_options: Options for the backend (see :func:`~vlink.solvers.backends.make_backend`).
+        backend_options: Options for the backend (see :func:`~vlink.solvers.backends.make_backend`),
+            e.g. ``{"compute_timings": True}`` for ProxSuite's own run time in
+            :attr:`vlink.Solution.backend_time`. Settable later (``hqp.backend_options
+            = {...}``): the backends are then rebuilt, so the next solve starts cold.
 
     Raises:
         BackendNotFound: unknown or missing backend.
@@ -102,7 +108,7 @@ class HierarchicalQP:
     ) -> None:
         make_backend(backend, backend_options)  # fail now on a bad name
         self.backend = backend
-        self.backend_options = backend_options
+        self._backend_options = backend_options
         self.weights = weights
         if not isinstance(strict, bool):
             raise InvalidInput("strict", strict, "True or False")
@@ -111,6 +117,23 @@ class HierarchicalQP:
         self.tolerance = as_float("tolerance", tolerance, positive=True)
         self._backends: list[QPBackend] = []
         self._minimum_norm: tuple[Any, Level] | None = None
+
+    @property
+    def backend_options(self) -> dict[str, Any] | None:
+        """The backend's options (see :func:`~vlink.solvers.backends.make_backend`); settable."""
+        return self._backend_options
+
+    @backend_options.setter
+    def backend_options(self, options: dict[str, Any] | None) -> None:
+        if options is not None and not isinstance(options, dict):
+            raise InvalidInput("backend_options", options, "a dict of the backend's keyword options, or None")
+        try:
+            make_backend(self.backend, options)  # fail now on an option the backend does not take
+        except TypeError as error:
+            raise InvalidInput("backend_options", options, f"the keyword options of backend {self.backend!r}",
+                               str(error)) from error
+        self._backend_options = options
+        self._backends = []  # built again with the new options (a cold start)
 
     def check_stack(self, stack: Any) -> None:
         """Every task form is allowed: equalities, inequalities, both."""
@@ -137,7 +160,7 @@ class HierarchicalQP:
 
     def _backend(self, k: int) -> QPBackend:
         while len(self._backends) <= k:
-            self._backends.append(make_backend(self.backend, self.backend_options))
+            self._backends.append(make_backend(self.backend, self._backend_options))
         return self._backends[k]
 
     def solve(
@@ -188,7 +211,8 @@ class HierarchicalQP:
         kept_C: list[np.ndarray] = []
         kept_d: list[np.ndarray] = []
         level_status: list[Status] = []
-        iterations = 0
+        iterations = qp_solves = 0
+        backend_time: float | None = 0.0
         stopped = False
         for k, level in enumerate(stack):
             if stopped:
@@ -198,6 +222,9 @@ class HierarchicalQP:
             h = np.concatenate(kept_d) if kept_d else np.zeros(0)
             outcome = self._solve_level(k, level, x, Z, G, h, lower, upper)
             iterations += outcome.iterations
+            qp_solves += outcome.qp_solves
+            if backend_time is not None:
+                backend_time = None if outcome.backend_time is None else backend_time + outcome.backend_time
             if outcome.status == Status.SOLVER_FAILED:
                 stopped = True
                 level_status.append(Status.SOLVER_FAILED)
@@ -240,6 +267,8 @@ class HierarchicalQP:
             solve_time=time.perf_counter() - start,
             iterations=iterations,
             backend=self.backend,
+            qp_solves=qp_solves,
+            backend_time=backend_time,
             bounds_violation=bounds_violation,
             active_bounds=np.flatnonzero(at_bound),
         )
@@ -337,7 +366,8 @@ class HierarchicalQP:
             D, d_lower, d_upper = D / norms[:, None], d_lower / norms, d_upper / norms
 
         status = Status.OPTIMAL
-        iterations = 0
+        iterations = qp_solves = 0
+        backend_time: float | None = 0.0
         strong = np.zeros(0, dtype=bool)
         if D.shape[0] == 0:
             y = constrained_least_squares(R, c, np.zeros((0, p + m_in)), np.zeros(0))
@@ -345,7 +375,7 @@ class HierarchicalQP:
             H = R.T @ R
             g = -R.T @ c
             found = self._backend(k).solve(QPProblem(H, g, D, d_lower, d_upper))
-            iterations = found.iterations
+            iterations, qp_solves, backend_time = found.iterations, 1, found.backend_time
             polished = polish(R, c, D, d_lower, d_upper, found.y, found.z) if found.y is not None else None
             if polished is None and found.status != "solved":
                 # The backend gave up (e.g. a false infeasibility on a thin feasible
@@ -365,7 +395,7 @@ class HierarchicalQP:
                 if found.status == "max_iter":
                     status = Status.MAX_ITER
             else:
-                return _LevelOutcome(x0, Z, Status.SOLVER_FAILED, iterations)
+                return _LevelOutcome(x0, Z, Status.SOLVER_FAILED, iterations, qp_solves, backend_time)
         z = y[:p]
         x = x0 + basis @ z
         Z_next = basis[:, rank:]
@@ -377,7 +407,7 @@ class HierarchicalQP:
             F = X[strong]
             F = F / np.linalg.norm(F, axis=1, keepdims=True)
             Z_next = Z_next @ null_space_basis(F @ Z_next, rcond=self.rcond, scale=1.0)
-        return _LevelOutcome(x, Z_next, status, iterations)
+        return _LevelOutcome(x, Z_next, status, iterations, qp_solves, backend_time)
 
 
 def _weights_key(weights: Any) -> Any:
@@ -424,8 +454,8 @@ def _raise_for(solution: Solution) -> None:
 
 
 def _make_hqp(backend: str = DEFAULT_BACKEND, weights: Any = None, strict: bool = False, rcond: float = RCOND,
-              **unused: Any) -> HierarchicalQP:
-    return HierarchicalQP(backend, weights=weights, strict=strict, rcond=rcond)
+              backend_options: dict[str, Any] | None = None, **unused: Any) -> HierarchicalQP:
+    return HierarchicalQP(backend, weights=weights, strict=strict, rcond=rcond, backend_options=backend_options)
 
 
 register_solver("hqp", _make_hqp)

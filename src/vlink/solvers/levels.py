@@ -279,6 +279,12 @@ class Solution:
         solve_time: Wall-clock time of the solve in [s].
         iterations: Backend iterations over all levels (0 for closed forms).
         backend: QP backend name (``None`` for ``priority``).
+        qp_solves: QPs handed to the backend (``hqp``; a level solved in closed
+            form needs none).
+        backend_time: The backend's own run time over those QPs [s] (ProxSuite with
+            ``compute_timings``; 0.0 when no QP ran), or ``None`` when the backend
+            does not time itself, or for a method without one. Benchmarks read it as
+            the compiled part of the solve.
         bounds_violation: :math:`\max(0, \max(l - x, x - u))`, non-zero only when the
             hard bounds are infeasible.
         active_bounds: Indices of variables at their lower or upper bound.
@@ -291,6 +297,8 @@ class Solution:
     solve_time: float = 0.0
     iterations: int = 0
     backend: str | None = None
+    qp_solves: int = 0
+    backend_time: float | None = None
     bounds_violation: float = 0.0
     active_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
