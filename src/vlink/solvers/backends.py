@@ -15,6 +15,7 @@ raises :class:`~vlink.BackendNotFound` with the installed names and how to insta
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -29,10 +30,20 @@ except ImportError:  # pragma: no cover - proxsuite is a dependency
     _proxsuite = None  # type: ignore[assignment]
     _PROXSUITE = False
 
-try:
-    import qpsolvers as _qpsolvers
-except ImportError:  # pragma: no cover - qpsolvers is a dependency
-    _qpsolvers = None  # type: ignore[assignment]
+
+
+@functools.cache
+def _qpsolvers_module() -> Any:
+    """qpsolvers, imported on first use (``None`` if not installed).
+
+    Not at ``import vlink``: qpsolvers imports SciPy (~0.2 s), and the default
+    backend is ProxSuite, which needs neither.
+    """
+    try:
+        import qpsolvers
+    except ImportError:  # pragma: no cover - qpsolvers is a dependency
+        return None
+    return qpsolvers
 
 DEFAULT_BACKEND = "proxsuite"
 
@@ -105,15 +116,17 @@ class QPBackend(Protocol):
 
 def qpsolvers_names() -> tuple[str, ...]:
     """Every backend name qpsolvers knows, installed or not."""
-    if _qpsolvers is None:  # pragma: no cover
+    qpsolvers = _qpsolvers_module()
+    if qpsolvers is None:  # pragma: no cover
         return ()
-    names = {key[: -len("_solve_problem")] for key in dir(_qpsolvers.solvers) if key.endswith("_solve_problem")}
+    names = {key[: -len("_solve_problem")] for key in dir(qpsolvers.solvers) if key.endswith("_solve_problem")}
     return tuple(sorted(names))
 
 
 def available_backends() -> tuple[str, ...]:
-    """Names accepted by :func:`make_backend` on this install, sorted."""
-    names = set() if _qpsolvers is None else set(_qpsolvers.available_solvers)
+    """Names accepted by :func:`make_backend` on this install, sorted (imports qpsolvers)."""
+    qpsolvers = _qpsolvers_module()
+    names = set() if qpsolvers is None else set(qpsolvers.available_solvers)
     if _PROXSUITE:
         names.add("proxsuite")
     return tuple(sorted(names))
@@ -243,9 +256,10 @@ class QpsolversBackend:
         h = np.concatenate([problem.upper[has_upper], -problem.lower[has_lower]]) if D.shape[0] else np.zeros(0)
         P = H + QPSOLVERS_REGULARIZATION * max(1.0, float(np.max(np.diag(H), initial=0.0))) * np.eye(n)
         initvals = self._last if self._last is not None and self._last.shape == (n,) else None
+        qpsolvers = _qpsolvers_module()
         try:
-            qp = _qpsolvers.Problem(P, g, G if G.shape[0] else None, h if G.shape[0] else None)
-            solution = _qpsolvers.solve_problem(qp, solver=self.name, initvals=initvals, **self.options)
+            qp = qpsolvers.Problem(P, g, G if G.shape[0] else None, h if G.shape[0] else None)
+            solution = qpsolvers.solve_problem(qp, solver=self.name, initvals=initvals, **self.options)
         except Exception as error:  # e.g. quadprog's ValueError on a degenerate problem
             return QPResult(None, "failed", 0, f"{self.name}: {error}")
         y = solution.x
@@ -293,10 +307,10 @@ def make_backend(name: str, options: dict[str, Any] | None = None) -> ProxSuiteB
         BackendNotFound: the name is unknown or its package is not installed; the
             message lists the installed names and the ``pip install`` that adds it.
     """
+    if name == "proxsuite" and _PROXSUITE:  # the default: no need to import qpsolvers
+        return ProxSuiteBackend(**(options or {}))
     available = available_backends()
-    if isinstance(name, str) and name in available:
-        if name == "proxsuite":
-            return ProxSuiteBackend(**(options or {}))
+    if isinstance(name, str) and name in available and name != "proxsuite":
         return QpsolversBackend(name, options)
     if name == "proxsuite":
         hint = "install it with: pip install proxsuite"
