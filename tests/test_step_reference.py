@@ -2,9 +2,10 @@
 
 Work on the speed of ``Controller.step`` must not change what it computes. The
 reference (``tests/data/step_reference_samm_visibility.npz``) was stored from the
-code before any such change (commit d0f7cba, the layered package): the robot's command ``q_dot`` and the solver's
-``phi_dot`` of every step of a 1 s run of the bundled samm-visibility scenario
-under ``paper``, ``priority`` and ``hqp``. The same run must give them to 1e-10.
+code before any such change (commit d0f7cba, the layered package): the robot's
+command ``q_dot`` and the solver's ``phi_dot`` of every step of a 1 s run of the
+bundled samm-visibility scenario under ``paper``, ``priority`` and ``hqp``. The
+same run must give them to 1e-10.
 
 To store it again (only on purpose, when the math is meant to change)::
 

@@ -187,7 +187,7 @@ class Controller:
         """The robot's part of the solution, finite and within the velocity limits."""
         phi_dot = np.asarray(solution.x, dtype=float)
         status = str(solution.status)
-        if not np.all(np.isfinite(phi_dot)):  # never emit NaN: hold still and say so
+        if not np.isfinite(phi_dot).all():  # never emit NaN: hold still and say so
             if self.strict:
                 raise SolverError(f"method {self.method!r} produced a non-finite command")
             phi_dot = np.zeros(state.nv)

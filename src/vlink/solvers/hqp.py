@@ -430,11 +430,13 @@ def _meets_hard_rows(
     :math:`\min(l, x_0) \le x \le \max(u, x_0)`. No tolerance: a point on the
     fence goes to the QP.
     """
-    if not (np.all(x >= np.minimum(lower, x0)) and np.all(x <= np.maximum(upper, x0))):
+    # ndarray.all() rather than np.all(): the same test without numpy's dispatch
+    # wrapper (this runs for every level of every step).
+    if not ((x >= np.minimum(lower, x0)).all() and (x <= np.maximum(upper, x0)).all()):
         return False
-    if level.n_in and not np.all(level.C @ x <= level.d):
+    if level.n_in and not (level.C @ x <= level.d).all():
         return False
-    if G.shape[0] and not np.all(G @ x <= np.maximum(h, G @ x0)):
+    if G.shape[0] and not (G @ x <= np.maximum(h, G @ x0)).all():
         return False
     return True
 

@@ -159,7 +159,8 @@ class Level:
             and A.ndim == 2 and C.ndim == 2 and b.shape == (A.shape[0],) and d.shape == (C.shape[0],)
             and A.shape[1] == C.shape[1]
             and isinstance(name, str)
-            and math.isfinite(float(A.sum()) + float(b.sum()) + float(C.sum()) + float(d.sum()))
+            and math.isfinite(float(A.sum()) + float(b.sum()))
+            and (C.size == 0 or math.isfinite(float(C.sum()) + float(d.sum())))  # an empty part sums to 0
         ):
             level = object.__new__(cls)
             for key, value in (("A", A), ("b", b), ("C", C), ("d", d)):
@@ -167,8 +168,7 @@ class Level:
                     value.setflags(write=False)
                 object.__setattr__(level, key, value)
             object.__setattr__(level, "name", name)
-            label = f"Level {name!r}" if name else "Level"
-            object.__setattr__(level, "activation", _checked_activation(label, activation, A.shape[0]))
+            object.__setattr__(level, "activation", _checked_activation(name, activation, A.shape[0], named=False))
             return level
         if C.shape[0] == 0 and d.shape == (0,):
             return cls(A=A, b=b, name=name, activation=activation)  # type: ignore[arg-type]  # None: all ones
@@ -211,10 +211,25 @@ _FLOAT = np.dtype(float)
 _EMPTY_VECTOR = _read_only(np.zeros(0))
 
 
-def _checked_activation(label: str, activation: Any, rows: int) -> np.ndarray:
-    """``activation`` as a read-only array of ``rows`` numbers in [0, 1] (``None``: ones)."""
+def _checked_activation(label: str, activation: Any, rows: int, named: bool = True) -> np.ndarray:
+    """``activation`` as a read-only array of ``rows`` numbers in [0, 1] (``None``: ones).
+
+    ``label`` is the level's label for errors, or with ``named=False`` its bare name
+    (the label is then only made when there is an error to raise: the trusted
+    constructor runs every control step).
+    """
+    if not named:
+        label = f"Level {label!r}" if label else "Level"
     if activation is None:
         return _read_only(np.ones(rows))
+    if type(activation) is np.ndarray and activation.dtype == _FLOAT and activation.shape == (rows,):
+        # The common case (a task stack's own float vector), checked with two
+        # reductions instead of three passes: a NaN makes min/max NaN, failing both
+        # comparisons, so the accepted values are exactly the finite ones in [0, 1].
+        copied = activation.copy()
+        if rows and not (copied.min() >= 0.0 and copied.max() <= 1.0):
+            raise InvalidInput(f"{label}.activation", activation, "finite numbers in [0, 1]")
+        return _read_only(copied)
     try:
         values = np.array(activation, dtype=float).reshape(-1) if np.ndim(activation) <= 1 else None
     except (TypeError, ValueError):
@@ -227,9 +242,16 @@ def _checked_activation(label: str, activation: Any, rows: int) -> np.ndarray:
 
 
 def _empty_like_rows(A: np.ndarray) -> np.ndarray:
-    """A read-only (0, n) matrix with as many columns as ``A``."""
+    """A read-only (0, n) matrix with as many columns as ``A`` (one per ``n``, shared:
+    it is empty and read-only, so no level can change it)."""
     n = A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0
-    return _read_only(np.zeros((0, n)))
+    empty = _EMPTY_ROWS.get(n)
+    if empty is None:
+        empty = _EMPTY_ROWS[n] = _read_only(np.zeros((0, n)))
+    return empty
+
+
+_EMPTY_ROWS: dict[int, np.ndarray] = {}
 
 
 def _is_numeric(value: Any) -> bool:
