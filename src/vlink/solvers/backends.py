@@ -15,11 +15,12 @@ raises :class:`~vlink.BackendNotFound` with the installed names and how to insta
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
-from vlink.exceptions import BackendNotFound
+from vlink.exceptions import BackendNotFound, InvalidInput
 
 try:  # the registry is filled by what imports
     import proxsuite as _proxsuite
@@ -29,10 +30,20 @@ except ImportError:  # pragma: no cover - proxsuite is a dependency
     _proxsuite = None  # type: ignore[assignment]
     _PROXSUITE = False
 
-try:
-    import qpsolvers as _qpsolvers
-except ImportError:  # pragma: no cover - qpsolvers is a dependency
-    _qpsolvers = None  # type: ignore[assignment]
+
+
+@functools.cache
+def _qpsolvers_module() -> Any:
+    """qpsolvers, imported on first use (``None`` if not installed).
+
+    Not at ``import vlink``: qpsolvers imports SciPy (~0.2 s), and the default
+    backend is ProxSuite, which needs neither.
+    """
+    try:
+        import qpsolvers
+    except ImportError:  # pragma: no cover - qpsolvers is a dependency
+        return None
+    return qpsolvers
 
 DEFAULT_BACKEND = "proxsuite"
 
@@ -80,6 +91,10 @@ class QPResult(NamedTuple):
         message: The backend's own status or error text.
         z: Multipliers of the rows of ``D`` if the backend gives them (> 0 for a row
             pushing on its upper bound, < 0 on its lower bound), else ``None``.
+        backend_time: The backend's own run time of this solve [s], as it measures
+            it (ProxSuite with ``compute_timings``: setup + solve, both tries of a
+            cold retry), or ``None`` when it does not time itself. What is left of
+            the solve once vlink's Python around it is taken away.
     """
 
     y: np.ndarray | None
@@ -87,6 +102,7 @@ class QPResult(NamedTuple):
     iterations: int = 0
     message: str = ""
     z: np.ndarray | None = None
+    backend_time: float | None = None
 
 
 class QPBackend(Protocol):
@@ -100,15 +116,17 @@ class QPBackend(Protocol):
 
 def qpsolvers_names() -> tuple[str, ...]:
     """Every backend name qpsolvers knows, installed or not."""
-    if _qpsolvers is None:  # pragma: no cover
+    qpsolvers = _qpsolvers_module()
+    if qpsolvers is None:  # pragma: no cover
         return ()
-    names = {key[: -len("_solve_problem")] for key in dir(_qpsolvers.solvers) if key.endswith("_solve_problem")}
+    names = {key[: -len("_solve_problem")] for key in dir(qpsolvers.solvers) if key.endswith("_solve_problem")}
     return tuple(sorted(names))
 
 
 def available_backends() -> tuple[str, ...]:
-    """Names accepted by :func:`make_backend` on this install, sorted."""
-    names = set() if _qpsolvers is None else set(_qpsolvers.available_solvers)
+    """Names accepted by :func:`make_backend` on this install, sorted (imports qpsolvers)."""
+    qpsolvers = _qpsolvers_module()
+    names = set() if qpsolvers is None else set(qpsolvers.available_solvers)
     if _PROXSUITE:
         names.add("proxsuite")
     return tuple(sorted(names))
@@ -125,16 +143,26 @@ class ProxSuiteBackend:
             constraint rows), and ProxSuite's tolerances then hold in the original
             units; with its own Ruiz scaling they hold in the scaled ones and the
             answer is several decades less accurate.
+        compute_timings: Let ProxSuite time itself (``settings.compute_timings``)
+            and report it as :attr:`QPResult.backend_time` (default ``False``:
+            ProxSuite's timers are not free, and only benchmarks read them).
     """
 
     name = "proxsuite"
 
     def __init__(
-        self, eps_abs: float = PROXSUITE_EPS_ABS, max_iter: int = PROXSUITE_MAX_ITER, preconditioner: bool = False
+        self,
+        eps_abs: float = PROXSUITE_EPS_ABS,
+        max_iter: int = PROXSUITE_MAX_ITER,
+        preconditioner: bool = False,
+        compute_timings: bool = False,
     ) -> None:
         self.eps_abs = eps_abs
         self.max_iter = max_iter
         self.preconditioner = preconditioner
+        if not isinstance(compute_timings, (bool, np.bool_)):
+            raise InvalidInput("compute_timings", compute_timings, "True or False")
+        self.compute_timings = bool(compute_timings)
         self._qp: Any = None
         self._shape: tuple[int, int] | None = None
 
@@ -146,7 +174,10 @@ class ProxSuiteBackend:
             # A warm start from a different problem can mislead ProxSuite (e.g. into a
             # false infeasibility); it must never cost correctness: retry cold.
             cold = self._solve(problem, False)
-            result = cold._replace(iterations=cold.iterations + result.iterations)
+            time = None
+            if cold.backend_time is not None and result.backend_time is not None:
+                time = cold.backend_time + result.backend_time
+            result = cold._replace(iterations=cold.iterations + result.iterations, backend_time=time)
         return result
 
     def _solve(self, problem: QPProblem, warm: bool) -> QPResult:
@@ -175,6 +206,7 @@ class ProxSuiteBackend:
                 settings.check_duality_gap = True
                 settings.eps_duality_gap_abs = self.eps_abs
                 settings.eps_duality_gap_rel = 0.0
+                settings.compute_timings = self.compute_timings
                 self._qp.init(
                     problem.H, problem.g, None, None, D, lower, upper, compute_preconditioner=self.preconditioner
                 )
@@ -188,14 +220,16 @@ class ProxSuiteBackend:
         y = np.array(results.x, dtype=float)
         z = np.array(results.z, dtype=float) if n_in else np.zeros(0)
         iterations = int(results.info.iter)
+        # ProxSuite's run_time is setup + solve, in microseconds.
+        time = 1e-6 * float(results.info.run_time) if self.compute_timings else None
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
             self._qp, self._shape = None, None
-            return QPResult(None, "failed", iterations, f"proxsuite: {status} (non-finite)")
+            return QPResult(None, "failed", iterations, f"proxsuite: {status} (non-finite)", backend_time=time)
         if status == outputs.PROXQP_SOLVED:
-            return QPResult(y, "solved", iterations, str(status), z)
+            return QPResult(y, "solved", iterations, str(status), z, time)
         if status == outputs.PROXQP_MAX_ITER_REACHED:
-            return QPResult(y, "max_iter", iterations, str(status), z)
-        return QPResult(y, "failed", iterations, str(status), z)
+            return QPResult(y, "max_iter", iterations, str(status), z, time)
+        return QPResult(y, "failed", iterations, str(status), z, time)
 
 
 class QpsolversBackend:
@@ -222,9 +256,10 @@ class QpsolversBackend:
         h = np.concatenate([problem.upper[has_upper], -problem.lower[has_lower]]) if D.shape[0] else np.zeros(0)
         P = H + QPSOLVERS_REGULARIZATION * max(1.0, float(np.max(np.diag(H), initial=0.0))) * np.eye(n)
         initvals = self._last if self._last is not None and self._last.shape == (n,) else None
+        qpsolvers = _qpsolvers_module()
         try:
-            qp = _qpsolvers.Problem(P, g, G if G.shape[0] else None, h if G.shape[0] else None)
-            solution = _qpsolvers.solve_problem(qp, solver=self.name, initvals=initvals, **self.options)
+            qp = qpsolvers.Problem(P, g, G if G.shape[0] else None, h if G.shape[0] else None)
+            solution = qpsolvers.solve_problem(qp, solver=self.name, initvals=initvals, **self.options)
         except Exception as error:  # e.g. quadprog's ValueError on a degenerate problem
             return QPResult(None, "failed", 0, f"{self.name}: {error}")
         y = solution.x
@@ -272,10 +307,10 @@ def make_backend(name: str, options: dict[str, Any] | None = None) -> ProxSuiteB
         BackendNotFound: the name is unknown or its package is not installed; the
             message lists the installed names and the ``pip install`` that adds it.
     """
+    if name == "proxsuite" and _PROXSUITE:  # the default: no need to import qpsolvers
+        return ProxSuiteBackend(**(options or {}))
     available = available_backends()
-    if isinstance(name, str) and name in available:
-        if name == "proxsuite":
-            return ProxSuiteBackend(**(options or {}))
+    if isinstance(name, str) and name in available and name != "proxsuite":
         return QpsolversBackend(name, options)
     if name == "proxsuite":
         hint = "install it with: pip install proxsuite"
