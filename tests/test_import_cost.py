@@ -29,8 +29,6 @@ def test_import_vlink_does_not_import(module: str) -> None:
     assert module not in _loaded_after("import vlink")
 
 
-@pytest.mark.xfail(strict=True, reason="vlink.app's __init__ imports vlink.app.plots, which imports matplotlib at "
-                   "module level; vlink/__init__ imports vlink.app (not this change's files)")
 def test_import_vlink_does_not_import_matplotlib() -> None:
     assert "matplotlib" not in _loaded_after("import vlink")
 

@@ -1,4 +1,8 @@
-"""The application layer: runs, outputs, metrics, plots and the command line."""
+"""The application layer: runs of scenarios, their metrics, plots and camera views.
+
+``vlink.app.plots`` and ``vlink.app.camera_views`` import matplotlib and are imported
+where they are used, not here, so ``import vlink`` does not load matplotlib.
+"""
 
 from __future__ import annotations
 
@@ -9,19 +13,6 @@ from .metrics import (
     METRIC_FIELDS,
     compute_metrics,
 )
-from .plots import (
-    MAX_POINTS,
-    LINE_OF_SIGHT_INSTANTS,
-    BASE_FRAMES,
-    COLORS,
-    plot_range_angles,
-    plot_clearance,
-    plot_joints,
-    obstacle_outline,
-    plot_topdown,
-    plot_fig2,
-    plot_run,
-)
 from .runner import (
     RunResult,
     free_folder,
@@ -31,23 +22,12 @@ from .runner import (
 )
 
 __all__ = [
-    "BASE_FRAMES",
-    "COLORS",
     "compute_metrics",
     "free_folder",
-    "LINE_OF_SIGHT_INSTANTS",
     "LOG_KEYS",
-    "MAX_POINTS",
     "METRIC_FIELDS",
     "metrics_json",
     "NO_OBSTACLE",
-    "obstacle_outline",
-    "plot_clearance",
-    "plot_fig2",
-    "plot_joints",
-    "plot_range_angles",
-    "plot_run",
-    "plot_topdown",
     "range_goal_of",
     "REQUIRED_KEYS",
     "run_scenario",
