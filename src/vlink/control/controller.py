@@ -20,13 +20,20 @@ import numpy as np
 
 from vlink.validation import as_float, one_of
 from vlink.vocabulary import METHODS
-from vlink.exceptions import InvalidInput, SolverError
+from vlink.exceptions import InvalidInput, SolverError, VlinkError
 from vlink.timing import PhaseTimer
-from vlink.solvers.levels import Level, Solution
+from vlink.solvers.levels import Level, Solution, Status
 from vlink.solvers.solver import Solver, make_solver
 from vlink.model.state import State
 from vlink.tasks import ProximityTask, TargetClosure, TaskStack
 from vlink.model.virtual_link import Chain
+
+
+# What a solver may raise on data it cannot handle (round-off, a backend's own error);
+# out of strict mode the step then degrades to holding still.
+SOLVE_FAILURES: tuple[type[BaseException], ...] = (VlinkError, ArithmeticError, np.linalg.LinAlgError, ValueError)
+# The status of a step whose solve raised: the error's type follows, e.g. "solver_error:LinAlgError".
+SOLVER_ERROR = "solver_error"
 
 
 # Velocity limits at or below this are read as "not given" (URDFs write 0 for none).
@@ -43,7 +50,8 @@ class Command:
             within the velocity limits, always finite.
         scale: The uniform factor in (0, 1] applied to meet the velocity limits.
         status: The solver's status (``"optimal"``, ...), or ``"scaled"`` appended as
-            ``"optimal+scaled"`` when the command was scaled.
+            ``"optimal+scaled"`` when the command was scaled; ``"solver_error:<Error>"``
+            when the solve raised (the step holds still, the run goes on).
         solution: The solver's :class:`vlink.Solution`.
         levels: The levels that were solved (for inspection).
         step_time: Wall-clock time of the whole step [s] (kinematics, distances,
@@ -168,13 +176,22 @@ class Controller:
                 with timer.phase("bounds") if timer is not None else nullcontext():
                     bounds = self.bounds(state.q)
             with timer.phase("solve") if timer is not None else nullcontext():
-                solution = self.solver.solve(levels, bounds=bounds, n=state.nv)
+                try:
+                    solution = self.solver.solve(levels, bounds=bounds, n=state.nv)
+                except SOLVE_FAILURES as error:
+                    # A solver never aborts a run (README "Faults"): the step holds
+                    # still and its status says why; strict mode raises instead.
+                    if self.strict:
+                        raise
+                    solution = Solution(x=np.zeros(state.nv), status=Status.SOLVER_FAILED, method=self.method)
+                    return self._command(state, levels, solution, start, f"{SOLVER_ERROR}:{type(error).__name__}")
             return self._command(state, levels, solution, start)
 
-    def _command(self, state: State, levels: list[Level], solution: Solution, start: float) -> Command:
-        """The robot's part of the solution, finite and within the velocity limits."""
+    def _command(self, state: State, levels: list[Level], solution: Solution, start: float,
+                 status: str | None = None) -> Command:
+        """The robot's part of the solution, finite and within the velocity limits (``status``: override)."""
         phi_dot = np.asarray(solution.x, dtype=float)
-        status = str(solution.status)
+        status = str(solution.status) if status is None else status
         if not np.all(np.isfinite(phi_dot)):  # never emit NaN: hold still and say so
             if self.strict:
                 raise SolverError(f"method {self.method!r} produced a non-finite command")

@@ -374,9 +374,14 @@ class HierarchicalQP:
             # (complementarity holds for every primal-dual optimal pair), so it is an
             # equality for the lower levels: remove its direction from Z as well. This
             # keeps their QPs free of degenerate, "implicit equality" inequalities.
+            # A strong row of this level's C x - w <= d whose C row is zero holds the
+            # slack only (x cannot change it): it fixes no direction of x, and its
+            # zero norm must not be divided by.
             F = X[strong]
-            F = F / np.linalg.norm(F, axis=1, keepdims=True)
-            Z_next = Z_next @ null_space_basis(F @ Z_next, rcond=self.rcond, scale=1.0)
+            row_norms = np.linalg.norm(F, axis=1)
+            F = F[row_norms > ZERO_ROW] / row_norms[row_norms > ZERO_ROW, None]
+            if F.shape[0]:
+                Z_next = Z_next @ null_space_basis(F @ Z_next, rcond=self.rcond, scale=1.0)
         return _LevelOutcome(x, Z_next, status, iterations)
 
 
