@@ -162,3 +162,33 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
         raise InvalidInput("log", str(path), "an existing log.npz file or run folder") from None
     except (OSError, ValueError) as error:
         raise InvalidInput("log", str(path), "a .npz file written by vlink", str(error)) from None
+
+
+def confined_folder(value: Any, root: str | Path | None = None, length: int = 200) -> Path:
+    """A relative folder path that stays under ``root`` (default: the working directory).
+
+    The rule for a scenario file's ``output.folder`` (issue 16): a scenario must not
+    make vlink write anywhere but under the directory it is run from, so the path is
+    relative, has no ``..``, and its resolved form (every symlink followed) is still
+    under ``root``; only the command line's ``--out`` may point elsewhere.
+
+    Returns:
+        The resolved folder.
+
+    Raises:
+        InvalidInput: an absolute path, ``..``, a symlink leading out, a NUL, or more
+            than ``length`` characters.
+    """
+    allowed = (f"a relative folder path under the working directory, at most {length} characters, without '..' "
+               "or a symlink leading out (only the command line's --out may point elsewhere)")
+    if not isinstance(value, str) or not value or len(value) > length or "\x00" in value:
+        raise InvalidInput("output folder", value, allowed)
+    path = Path(value)
+    if path.is_absolute() or ".." in path.parts or any(len(part) > 255 for part in path.parts):
+        raise InvalidInput("output folder", value, allowed)
+    base = Path.cwd() if root is None else Path(root)
+    base = base.resolve()
+    resolved = (base / path).resolve()
+    if not resolved.is_relative_to(base):
+        raise InvalidInput("output folder", value, allowed, f"it resolves to {str(resolved)!r}")
+    return resolved

@@ -9,7 +9,7 @@ from typing import Any
 
 from vlink.vocabulary import COORDINATES
 from vlink.exceptions import ScenarioError
-from vlink.scenario.parsers import FORM_FOR_METHOD
+from vlink.scenario.parsers import FORM_FOR_METHOD, MAX_STEPS
 
 # -- the tree of dataclasses -------------------------------------------------------------
 
@@ -164,6 +164,7 @@ class Scenario:
         tasks: The tasks, highest priority first.
         source: The file it was read from, or ``"<string>"``.
         description: One line about it.
+        max_steps: The longest run allowed, in steps (``duration / dt`` above it is refused).
     """
 
     name: str
@@ -180,6 +181,7 @@ class Scenario:
     output: OutputConfig
     source: str
     description: str = ""
+    max_steps: int = MAX_STEPS
 
     @property
     def steps(self) -> int:

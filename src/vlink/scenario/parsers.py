@@ -25,8 +25,30 @@ SCENARIO_DIR = PACKAGE_DIR / "scenarios"
 # force (eqs. 6-9), priority -> distance (a 1-D equality task along v), hqp -> damper.
 FORMS = ("auto", *PROXIMITY_FORMS)
 
-# Longest run a scenario may ask for, in control steps (the soak runs 200,000).
-MAX_STEPS = 50_000_000
+# Longest run a scenario may ask for, in control steps, unless its max_steps key raises
+# the limit (the soak runs 200,000; the log is streamed, so memory does not grow).
+MAX_STEPS = 1_000_000
+# The highest max_steps a scenario may set (about 300 MB of streamed log on disk per
+# million planar steps: a run past this is a mistake, not an experiment).
+MAX_STEPS_LIMIT = 100_000_000
+
+# Ranges of the physical keys (issue 16): a value past them is not a scene a camera on
+# a robot could be in, and finite absurd values (1e300) overflow the geometry or make
+# every QP ill-conditioned. docs/scenarios.md lists each key's range.
+POSITION_LIMIT = 1_000.0      # [m] |coordinate| of a position, offset, centre
+SIZE_LIMIT = 100.0            # [m] obstacle sizes, circle radius, depth range, distances
+SPEED_LIMIT = 50.0            # [m/s] target and obstacle speeds
+ANGULAR_SPEED_LIMIT = 100.0   # [rad/s] the circle's rate
+ANGLE_LIMIT = 2.0 * math.pi   # [rad] |angle| of an orientation, phase or relative pose
+GAIN_LIMIT = 1_000.0          # [1/s] task gains; F_max
+TIME_LIMIT = 1_000_000.0      # [s] durations and event times
+RANGE_NOISE_LIMIT = 10.0      # [m] std of the range noise and outliers
+ANGLE_NOISE_LIMIT = math.pi   # [rad] std of the angle noise and outliers
+SIGMA_RANGE = (1e-3, SIZE_LIMIT)  # [m] sigma of eq. (8): below 1 mm exp(-L^2/2 sigma^2) underflows
+DAMPING_LIMIT = 1_000.0       # lambda of damped least squares
+WEIGHT_RANGE = (1e-6, 1e6)    # joint weights W
+NAME_LENGTH = 64              # characters of a name (it names a folder and files)
+FOLDER_LENGTH = 200           # characters of output.folder
 # q0 may exceed a joint limit by this much (round-off in hand-written values).
 LIMIT_TOLERANCE = 1e-6
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -117,24 +139,30 @@ def parse_text(value: Any, ctx: dict) -> str:
 
 
 def parse_name(value: Any, ctx: dict) -> str:
-    if not isinstance(value, str) or not NAME_PATTERN.match(value):
-        raise BadValue("a name of letters, digits, '_', '-', '.' (it names the output folder)")
+    if not isinstance(value, str) or not NAME_PATTERN.match(value) or len(value) > NAME_LENGTH:
+        raise BadValue(f"a name of at most {NAME_LENGTH} letters, digits, '_', '-', '.' (it names the output folder)")
     return value
 
 
 def parse_vector(length: int | Callable[[dict], int] | None = None, *, nonnegative: bool = False,
-            positive: bool = False, what: str = "numbers") -> Callable[[Any, dict], tuple[float, ...]]:
+            positive: bool = False, what: str = "numbers",
+            limit: float | Sequence[float] | None = None) -> Callable[[Any, dict], tuple[float, ...]]:
+    """A list of finite numbers; ``limit``: the largest magnitude allowed (one, or one per entry)."""
     def parse(value: Any, ctx: dict) -> tuple[float, ...]:
         size = length(ctx) if callable(length) else length
         sign = " > 0" if positive else " >= 0" if nonnegative else ""
         allowed = f"a list of {size if size is not None else ''} {what}{sign}".replace("  ", " ")
+        if limit is not None:
+            allowed += f" of magnitude <= {_limits_text(limit)}"
         if not isinstance(value, list) or (size is not None and len(value) != size):
             raise BadValue(allowed)
         out = []
-        for item in value:
+        for i, item in enumerate(value):
             if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
                 raise BadValue(allowed + " (finite)")
             if (positive and item <= 0) or (nonnegative and item < 0):
+                raise BadValue(allowed)
+            if limit is not None and abs(item) > _limit_at(limit, i):
                 raise BadValue(allowed)
             out.append(float(item))
         return tuple(out)
@@ -142,16 +170,53 @@ def parse_vector(length: int | Callable[[dict], int] | None = None, *, nonnegati
     return parse
 
 
+def _limit_at(limit: float | Sequence[float], i: int) -> float:
+    if isinstance(limit, (int, float)):
+        return float(limit)
+    return float(limit[min(i, len(limit) - 1)])
+
+
+def _limits_text(limit: float | Sequence[float]) -> str:
+    if isinstance(limit, (int, float)):
+        return f"{limit:g}"
+    return "[" + ", ".join(f"{x:g}" for x in limit) + "]"
+
+
+def parse_bounded(low: float, high: float, *, low_open: bool = False, integer: bool = False) -> Callable[[Any, dict], Any]:
+    """A number in ``[low, high]`` (``(low, high]`` with ``low_open``): :func:`parse_number` with both ends."""
+    return parse_number(low, high, low_open=low_open, integer=integer)
+
+
+def parse_magnitude(limit: float) -> Callable[[Any, dict], Any]:
+    """A number in ``[-limit, limit]``."""
+    return parse_number(-limit, limit)
+
+
 def dimension_of(ctx: dict) -> int:
     return 2 if ctx["kind"] == "planar" else 3
 
 
 def parse_position(value: Any, ctx: dict) -> tuple[float, ...]:
-    return parse_vector(dimension_of, what="coordinates [m] (x, y) planar, (x, y, z) spatial")(value, ctx)
+    return parse_vector(dimension_of, what="coordinates [m] (x, y) planar, (x, y, z) spatial",
+                        limit=POSITION_LIMIT)(value, ctx)
 
 
 def parse_position3(value: Any, ctx: dict) -> tuple[float, ...]:
-    return parse_vector(3, what="coordinates (x, y, z)")(value, ctx)
+    return parse_vector(3, what="coordinates (x, y, z) [m]", limit=POSITION_LIMIT)(value, ctx)
+
+
+def parse_velocity(value: Any, ctx: dict) -> tuple[float, ...]:
+    return parse_vector(dimension_of, what="components [m/s] (x, y) planar, (x, y, z) spatial",
+                        limit=SPEED_LIMIT)(value, ctx)
+
+
+def parse_velocity3(value: Any, ctx: dict) -> tuple[float, ...]:
+    return parse_vector(3, what="components (x, y, z) [m/s]", limit=SPEED_LIMIT)(value, ctx)
+
+
+def parse_noise(value: Any, ctx: dict) -> tuple[float, ...]:
+    """Standard deviations, range [m] first, then the angles [rad]: each within its limit."""
+    return parse_vector(noise_length, nonnegative=True, limit=(RANGE_NOISE_LIMIT, ANGLE_NOISE_LIMIT))(value, ctx)
 
 
 def parse_points(value: Any, ctx: dict) -> tuple[tuple[float, ...], ...]:
@@ -165,7 +230,7 @@ def parse_points(value: Any, ctx: dict) -> tuple[tuple[float, ...], ...]:
 
 
 def parse_times(value: Any, ctx: dict) -> tuple[float, ...]:
-    times = parse_vector(None, nonnegative=True, what="times [s]")(value, ctx)
+    times = parse_vector(None, nonnegative=True, what="times [s]", limit=TIME_LIMIT)(value, ctx)
     if len(times) < 2 or any(b <= a for a, b in zip(times, times[1:])):
         raise BadValue("a list of at least 2 strictly increasing times >= 0 [s], one per point")
     return times
@@ -189,16 +254,20 @@ def parse_fov(value: Any, ctx: dict) -> tuple[float, float]:
 
 
 def parse_interval(value: Any, ctx: dict) -> tuple[float, float]:
-    pair = parse_vector(2, nonnegative=True)(value, ctx)
-    if not pair[0] < pair[1]:
-        raise BadValue("[near, far] with 0 <= near < far [m]")
+    allowed = f"[near, far] with 0 <= near < far <= {SIZE_LIMIT:g} [m]"
+    try:
+        pair = parse_vector(2, nonnegative=True)(value, ctx)
+    except BadValue:
+        raise BadValue(allowed) from None
+    if not pair[0] < pair[1] <= SIZE_LIMIT:
+        raise BadValue(allowed)
     return float(pair[0]), float(pair[1])
 
 
 def parse_axis(value: Any, ctx: dict) -> tuple[float, ...]:
-    axis = parse_vector(3)(value, ctx)
+    axis = parse_vector(3, limit=POSITION_LIMIT)(value, ctx)
     if math.hypot(*axis) < 1e-9:
-        raise BadValue("a non-zero vector (x, y, z)")
+        raise BadValue(f"a non-zero vector (x, y, z) of entries of magnitude <= {POSITION_LIMIT:g}")
     return axis
 
 
@@ -245,7 +314,7 @@ def parse_frame(value: Any, ctx: dict) -> str:
 
 def parse_configuration(value: Any, ctx: dict) -> tuple[float, ...]:
     robot = robot_of(ctx)
-    q = parse_vector(robot.nq, what="joint values [rad or m]")(value, ctx)
+    q = parse_vector(robot.nq, what="joint values [rad or m]", limit=POSITION_LIMIT)(value, ctx)
     lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
     for i, (low, x, high) in enumerate(zip(lower, q, upper)):
         if x < low - LIMIT_TOLERANCE or x > high + LIMIT_TOLERANCE:
@@ -259,7 +328,10 @@ def parse_weights(value: Any, ctx: dict) -> tuple[float, ...]:
     allowed = f"{robot_nv} (robot) or {robot_nv + virtual} (robot + virtual joints) numbers > 0"
     if not isinstance(value, list) or len(value) not in (robot_nv, robot_nv + virtual):
         raise BadValue(allowed)
+    low, high = WEIGHT_RANGE
     weights = parse_vector(None, positive=True)(value, ctx)
+    if any(not low <= w <= high for w in weights):
+        raise BadValue(f"{allowed}, each in [{low:g}, {high:g}]")
     return weights + (1.0,) * (robot_nv + virtual - len(weights))
 
 
@@ -274,8 +346,14 @@ def parse_select(value: Any, ctx: dict) -> tuple[str, ...]:
 
 
 def parse_output_folder(value: Any, ctx: dict) -> str:
-    if not isinstance(value, str) or not value or ".." in Path(value).parts:
-        raise BadValue("a folder path without '..' (relative paths are taken from the working directory)")
+    """A run folder confined to the working directory (a scenario file must not write elsewhere)."""
+    from vlink.exceptions import InvalidInput
+    from vlink.outputs import confined_folder
+
+    try:
+        confined_folder(value, length=FOLDER_LENGTH)
+    except InvalidInput as error:
+        raise BadValue(error.allowed) from None
     return value
 
 

@@ -39,6 +39,22 @@ from vlink.scenario.parsers import (
     parse_times,
     parse_vector,
     parse_weights,
+    parse_bounded,
+    parse_magnitude,
+    parse_noise,
+    parse_velocity,
+    parse_velocity3,
+    ANGLE_LIMIT,
+    ANGULAR_SPEED_LIMIT,
+    DAMPING_LIMIT,
+    GAIN_LIMIT,
+    MAX_STEPS,
+    MAX_STEPS_LIMIT,
+    POSITION_LIMIT,
+    SIGMA_RANGE,
+    SIZE_LIMIT,
+    SPEED_LIMIT,
+    TIME_LIMIT,
 )
 
 # -- the schema: one table for the validator, the docs and the tests -------------------------
@@ -93,7 +109,31 @@ def _k(section: str, name: str, type_: str, unit: str, default: Any, allowed: st
     return Key(section, name, type_, unit, default, allowed, doc, parse, example, when)
 
 
-_GAIN = "number > 0"
+_GAIN = f"number in (0, {GAIN_LIMIT:g}]"
+_SIZE = f"number in (0, {SIZE_LIMIT:g}]"
+_DISTANCE = f"number in [0, {SIZE_LIMIT:g}]"
+_TIME = f"number in [0, {TIME_LIMIT:g}]"
+_ANGLE = f"number in [-{ANGLE_LIMIT:.4g}, {ANGLE_LIMIT:.4g}] (2 pi)"
+
+
+def _gain() -> Callable[[Any, dict], Any]:
+    return parse_bounded(0.0, GAIN_LIMIT, low_open=True)
+
+
+def _size() -> Callable[[Any, dict], Any]:
+    return parse_bounded(0.0, SIZE_LIMIT, low_open=True)
+
+
+def _distance() -> Callable[[Any, dict], Any]:
+    return parse_bounded(0.0, SIZE_LIMIT)
+
+
+def _time() -> Callable[[Any, dict], Any]:
+    return parse_bounded(0.0, TIME_LIMIT)
+
+
+def _angle() -> Callable[[Any, dict], Any]:
+    return parse_magnitude(ANGLE_LIMIT)
 _SPATIAL = ("kind", ("spatial",))
 _PLANAR = ("kind", ("planar",))
 
@@ -110,23 +150,24 @@ def _obstacle_keys() -> list[Key]:
     return [
         _k(s, "shape", "string", "", REQUIRED, "sphere, box, capsule, cylinder",
            "Shape of the obstacle.", parse_choice(SHAPES), "cylinder"),
-        _k(s, "radius", "float", "m", REQUIRED, "number > 0", "Radius (sphere, capsule, cylinder).",
-           parse_number(0.0, low_open=True), 0.12, round_shapes),
-        _k(s, "length", "float", "m", REQUIRED, "number > 0",
+        _k(s, "radius", "float", "m", REQUIRED, _SIZE, "Radius (sphere, capsule, cylinder).",
+           _size(), 0.12, round_shapes),
+        _k(s, "length", "float", "m", REQUIRED, _SIZE,
            "Length along the obstacle's local z axis (capsule: of the segment between the caps).",
-           parse_number(0.0, low_open=True), 2.0, long_shapes),
-        _k(s, "size", "list of 3 floats", "m", REQUIRED, "3 numbers > 0", "Box edge lengths [x, y, z].",
-           parse_vector(3, positive=True), [0.4, 0.4, 1.0], ("shape", ("box",))),
-        _k(s, "position", "list of 3 floats", "m", (0.0, 0.0, 0.0), "3 numbers",
+           _size(), 2.0, long_shapes),
+        _k(s, "size", "list of 3 floats", "m", REQUIRED, f"3 numbers in (0, {SIZE_LIMIT:g}]",
+           "Box edge lengths [x, y, z].",
+           parse_vector(3, positive=True, limit=SIZE_LIMIT), [0.4, 0.4, 1.0], ("shape", ("box",))),
+        _k(s, "position", "list of 3 floats", "m", (0.0, 0.0, 0.0), f"3 numbers in [-{POSITION_LIMIT:g}, {POSITION_LIMIT:g}]",
            "Centre in the world frame at t = 0.", parse_position3, [1.6, 0.0, 1.0]),
-        _k(s, "rpy", "list of 3 floats", "rad", (0.0, 0.0, 0.0), "3 numbers",
+        _k(s, "rpy", "list of 3 floats", "rad", (0.0, 0.0, 0.0), "3 numbers of magnitude <= 2 pi",
            "Orientation as roll, pitch, yaw (a cylinder's axis is its local z: vertical by default).",
-           parse_vector(3), [0.0, 0.0, 0.0]),
-        _k(s, "velocity", "list of 3 floats", "m/s", (0.0, 0.0, 0.0), "3 numbers",
-           "Constant linear velocity in the world frame (moving obstacles).", parse_vector(3), [0.0, 0.0, 0.0]),
-        _k(s, "appear_time", "float", "s", None, "number >= 0; omitted: present from the start",
+           parse_vector(3, limit=ANGLE_LIMIT), [0.0, 0.0, 0.0]),
+        _k(s, "velocity", "list of 3 floats", "m/s", (0.0, 0.0, 0.0), f"3 numbers in [-{SPEED_LIMIT:g}, {SPEED_LIMIT:g}]",
+           "Constant linear velocity in the world frame (moving obstacles).", parse_velocity3, [0.0, 0.0, 0.0]),
+        _k(s, "appear_time", "float", "s", None, f"{_TIME}; omitted: present from the start",
            "Fault: the obstacle appears at this time; before it, it is absent for the camera and the "
-           "controller alike.", parse_number(0.0), 2.0),
+           "controller alike.", _time(), 2.0),
         _k(s, "name", "string", "", Derived('"obstacle_<i>"', lambda ctx: f"obstacle_{ctx['index']}"),
            "a unique name", "Name of the obstacle (in logs and plots).", parse_name, "pillar"),
     ]
@@ -135,13 +176,13 @@ def _obstacle_keys() -> list[Key]:
 def _avoidance_keys(section: str, influence: float, safety: float) -> list[Key]:
     force = ("form", ("auto", "force"))
     return [
-        _k(section, "influence", "float", "m", influence, "number > safety",
+        _k(section, "influence", "float", "m", influence, f"number > safety, <= {SIZE_LIMIT:g}",
            "Influence distance L_i: the task acts when the distance is below it.",
-           parse_number(0.0, low_open=True), influence),
-        _k(section, "safety", "float", "m", safety, "number >= 0", "Safety distance L_s (never closer).",
-           parse_number(0.0), safety),
+           _size(), influence),
+        _k(section, "safety", "float", "m", safety, _DISTANCE, "Safety distance L_s (never closer).",
+           _distance(), safety),
         _k(section, "gain", "float", "1/s", 1.0, _GAIN, "Gain xi_d of the velocity damper, or G of eq. (6).",
-           parse_number(0.0, low_open=True), 1.0),
+           _gain(), 1.0),
         _k(section, "form", "string", "", "auto", "auto, damper, distance, force",
            "damper: inequality L_dot >= -gain (L - L_s) / (L_i - L_s) (hqp); distance: 1-D equality task "
            "along v (priority); force: eqs. (6)-(9) (paper); auto: the form of the method "
@@ -152,11 +193,12 @@ def _avoidance_keys(section: str, influence: float, safety: float) -> list[Key]:
         _k(section, "blend", "float", "m", None, "number in [0, influence - safety]; omitted: (influence - safety) / 2",
            "Width of the smooth activation of the distance form: each row blends in from h = 0 at L = L_i to "
            "h = 1 at L = L_i - blend (C2 smooth step), so the priority law's command stays continuous as pairs "
-           "come and go; 0: rows switch on at L_i.", parse_number(0.0), 0.1, ("form", ("auto", "distance"))),
+           "come and go; 0: rows switch on at L_i.", _distance(), 0.1, ("form", ("auto", "distance"))),
         _k(section, "f_max", "float", "", 1.0, _GAIN, "F_max of eqs. (8), (9).",
-           parse_number(0.0, low_open=True), 1.0, force),
-        _k(section, "sigma", "float", "m", 0.1, _GAIN, "sigma of eq. (8).",
-           parse_number(0.0, low_open=True), 0.1, force),
+           _gain(), 1.0, force),
+        _k(section, "sigma", "float", "m", 0.1, f"number in [{SIGMA_RANGE[0]:g}, {SIGMA_RANGE[1]:g}]",
+           "sigma of eq. (8) (below 1 mm its exponential underflows to 0 everywhere).",
+           parse_bounded(*SIGMA_RANGE), 0.1, force),
     ]
 
 
@@ -169,10 +211,14 @@ def _schema() -> tuple[Key, ...]:
            parse_text, "Samm follows a target past a pillar."),
         _k("", "dt", "float", "s", 0.01, "number in (0, 1]", "Control period.",
            parse_number(0.0, 1.0, low_open=True), 0.01),
-        _k("", "duration", "float", "s", 10.0, "number >= dt", "Length of the run.",
-           parse_number(0.0, low_open=True), 12.0),
-        _k("", "seed", "int", "", 0, "integer >= 0", "Seed of every random draw (noise, faults).",
-           parse_number(0, integer=True), 0),
+        _k("", "duration", "float", "s", 10.0, f"number >= dt, <= {TIME_LIMIT:g}, at most max_steps steps of dt",
+           "Length of the run.", parse_bounded(0.0, TIME_LIMIT, low_open=True), 12.0),
+        _k("", "max_steps", "int", "steps", MAX_STEPS, f"integer in [1, {MAX_STEPS_LIMIT}]",
+           "Longest run allowed, in steps of dt: a longer duration / dt is refused unless this is raised "
+           "(the log is streamed to disk, about 300 MB per million planar steps).",
+           parse_bounded(1, MAX_STEPS_LIMIT, integer=True), MAX_STEPS),
+        _k("", "seed", "int", "", 0, "integer in [0, 2**32 - 1]", "Seed of every random draw (noise, faults).",
+           parse_bounded(0, 2**32 - 1, integer=True), 0),
         # [robot]
         _k("robot", "model", "string", "", REQUIRED, "bundled name, example-robot-data name, URDF path",
            "Robot to load (vlink.load_robot); a URDF path is relative to the scenario's folder and "
@@ -195,61 +241,65 @@ def _schema() -> tuple[Key, ...]:
                    else (60.0, 60.0)),
            "[h, v] in (0, 360) x (0, 180), or one number (planar: one number)",
            "Field of view: the angle pseudo-joints' limits are +- half of it.", parse_fov, [60.0, 45.0]),
-        _k("virtual_link", "depth_range", "list of 2 floats", "m", (0.3, 4.0), "[near, far], 0 <= near < far",
+        _k("virtual_link", "depth_range", "list of 2 floats", "m", (0.3, 4.0), f"[near, far], 0 <= near < far <= {SIZE_LIMIT:g}",
            "Range in which the camera measures: the range pseudo-joint's limits.", parse_interval, [0.3, 4.0]),
-        _k("virtual_link", "line_of_sight_radius", "float", "m", 0.0, "number >= 0",
-           "Radius of the line-of-sight capsule used for occlusion and clearance.", parse_number(0.0), 0.0),
+        _k("virtual_link", "line_of_sight_radius", "float", "m", 0.0, _DISTANCE,
+           "Radius of the line-of-sight capsule used for occlusion and clearance.", _distance(), 0.0),
         # [target]
         _k("target", "trajectory", "string", "", "static", "static, linear, circle, waypoints",
            "How the true target moves.", parse_choice(TRAJECTORIES), "linear"),
-        _k("target", "start", "list of floats", "m", REQUIRED, "2 (planar) or 3 (spatial) numbers",
+        _k("target", "start", "list of floats", "m", REQUIRED, f"2 (planar) or 3 (spatial) numbers of magnitude <= {POSITION_LIMIT:g}",
            "Position at t = 0.", parse_position, [2.6, -1.0, 1.0], ("trajectory", ("static", "linear"))),
-        _k("target", "velocity", "list of floats", "m/s", REQUIRED, "2 (planar) or 3 (spatial) numbers",
-           "Constant velocity.", parse_position, [0.0, 0.15, 0.0], ("trajectory", ("linear",))),
-        _k("target", "center", "list of floats", "m", REQUIRED, "2 (planar) or 3 (spatial) numbers",
+        _k("target", "velocity", "list of floats", "m/s", REQUIRED,
+           f"2 (planar) or 3 (spatial) numbers of magnitude <= {SPEED_LIMIT:g}",
+           "Constant velocity.", parse_velocity, [0.0, 0.15, 0.0], ("trajectory", ("linear",))),
+        _k("target", "center", "list of floats", "m", REQUIRED, f"2 (planar) or 3 (spatial) numbers of magnitude <= {POSITION_LIMIT:g}",
            "Centre of the circle.", parse_position, [2.0, 0.0, 1.0], ("trajectory", ("circle",))),
-        _k("target", "radius", "float", "m", REQUIRED, "number > 0", "Radius of the circle.",
-           parse_number(0.0, low_open=True), 0.5, ("trajectory", ("circle",))),
-        _k("target", "angular_velocity", "float", "rad/s", REQUIRED, "number",
-           "Rate along the circle, counter-clockwise about axis.", parse_number(), 0.2, ("trajectory", ("circle",))),
+        _k("target", "radius", "float", "m", REQUIRED, _SIZE, "Radius of the circle.",
+           _size(), 0.5, ("trajectory", ("circle",))),
+        _k("target", "angular_velocity", "float", "rad/s", REQUIRED,
+           f"number in [-{ANGULAR_SPEED_LIMIT:g}, {ANGULAR_SPEED_LIMIT:g}]",
+           "Rate along the circle, counter-clockwise about axis.", parse_magnitude(ANGULAR_SPEED_LIMIT), 0.2, ("trajectory", ("circle",))),
         _k("target", "axis", "list of 3 floats", "", (0.0, 0.0, 1.0), "non-zero 3-vector (spatial only)",
            "Normal of the circle's plane (planar: the circle lies in x-y). The angle 0 is along the part "
            "of world x normal to the axis (world y if the axis is along x).", parse_axis, [0.0, 0.0, 1.0],
            ("trajectory", ("circle",))),
-        _k("target", "phase", "float", "rad", 0.0, "number", "Angle on the circle at t = 0.",
-           parse_number(), 0.0, ("trajectory", ("circle",))),
-        _k("target", "points", "list of points", "m", REQUIRED, "at least 2 points of 2|3 numbers",
+        _k("target", "phase", "float", "rad", 0.0, _ANGLE, "Angle on the circle at t = 0.",
+           _angle(), 0.0, ("trajectory", ("circle",))),
+        _k("target", "points", "list of points", "m", REQUIRED, f"at least 2 points of 2|3 numbers of magnitude <= {POSITION_LIMIT:g}",
            "Waypoints, visited in order; the target stays at the last one.", parse_points,
            [[2.6, -1.0, 1.0], [2.6, 1.0, 1.0]], ("trajectory", ("waypoints",))),
-        _k("target", "speed", "float", "m/s", None, "number > 0; give speed or times",
+        _k("target", "speed", "float", "m/s", None, f"number in (0, {SPEED_LIMIT:g}]; give speed or times",
            "Constant speed along the waypoints (start at the first at t = 0).",
-           parse_number(0.0, low_open=True), 0.15, ("trajectory", ("waypoints",))),
-        _k("target", "times", "list of floats", "s", None, "increasing numbers >= 0, one per point",
+           parse_bounded(0.0, SPEED_LIMIT, low_open=True), 0.15, ("trajectory", ("waypoints",))),
+        _k("target", "times", "list of floats", "s", None, f"increasing numbers in [0, {TIME_LIMIT:g}], one per point",
            "Time of each waypoint (linear in between; before the first, at the first).", parse_times,
            [0.0, 12.0], ("trajectory", ("waypoints",))),
         _k("target", "velocity_known", "bool", "", True, "true, false",
            "true: the target's velocity is fed forward (the paper's ceiling camera); false: estimated "
            "from the measurements.", parse_boolean, True),
-        _k("target", "jump_time", "float", "s", None, "number >= 0; omitted: no jump",
-           "Fault: the true target jumps by jump_offset at this time.", parse_number(0.0), 5.0),
+        _k("target", "jump_time", "float", "s", None, f"{_TIME}; omitted: no jump",
+           "Fault: the true target jumps by jump_offset at this time.", _time(), 5.0),
         _k("target", "jump_offset", "list of floats", "m", Derived("zeros", lambda ctx: (0.0,) * dimension_of(ctx)),
-           "2 (planar) or 3 (spatial) numbers", "Fault: the jump's displacement.", parse_position,
+           f"2 (planar) or 3 (spatial) numbers of magnitude <= {POSITION_LIMIT:g}", "Fault: the jump's displacement.", parse_position,
            [0.0, 0.3, 0.0]),
         # [target.estimator]
-        _k("target.estimator", "time_constant", "float", "s", 0.1, "number >= 0",
+        _k("target.estimator", "time_constant", "float", "s", 0.1, _TIME,
            "First-order filter on the finite-difference velocity estimate (0: unfiltered).",
-           parse_number(0.0), 0.1),
-        _k("target.estimator", "hold_time", "float", "s", 0.5, "number >= 0",
+           _time(), 0.1),
+        _k("target.estimator", "hold_time", "float", "s", 0.5, _TIME,
            "When the target is not seen, keep going on the last estimate this long, then hold.",
-           parse_number(0.0), 0.5),
-        _k("target.estimator", "gate", "float", "m", 0.0, "number >= 0 (0: off)",
+           _time(), 0.5),
+        _k("target.estimator", "gate", "float", "m", 0.0, f"{_DISTANCE} (0: off)",
            "Outlier gate: a measurement whose target position is farther than this from the prediction "
-           "is rejected.", parse_number(0.0), 0.0),
+           "is rejected.", _distance(), 0.0),
         # [sensor]
         _k("sensor", "noise", "list of floats", "m, rad", Derived("zeros", lambda ctx: (0.0,) * dimension_of(ctx)),
-           "3 (spatial: range, pan, tilt) or 2 (planar: range, theta) numbers >= 0",
-           "Standard deviations of the Gaussian measurement noise, range first.",
-           parse_vector(noise_length, nonnegative=True), [0.0, 0.0, 0.0]),
+           "3 (spatial: range, pan, tilt) or 2 (planar: range, theta) numbers >= 0: range <= 10 m, "
+           "angles <= pi rad",
+           "Standard deviations of the Gaussian measurement noise, range first. A noisy value the camera "
+           "could not report is clipped to the field of view and the depth range.",
+           parse_noise, [0.0, 0.0, 0.0]),
         _k("sensor", "occlusion", "bool", "", True, "true, false",
            "true: a blocked line of sight hides the target.", parse_boolean, True),
         # [sensor.faults]
@@ -258,75 +308,76 @@ def _schema() -> tuple[Key, ...]:
         _k("sensor.faults", "burst_probability", "float", "", 0.0, "number in [0, 1]",
            "Probability per step that a burst of burst_length lost measurements starts.",
            parse_number(0.0, 1.0), 0.0),
-        _k("sensor.faults", "burst_length", "int", "steps", 10, "integer >= 1", "Length of a dropout burst.",
-           parse_number(1, integer=True), 10),
+        _k("sensor.faults", "burst_length", "int", "steps", 10, f"integer in [1, {MAX_STEPS_LIMIT}]",
+           "Length of a dropout burst.", parse_bounded(1, MAX_STEPS_LIMIT, integer=True), 10),
         _k("sensor.faults", "outlier_probability", "float", "", 0.0, "number in [0, 1]",
            "Probability that a measurement is an outlier.", parse_number(0.0, 1.0), 0.0),
         _k("sensor.faults", "outlier_magnitude", "list of floats", "m, rad",
            Derived("[0.5, 0.2, 0.2] (planar: [0.5, 0.2])", lambda ctx: (0.5,) + (0.2,) * (dimension_of(ctx) - 1)),
-           "same length as noise, numbers >= 0",
-           "Standard deviations of an outlier's error, range first.",
-           parse_vector(noise_length, nonnegative=True), [0.5, 0.2, 0.2]),
+           "same length as noise, numbers >= 0: range <= 10 m, angles <= pi rad",
+           "Standard deviations of an outlier's error, range first (clipped like the noise).",
+           parse_noise, [0.5, 0.2, 0.2]),
         # [[obstacles]]
         *_obstacle_keys(),
         # [[tasks]]: every task
         _k("tasks", "type", "string", "", REQUIRED, ", ".join(TASK_TYPES),
            "What the task does; the tables below list each type's keys.", parse_choice(TASK_TYPES), "tracking"),
         _k("tasks", "level", "int", "", Derived("previous task's level + 1 (0 for the first)",
-           lambda ctx: ctx["next_level"]), "integer >= 0, not below the previous task's",
+           lambda ctx: ctx["next_level"]), "integer in [0, 1000], not below the previous task's",
            "Priority level; tasks given the same level share it. Levels are renumbered 0, 1, ...",
-           parse_number(0, integer=True), 2),
+           parse_bounded(0, 1000, integer=True), 2),
         # tasks by type
-        _k("tasks.closure", "gain", "float", "1/s", 0.0, "number >= 0",
+        _k("tasks.closure", "gain", "float", "1/s", 0.0, f"number in [0, {GAIN_LIMIT:g}]",
            "Feedback on the closure error (0: none; the measurement resets the virtual joints).",
-           parse_number(0.0), 0.0),
+           parse_bounded(0.0, GAIN_LIMIT), 0.0),
         _k("tasks.tracking", "range_goal", "float", "m", Derived("middle of virtual_link.depth_range", _mid_depth),
            "number inside virtual_link.depth_range", "Range to hold; the angles go to 0 (target centred).",
-           parse_number(0.0, low_open=True), 1.2),
+           _size(), 1.2),
         _k("tasks.tracking", "gain", "float", "1/s", 1.0, _GAIN, "Gain of the tracking error.",
-           parse_number(0.0, low_open=True), 1.0),
+           _gain(), 1.0),
         _k("tasks.tracking", "select", "list of strings", "",
            Derived("all: [\"pan\", \"tilt\", \"range\"] (planar: [\"theta\", \"range\"])",
                    lambda ctx: COORDINATES[ctx["kind"]]),
            "names from pan, tilt, range (planar: theta, range)", "Which coordinates the task drives.",
            parse_select, ["pan", "tilt", "range"]),
         _k("tasks.relative_pose", "range", "float", "m", Derived("middle of virtual_link.depth_range", _mid_depth),
-           "number > 0", "Distance from the camera to the target to keep.", parse_number(0.0, low_open=True), 1.2),
-        _k("tasks.relative_pose", "pan", "float", "rad", 0.0, "number (spatial only)",
-           "Azimuth of the camera seen from the target to keep.", parse_number(), 0.0, _SPATIAL),
-        _k("tasks.relative_pose", "tilt", "float", "rad", 0.0, "number (spatial only)",
-           "Elevation of the camera seen from the target to keep.", parse_number(), 0.0, _SPATIAL),
-        _k("tasks.relative_pose", "theta", "float", "rad", 0.0, "number (planar only)",
-           "Angle of the camera seen from the target to keep.", parse_number(), 0.0, _PLANAR),
-        _k("tasks.relative_pose", "roll", "float", "rad", None, "number (spatial only); omitted: free",
-           "Roll of the camera about the line of sight.", parse_number(), 0.0, _SPATIAL),
+           _SIZE, "Distance from the camera to the target to keep.", _size(), 1.2),
+        _k("tasks.relative_pose", "pan", "float", "rad", 0.0, f"{_ANGLE} (spatial only)",
+           "Azimuth of the camera seen from the target to keep.", _angle(), 0.0, _SPATIAL),
+        _k("tasks.relative_pose", "tilt", "float", "rad", 0.0, f"{_ANGLE} (spatial only)",
+           "Elevation of the camera seen from the target to keep.", _angle(), 0.0, _SPATIAL),
+        _k("tasks.relative_pose", "theta", "float", "rad", 0.0, f"{_ANGLE} (planar only)",
+           "Angle of the camera seen from the target to keep.", _angle(), 0.0, _PLANAR),
+        _k("tasks.relative_pose", "roll", "float", "rad", None, f"{_ANGLE} (spatial only); omitted: free",
+           "Roll of the camera about the line of sight.", _angle(), 0.0, _SPATIAL),
         _k("tasks.relative_pose", "gain", "float", "1/s", 1.0, _GAIN, "Gain of the pose error.",
-           parse_number(0.0, low_open=True), 1.0),
+           _gain(), 1.0),
         *_avoidance_keys("tasks.visibility", 0.4, 0.1),
         *_avoidance_keys("tasks.obstacle_avoidance", 0.3, 0.05),
         _k("tasks.joint_limits", "gain", "float", "1/s", 1.0, _GAIN, "Gain of the limit damper.",
-           parse_number(0.0, low_open=True), 1.0),
-        _k("tasks.joint_limits", "margin", "float", "rad or m", 0.05, "number >= 0",
-           "Distance to a joint limit where the task starts acting.", parse_number(0.0), 0.05),
+           _gain(), 1.0),
+        _k("tasks.joint_limits", "margin", "float", "rad or m", 0.05, _DISTANCE,
+           "Distance to a joint limit where the task starts acting.", _distance(), 0.05),
         _k("tasks.posture", "gain", "float", "1/s", 0.1, _GAIN, "Gain towards q_ref.",
-           parse_number(0.0, low_open=True), 0.1),
+           _gain(), 0.1),
         _k("tasks.posture", "q_ref", "list of floats", "rad or m", Derived("robot.q0", lambda ctx: ctx["q0"]),
            "robot.nq numbers within the joint limits", "Posture the robot's joints are drawn to.",
            parse_configuration, [0.0, 0.15005, 0.0, 0.0, 1.22173, -3.368485, 0.0, 0.575959, -1.570796]),
         _k("tasks.manipulability", "frame", "string", "", Derived("robot.camera", lambda ctx: ctx["camera"]),
            "a frame of the robot", "Frame whose manipulability is increased.", parse_frame, "camera"),
         _k("tasks.manipulability", "gain", "float", "1/s", 0.1, _GAIN, "Gain of the gradient step.",
-           parse_number(0.0, low_open=True), 0.1),
+           _gain(), 0.1),
         # [solver]
         _k("solver", "method", "string", "", "hqp", "paper, priority, hqp",
            "paper: eqs. (4), (5), (12), (20) as printed; priority: recursive task priority; hqp: "
            "lexicographic QPs.", parse_choice(METHODS), "hqp"),
         _k("solver", "backend", "string", "", "proxsuite", "an installed QP backend name",
            "QP backend of hqp (ProxSuite, or any qpsolvers name).", parse_name, "proxsuite"),
-        _k("solver", "damping", "float", "", 1e-3, "number >= 0",
-           "Damping lambda of the pseudo-inverses (J W J^T + lambda^2 I); 0: none.", parse_number(0.0), 1e-3),
+        _k("solver", "damping", "float", "", 1e-3, f"number in [0, {DAMPING_LIMIT:g}]",
+           "Damping lambda of the pseudo-inverses (J W J^T + lambda^2 I); 0: none.",
+           parse_bounded(0.0, DAMPING_LIMIT), 1e-3),
         _k("solver", "weights", "list of floats", "", None,
-           "robot.nv or robot.nv + 2|3 numbers > 0; omitted: all 1",
+           "robot.nv or robot.nv + 2|3 numbers in [1e-06, 1e+06]; omitted: all 1",
            "Joint weights W of eq. (5) (large: the joint moves more); given for the robot's joints only, "
            "the virtual joints get 1.", parse_weights, [1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0]),
         _k("solver", "strict", "bool", "", False, "true, false",
@@ -337,7 +388,9 @@ def _schema() -> tuple[Key, ...]:
         _k("output", "animation", "bool", "", False, "true, false",
            "Write the MeshCat HTML animation (when the viewer is installed).", parse_boolean, False),
         _k("output", "folder", "string", "", Derived('"runs/<name>"', lambda ctx: f"runs/{ctx['name']}"),
-           "a path without '..'", "Run folder; relative to the working directory.", parse_output_folder,
+           "a relative path under the working directory: no '..', no symlink leading out, at most 200 characters",
+           "Run folder, relative to the working directory and confined to it (only the command line's "
+           "--out may point elsewhere).", parse_output_folder,
            "runs/samm-visibility"),
     ]
     return tuple(keys)

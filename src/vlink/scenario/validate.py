@@ -11,7 +11,7 @@ from typing import Any
 from vlink.exceptions import ScenarioError, VlinkError
 from vlink.scenario.config import EstimatorConfig, FaultsConfig, OutputConfig, RobotConfig, Scenario, SensorConfig, SolverConfig, TargetConfig, TaskConfig, VirtualLinkConfig
 from vlink.scenario.parsers import (
-    MAX_STEPS,
+    MAX_STEPS_LIMIT,
     MISSING,
     REQUIRED,
     TASK_TYPES,
@@ -84,8 +84,10 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
     top = _section({k: v for k, v in data.items() if k in {key.name for key in keys_of("")}}, "", "", ctx)
     if top["duration"] < top["dt"]:
         raise _fail(ctx, "duration", top["duration"], f"a number >= dt ({top['dt']:g} s)")
-    if top["duration"] / top["dt"] > MAX_STEPS:
-        raise _fail(ctx, "duration", top["duration"], f"at most {MAX_STEPS} steps of dt")
+    if round(top["duration"] / top["dt"]) > top["max_steps"]:
+        raise _fail(ctx, "duration", top["duration"],
+                    f"at most max_steps = {top['max_steps']} steps of dt = {top['dt']:g} s "
+                    f"({top['max_steps'] * top['dt']:g} s); raise max_steps (up to {MAX_STEPS_LIMIT}) for a longer run")
     ctx.update(name=top["name"])
 
     # [robot]: load the robot to check the camera frame and q0.
@@ -151,6 +153,7 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
         output=OutputConfig(**output),
         source=source,
         description=top["description"],
+        max_steps=top["max_steps"],
     )
 
 

@@ -4,7 +4,8 @@ The camera on a virtual link measures what the paper's stereo head measures: the
 bearing angles and the range of the target (Section 3), i.e. the pseudo-joint
 values of the link. It reports no measurement when the target is outside the field
 of view or the depth range (the pseudo-joints' limits), or when an occlusion test
-says the line of sight is blocked. Noise is Gaussian and seeded.
+says the line of sight is blocked. Noise is Gaussian and seeded, and clipped to those
+limits (a camera cannot report what it could not see).
 
 The occlusion test is any callable ``occluded(q, link) -> bool`` taking the
 extended configuration and the link's index: :func:`vlink.is_occluded` with a
@@ -128,6 +129,10 @@ class SimulatedCamera:
             if self.occlusion(q, self.link_index):
                 return Measurement(None, "occluded", true_values)
         noisy = true_values + self.noise_std * self._rng.standard_normal(link.dim)
+        # A camera reports nothing outside its field of view or depth range, so neither
+        # can its noise: a reading past a limit is clipped to it (issue 16: a range of
+        # 2.3e10 m was once reported as a measurement).
+        noisy = np.clip(noisy, link.lower, link.upper)
         return Measurement(noisy, "ok", true_values)
 
     def _extended(self, q_robot: np.ndarray, values: np.ndarray, q_other: Any) -> np.ndarray:
