@@ -38,14 +38,16 @@ DEMO_ROWS = (
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``vlink`` command; returns the exit status."""
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if not hasattr(args, "handler"):
-        parser.print_help()
-        return 2
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _terminate)  # SIGTERM stops a run like Ctrl-C does
     try:
+        # Inside the try: Ctrl-C while the command parses or imports (vlink loads
+        # Pinocchio and the solvers on first use) ends quietly too.
+        parser = _parser()
+        args = parser.parse_args(argv)
+        if not hasattr(args, "handler"):
+            parser.print_help()
+            return 2
         return int(args.handler(args) or 0)
     except VlinkError as error:
         print(f"vlink: error: {error}", file=sys.stderr)
@@ -211,12 +213,12 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from vlink.outputs import prepare_run_folder
+    from vlink.outputs import claim_free_folder, prepare_run_folder
     from vlink.app.plots import plot_fig2
-    from vlink.app.runner import free_folder, run_scenario
+    from vlink.app.runner import run_scenario
     from vlink.scenario.load import bundled_scenario
 
-    root = prepare_run_folder(args.out, force=args.force) if args.out else prepare_run_folder(free_folder("vlink-demo"))
+    root = prepare_run_folder(args.out, force=args.force) if args.out else claim_free_folder("vlink-demo")
     results = []
     for name in DEMO_SCENARIOS:
         scenario = bundled_scenario(name)

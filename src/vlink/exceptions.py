@@ -175,6 +175,27 @@ class OutputExists(VlinkError, FileExistsError):
         return str(self.args[0])
 
 
+class OutputError(VlinkError, OSError):
+    """An output could not be written: a read-only or full disk, no permission.
+
+    Attributes:
+        path: The file or folder that could not be written.
+        reason: The system's words (``"No space left on device"``, ...).
+        kept: What was written before and is still there, in words (``""``: nothing).
+    """
+
+    def __init__(self, path: str, reason: str, kept: str = "") -> None:
+        self.path = str(path)
+        self.reason = reason
+        self.kept = kept
+        message = f"cannot write {self.path!r}: {reason}"
+        message += f"; kept: {kept}" if kept else "; nothing was written"
+        super().__init__(message)
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
 class CollisionError(VlinkError, RuntimeError):
     """Coal could not compute a distance between two shapes (every fallback failed).
 

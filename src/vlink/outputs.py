@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
@@ -23,13 +24,18 @@ from typing import IO, Any
 
 import numpy as np
 
-from vlink.exceptions import InvalidInput, OutputExists
+from vlink.exceptions import InvalidInput, OutputError, OutputExists
 
 RUN_MARKER = ".vlink-run"
 
 
 def prepare_run_folder(path: str | Path, force: bool = False) -> Path:
-    """Create the folder of a new run, or refuse to reuse an earlier run's.
+    """Create and claim the folder of a new run, or refuse to reuse an earlier run's.
+
+    The claim is atomic: the run marker :data:`RUN_MARKER` is created with
+    ``O_CREAT | O_EXCL``, so of two runs started at once on the same folder exactly
+    one gets it (the other sees :class:`OutputExists`). Writing the marker also
+    checks, before the run, that the folder is writable and has room.
 
     Args:
         path: The run folder.
@@ -39,17 +45,72 @@ def prepare_run_folder(path: str | Path, force: bool = False) -> Path:
         The folder, created with its parents if needed.
 
     Raises:
-        OutputExists: ``path`` holds files and ``force`` is false.
+        OutputExists: ``path`` holds files (or another run claimed it) and ``force`` is false.
         InvalidInput: ``path`` exists and is not a folder.
+        OutputError: the folder cannot be created or written (read-only, full, no permission).
     """
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise InvalidInput("output folder", str(folder), "a folder path (a file is there)")
-    if folder.is_dir() and any(folder.iterdir()) and not force:
-        raise OutputExists(str(folder))
-    folder.mkdir(parents=True, exist_ok=True)
-    write_text(folder / RUN_MARKER, "vlink run folder\n")
+    try:
+        if folder.is_dir() and any(folder.iterdir()) and not force:
+            raise OutputExists(str(folder))
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        if isinstance(error, OutputExists):
+            raise
+        raise OutputError(str(folder), _reason(error)) from None
+    marker = folder / RUN_MARKER
+    if force:
+        _write_marker(marker, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
+    else:
+        try:
+            _write_marker(marker, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
+        except FileExistsError:
+            raise OutputExists(str(folder)) from None
     return folder
+
+
+def claim_free_folder(path: str | Path) -> Path:
+    """Claim ``path``, or the first of ``path-1``, ``path-2``, ... that no other run holds.
+
+    Each candidate is claimed with :func:`prepare_run_folder` (atomic), so two runs
+    started at once never share a folder.
+    """
+    folder = Path(path)
+    candidate, index = folder, 0
+    while True:
+        try:
+            return prepare_run_folder(candidate)
+        except OutputExists:
+            index += 1
+            candidate = folder.with_name(f"{folder.name}-{index}")
+
+
+def _write_marker(marker: Path, flags: int) -> None:
+    """Create the run marker with ``flags`` and fill it; a full disk leaves no marker."""
+    try:
+        descriptor = os.open(marker, flags, 0o666)
+    except FileExistsError:
+        raise
+    except OSError as error:
+        raise OutputError(str(marker.parent), _reason(error)) from None
+    try:
+        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
+            handle.write("vlink run folder\n")
+            handle.flush()
+            os.fsync(handle.fileno())
+    except OSError as error:
+        try:
+            os.unlink(marker)
+        except OSError:
+            pass
+        raise OutputError(str(marker.parent), _reason(error)) from None
+
+
+def _reason(error: OSError) -> str:
+    """The system's words for an OSError (``"No space left on device"``)."""
+    return error.strerror or str(error)
 
 
 def _umask() -> int:
@@ -146,14 +207,20 @@ def write_npz(path: str | Path, arrays: Mapping[str, Any], compressed: bool = Fa
 def read_log(path: str | Path) -> dict[str, np.ndarray]:
     """Read a run's ``log.npz`` (or its folder) into a dict of arrays.
 
+    A run folder without ``log.npz`` but with the chunks a run streams as it goes
+    (:data:`LOG_CHUNKS`; a run killed with SIGKILL, or stopped by a full disk) gives
+    the log of every complete chunk.
+
     Args:
-        path: The ``.npz`` file, or a run folder holding ``log.npz``.
+        path: The ``.npz`` file, or a run folder holding ``log.npz`` or ``log.chunks``.
 
     Raises:
         InvalidInput: no such file, or not a readable ``.npz``.
     """
     path = Path(path)
     if path.is_dir():
+        if not (path / "log.npz").exists() and (path / LOG_CHUNKS).is_dir():
+            return read_chunks(path / LOG_CHUNKS)
         path = path / "log.npz"
     try:
         with np.load(path, allow_pickle=False) as data:
@@ -162,6 +229,126 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
         raise InvalidInput("log", str(path), "an existing log.npz file or run folder") from None
     except (OSError, ValueError) as error:
         raise InvalidInput("log", str(path), "a .npz file written by vlink", str(error)) from None
+
+
+# -- the streamed log ----------------------------------------------------------------------------
+
+# The folder, inside a run folder, of the log's chunks while the run goes on.
+LOG_CHUNKS = "log.chunks"
+# What the chunk folder holds besides the numbered chunks: the log's constant arrays.
+LOG_EXTRAS = "extras.npz"
+# Steps per chunk: memory holds at most this many steps of log (~3.4 KB each).
+CHUNK_STEPS = 1_000
+
+
+class LogWriter:
+    """Streams a run's log to disk in chunks, then joins them into ``log.npz``.
+
+    Memory holds one chunk at most; each chunk is written atomically (a complete
+    ``NNNNNN.npz`` or none), so after a SIGKILL :func:`read_log` reads the folder
+    up to the last complete chunk. :meth:`finish` joins the chunks one array at a
+    time (memory: one column of the log, not the whole log) into ``log.npz`` and
+    then removes them.
+
+    Args:
+        folder: The run folder.
+        extras: The log's constant arrays (``link_sizes``, ``dt``), written first.
+
+    Raises:
+        OutputError: the chunk folder cannot be written.
+    """
+
+    def __init__(self, folder: str | Path, extras: Mapping[str, Any]) -> None:
+        self.folder = Path(folder)
+        self.chunks = self.folder / LOG_CHUNKS
+        self.steps = 0
+        self._count = 0
+        try:
+            self.chunks.mkdir(exist_ok=True)
+        except OSError as error:
+            raise OutputError(str(self.chunks), _reason(error)) from None
+        self._write(self.chunks / LOG_EXTRAS, extras)
+
+    def kept(self) -> str:
+        """What is on disk, in words (for an error that stopped the run)."""
+        if self.steps == 0:
+            return ""
+        return f"the log of the first {self.steps} steps in {str(self.chunks)!r} (vlink.outputs.read_log reads it)"
+
+    def write(self, arrays: Mapping[str, Any]) -> None:
+        """Write one chunk (arrays of equal length along axis 0).
+
+        Raises:
+            OutputError: the disk is full or read-only; the chunks written before stay.
+        """
+        steps = len(next(iter(arrays.values()), ()))
+        if steps == 0:
+            return
+        self._write(self.chunks / f"{self._count:06d}.npz", arrays)
+        self._count += 1
+        self.steps += steps
+
+    def finish(self) -> Path:
+        """Join the chunks into ``log.npz`` (atomically) and remove them.
+
+        Raises:
+            OutputError: ``log.npz`` could not be written; the chunks are kept.
+        """
+        target = self.folder / "log.npz"
+        files = sorted(self.chunks.glob("[0-9]*.npz"))
+        try:
+            with atomic_open(target, "wb") as handle, zipfile.ZipFile(handle, "w", allowZip64=True) as archive:
+                names: list[str] = []
+                if files:
+                    with np.load(files[0], allow_pickle=False) as first:
+                        names = list(first.files)
+                for name in names:
+                    parts = []
+                    for file in files:
+                        with np.load(file, allow_pickle=False) as data:
+                            parts.append(data[name])
+                    _add_array(archive, name, np.concatenate(parts))
+                with np.load(self.chunks / LOG_EXTRAS, allow_pickle=False) as extras:
+                    for name in extras.files:
+                        if name not in names:
+                            _add_array(archive, name, extras[name])
+        except OSError as error:
+            raise OutputError(str(target), _reason(error), self.kept()) from None
+        for file in [*files, self.chunks / LOG_EXTRAS]:
+            file.unlink(missing_ok=True)
+        try:
+            self.chunks.rmdir()
+        except OSError:
+            pass  # something else is in there: leave it (vlink never deletes what it did not write)
+        return target
+
+    def _write(self, path: Path, arrays: Mapping[str, Any]) -> None:
+        try:
+            write_npz(path, arrays)
+        except OSError as error:
+            raise OutputError(str(path), _reason(error), self.kept()) from None
+
+
+def _add_array(archive: zipfile.ZipFile, name: str, array: np.ndarray) -> None:
+    """One ``name.npy`` member, as ``numpy.savez`` writes it."""
+    with archive.open(f"{name}.npy", "w", force_zip64=True) as member:
+        np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+
+
+def read_chunks(chunks: str | Path) -> dict[str, np.ndarray]:
+    """The log held by a chunk folder (:data:`LOG_CHUNKS`): every complete chunk, joined.
+
+    Raises:
+        InvalidInput: the folder holds no readable extras.
+    """
+    chunks = Path(chunks)
+    log = read_log(chunks / LOG_EXTRAS)
+    parts: dict[str, list[np.ndarray]] = {}
+    for file in sorted(chunks.glob("[0-9]*.npz")):
+        for name, array in read_log(file).items():
+            parts.setdefault(name, []).append(array)
+    log.update({name: np.concatenate(arrays) for name, arrays in parts.items()})
+    return log
 
 
 def confined_folder(value: Any, root: str | Path | None = None, length: int = 200) -> Path:

@@ -3,12 +3,19 @@ r"""Run a scenario and write what it produced: ``metrics.json``, ``log.npz``, pl
 
 Writes are atomic (a temporary file in the same folder, then a rename), so an
 interrupted run never leaves half a file; on Ctrl-C the steps done so far are
-written as a valid log and the run says where it is.
+written as a valid log and the run says where it is. The log is streamed to the
+run folder in chunks as the run goes (:class:`vlink.outputs.LogWriter`): memory stays
+flat on long runs, a killed run leaves the complete chunks, and a full disk stops
+the run with an :class:`~vlink.OutputError` that says what was kept.
 """
 
 from __future__ import annotations
 
 import json
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,7 +24,16 @@ import numpy as np
 
 from vlink.scenario.build import Built, build
 from vlink.app.metrics import compute_metrics
-from vlink.outputs import prepare_run_folder, write_json, write_npz, write_text
+from vlink.exceptions import OutputError
+from vlink.outputs import (
+    LogWriter,
+    claim_free_folder,
+    confined_folder,
+    prepare_run_folder,
+    read_log,
+    write_json,
+    write_text,
+)
 from vlink.scenario.config import Scenario
 
 
@@ -43,7 +59,11 @@ class RunResult:
 
 
 def free_folder(path: str | Path) -> Path:
-    """``path`` if it does not exist or is empty, else the first free ``path-1``, ``path-2``, ..."""
+    """``path`` if it does not exist or is empty, else the first free ``path-1``, ``path-2``, ...
+
+    Only a guess: another run may take it before this one does. To get a folder no
+    other run shares, claim it with :func:`vlink.outputs.claim_free_folder`.
+    """
     folder = Path(path)
     if not folder.exists() or (folder.is_dir() and not any(folder.iterdir())):
         return folder
@@ -97,37 +117,76 @@ def run_scenario(
 
     Raises:
         vlink.OutputExists: ``out`` holds an earlier run and ``force`` is not set.
+        vlink.OutputError: the folder is read-only or the disk is full (before the run:
+            nothing ran; during it: the message says which steps' log was kept).
+        vlink.InvalidInput: ``output.folder`` leads out of the working directory.
     """
     if built is None:
         built = build(scenario, method)
     scenario = built.scenario
     if out is None:
-        folder = prepare_run_folder(free_folder(scenario.output.folder), force=False)
+        # Checked again here: a symlink made since the scenario was loaded must not lead out.
+        confined_folder(scenario.output.folder)
+        folder = claim_free_folder(scenario.output.folder)
     else:
         folder = prepare_run_folder(out, force=force)
     simulation = built.simulation
-    log = simulation.run(progress=progress, on_step=on_step)
-    files: dict[str, Path] = {}
-    files["log.npz"] = write_npz(folder / "log.npz", log)
-    metrics = compute_metrics(log, scenario.name, scenario.solver.method, range_goal=range_goal_of(scenario))
-    if simulation.interrupted:
-        metrics["interrupted"] = True
-    files["metrics.json"] = write_json(folder / "metrics.json", metrics)
-    files["scenario.toml"] = write_text(folder / "scenario.toml", _dump(scenario))
+    writer = LogWriter(folder, simulation.log_extras())
+    simulation.log.sink = writer.write
+    try:
+        simulation.run(progress=progress, on_step=on_step)
+        with _signals_deferred():  # Ctrl-C now would lose the run: it waits until the log is whole
+            simulation.log.flush()
+            files: dict[str, Path] = {"log.npz": writer.finish()}
+            log = read_log(files["log.npz"])
+            metrics = compute_metrics(log, scenario.name, scenario.solver.method, range_goal=range_goal_of(scenario))
+            if simulation.interrupted:
+                metrics["interrupted"] = True
+            files["metrics.json"] = _written(write_json, folder / "metrics.json", metrics, writer)
+            files["scenario.toml"] = _written(write_text, folder / "scenario.toml", _dump(scenario), writer)
+    finally:
+        simulation.log.sink = None
     if simulation.interrupted:
         return RunResult(folder, metrics, log, files, built, interrupted=True)
-    if plots if plots is not None else scenario.output.plots:
-        from vlink.app.plots import plot_run
+    try:
+        if plots if plots is not None else scenario.output.plots:
+            from vlink.app.plots import plot_run
 
-        for path in plot_run(log, scenario, folder):
-            files[Path(path).name] = Path(path)
-    if animation if animation is not None else scenario.output.animation:
-        from vlink.viz.animation import write_animation
+            for path in plot_run(log, scenario, folder):
+                files[Path(path).name] = Path(path)
+        if animation if animation is not None else scenario.output.animation:
+            from vlink.viz.animation import write_animation
 
-        files["animation.html"] = Path(
-            write_animation(folder / "animation.html", built.chain, built.world, log, appear_times=scenario.appear_times())
-        )
+            files["animation.html"] = Path(write_animation(folder / "animation.html", built.chain, built.world, log,
+                                                           appear_times=scenario.appear_times()))
+    except OSError as error:
+        if isinstance(error, OutputError):
+            raise
+        raise OutputError(error.filename or str(folder), error.strerror or str(error),
+                          f"log.npz, metrics.json and scenario.toml in {str(folder)!r}") from None
     return RunResult(folder, metrics, log, files, built)
+
+
+def _written(write: Any, path: Path, data: Any, writer: LogWriter) -> Path:
+    """``write(path, data)``; a full disk says what was kept."""
+    try:
+        return Path(write(path, data))
+    except OSError as error:
+        raise OutputError(str(path), error.strerror or str(error), f"the log in {str(writer.folder / 'log.npz')!r}") from None
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM while the block runs; they are delivered after it."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _dump(scenario: Scenario) -> str:

@@ -106,16 +106,39 @@ class TargetEstimator:
 
 @dataclass
 class SimulationLog:
-    """Per-step records, turned into the arrays of ``log.npz`` by :meth:`arrays`."""
+    """Per-step records, turned into the arrays of ``log.npz`` by :meth:`arrays`.
+
+    With a ``sink`` (e.g. :meth:`vlink.outputs.LogWriter.write`) the log is streamed:
+    every ``chunk_steps`` steps the records so far go to the sink as arrays and are
+    dropped from memory, so a long run's memory stays flat; :meth:`flush` hands over
+    the rest. :attr:`flushed` counts the steps handed over.
+    """
 
     columns: dict[str, list] = field(default_factory=dict)
+    sink: Callable[[dict[str, np.ndarray]], None] | None = None
+    chunk_steps: int = 1_000
+    flushed: int = 0
 
     def add(self, **values: Any) -> None:
         for key, value in values.items():
             self.columns.setdefault(key, []).append(value)
+        if self.sink is not None and len(self) >= self.chunk_steps:
+            self.flush()
+
+    def flush(self) -> None:
+        """Hand the records held in memory to the sink (then drop them)."""
+        if self.sink is None or len(self) == 0:
+            return
+        arrays = self.arrays()
+        self.sink(arrays)  # if this raises (a full disk, Ctrl-C), the records stay
+        self.flushed += len(self)
+        self.columns = {}
 
     def arrays(self, extra: dict[str, Any] | None = None) -> dict[str, np.ndarray]:
-        arrays = {key: np.asarray(values) for key, values in self.columns.items()}
+        # A step interrupted inside add() (Ctrl-C) may have filled some columns only:
+        # the log keeps the steps every column holds.
+        steps = min((len(values) for values in self.columns.values()), default=0)
+        arrays = {key: np.asarray(values[:steps]) for key, values in self.columns.items()}
         for key in ("status", "sensor_status", "fault"):
             if key in arrays:
                 arrays[key] = arrays[key].astype(str)
@@ -124,7 +147,7 @@ class SimulationLog:
         return arrays
 
     def __len__(self) -> int:
-        return len(next(iter(self.columns.values()), []))
+        return min((len(values) for values in self.columns.values()), default=0)
 
 
 class Simulation:
@@ -297,8 +320,12 @@ class Simulation:
         return self.arrays()
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The log so far as arrays (the LOG CONTRACT of ``log.npz``)."""
-        return self.log.arrays({"link_sizes": [link.dim for link in self.chain.links], "dt": self.dt})
+        """The log so far as arrays (the LOG CONTRACT of ``log.npz``; when streamed, the steps not yet flushed)."""
+        return self.log.arrays(self.log_extras())
+
+    def log_extras(self) -> dict[str, Any]:
+        """The log's constant arrays: ``link_sizes`` and ``dt``."""
+        return {"link_sizes": [link.dim for link in self.chain.links], "dt": self.dt}
 
     def step(self, k: int) -> dict[str, Any]:
         """One control step at ``t = k dt``; returns what it logged."""

@@ -141,7 +141,8 @@ def _after(line: str, prefix: str) -> str:
 # Live viewers to close at exit or on a signal, and the signal handlers they replaced.
 OPEN_VIEWERS: set[LiveViewer] = set()
 _PREVIOUS_HANDLERS: dict[int, Any] = {}
-VIEWERS_LOCK = threading.Lock()
+# Re-entrant: a signal handler closing the viewers may run while the main thread holds it.
+VIEWERS_LOCK = threading.RLock()
 _HANDLED_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
@@ -154,8 +155,11 @@ atexit.register(_close_all)
 
 
 def on_signal(signum: int, frame: Any) -> None:
-    _close_all()
+    # Read the handler to chain to first: closing the last viewer restores (and so
+    # forgets) the saved handlers, and reading after it made SIGTERM kill vlink
+    # before the CLI's handler could write the log (issue 16).
     previous = _PREVIOUS_HANDLERS.get(signum, signal.SIG_DFL)
+    _close_all()
     if callable(previous):
         previous(signum, frame)
     elif previous == signal.SIG_IGN:
