@@ -8,6 +8,8 @@ every configuration coordinate stays Euclidean.
 
 from __future__ import annotations
 
+import math
+
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,6 +24,9 @@ from vlink.exceptions import FrameNotFound, InvalidInput, ModelFileError, RobotN
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 
 
+# URDFs past these are refused before parsing (a 4,000-link chain crashed Pinocchio's parser).
+MAX_URDF_LINKS = 1_000
+MAX_URDF_BYTES = 16 * 2**20
 # Limits of the omnidirectional base added by ``mobile_base="omni"``.
 OMNI_BASE_POSITION_LIMIT = 20.0  # [m] on x and y
 OMNI_BASE_YAW_LIMIT = 2.0 * np.pi  # [rad]
@@ -145,10 +150,13 @@ def _load_fixed(spec: str | Path) -> Robot:
 
 
 def _load_urdf(path: Path, name: str, package_dirs: tuple[str, ...]) -> Robot:
+    if not path.is_file() or path.stat().st_size > MAX_URDF_BYTES:
+        raise ModelFileError(str(path), f"a regular URDF file of at most {MAX_URDF_BYTES} bytes")
     try:
-        ElementTree.parse(path)
+        tree = ElementTree.parse(path)
     except ElementTree.ParseError as error:
         raise ModelFileError(str(path), f"not well-formed XML: {error}") from error
+    check_urdf(tree.getroot(), str(path))  # before Pinocchio: a 4,000-link chain crashed its parser
     try:
         model = pin.buildModelFromUrdf(str(path))
     except (RuntimeError, ValueError) as error:
@@ -160,8 +168,68 @@ def _load_urdf(path: Path, name: str, package_dirs: tuple[str, ...]) -> Robot:
         except (RuntimeError, ValueError) as error:
             raise ModelFileError(str(path), f"its {kind.name.lower()} geometry cannot be built: {error}") from error
     collision_model, visual_model = geometry
+    if model.nv == 0:  # nothing could move: refused here, not as an IndexError in the plots after a run
+        raise ModelFileError(str(path), "a model with at least one movable joint (every joint is fixed)")
     _read_capsules(path, collision_model)
     return Robot(name, model, collision_model, visual_model, str(path), package_dirs)
+
+
+def check_urdf(root: ElementTree.Element, source: str) -> None:
+    """Refuse what Pinocchio would accept silently or crash on: too many links, crossed
+    limits, a zero axis, negative or NaN sizes, a zero or negative mesh scale.
+
+    Raises:
+        ModelFileError: naming the file, the element and what is allowed.
+    """
+    links = root.findall("link")
+    if len(links) > MAX_URDF_LINKS:
+        raise ModelFileError(source, f"at most {MAX_URDF_LINKS} links (it has {len(links)})")
+    for joint in root.iter("joint"):
+        where = f"joint {joint.get('name')!r}"
+        axis = joint.find("axis")
+        if axis is not None and joint.get("type") in ("revolute", "continuous", "prismatic"):
+            values = _numbers(axis.get("xyz", "1 0 0"), source, f"{where} axis xyz", 3)
+            if not math.isfinite(math.fsum(abs(v) for v in values)) or max(abs(v) for v in values) == 0.0:
+                raise ModelFileError(source, f"{where}: axis xyz must be a finite non-zero vector, not {axis.get('xyz')!r}")
+        limit = joint.find("limit")
+        if limit is not None:
+            lower = _numbers(limit.get("lower", "0"), source, f"{where} limit lower", 1)[0]
+            upper = _numbers(limit.get("upper", "0"), source, f"{where} limit upper", 1)[0]
+            if joint.get("type") in ("revolute", "prismatic") and not lower <= upper:
+                raise ModelFileError(source, f"{where}: limit lower ({lower:g}) must be <= upper ({upper:g})")
+            for key in ("velocity", "effort"):
+                value = _numbers(limit.get(key, "0"), source, f"{where} limit {key}", 1)[0]
+                if not value >= 0.0:
+                    raise ModelFileError(source, f"{where}: limit {key} must be a number >= 0, not {value!r}")
+            # A written zero velocity limit is a limit (the joint must not move), never
+            # "unlimited": vlink cannot honour it as a bound of a moving joint, so it says so.
+            if limit.get("velocity") is not None and joint.get("type") != "fixed" and \
+                    _numbers(limit.get("velocity", ""), source, f"{where} limit velocity", 1)[0] == 0.0:
+                raise ModelFileError(source, f"{where}: limit velocity=\"0\" would stop the joint; give its "
+                                     "velocity limit [rad/s or m/s] > 0, or make it a fixed joint")
+    for tag, keys in (("sphere", ("radius",)), ("cylinder", ("radius", "length")), ("capsule", ("radius", "length"))):
+        for element in root.iter(tag):
+            for key in keys:
+                value = _numbers(element.get(key, "1"), source, f"{tag} {key}", 1)[0]
+                if not value > 0.0:
+                    raise ModelFileError(source, f"a {tag}'s {key} must be a number > 0, not {element.get(key)!r}")
+    for element in root.iter("box"):
+        if not all(v > 0.0 for v in _numbers(element.get("size", "1 1 1"), source, "box size", 3)):
+            raise ModelFileError(source, f"a box's size must be 3 numbers > 0, not {element.get('size')!r}")
+    for element in root.iter("mesh"):
+        if element.get("scale") is not None and not all(
+                v > 0.0 for v in _numbers(element.get("scale", ""), source, "mesh scale", 3)):
+            raise ModelFileError(source, f"a mesh scale must be 3 numbers > 0, not {element.get('scale')!r}")
+
+
+def _numbers(text: str, source: str, what: str, count: int) -> list[float]:
+    try:
+        values = [float(part) for part in text.split()]
+    except ValueError:
+        values = []
+    if len(values) != count or any(math.isnan(v) for v in values):
+        raise ModelFileError(source, f"{what} must be {count} number(s), not {text!r}")
+    return values
 
 
 def _read_capsules(path: Path, collision_model: pin.GeometryModel) -> None:
@@ -198,6 +266,9 @@ def _load_example_robot_data(name: str) -> Robot:
     return Robot(name, wrapper.model, wrapper.collision_model, wrapper.visual_model, str(urdf))
 
 
+OMNI_AXES = (("base_x",), ("base_y",), ("base_yaw",))
+
+
 def _add_omni_base(robot: Robot) -> Robot:
     root_joint = robot.model.joints[1] if robot.model.njoints > 1 else None
     if root_joint is not None and robot.model.parents[1] == 0 and root_joint.shortname() in (
@@ -211,6 +282,10 @@ def _add_omni_base(robot: Robot) -> Robot:
             "a fixed-base robot",
             f"{robot.name!r} already has a {root_joint.shortname()} root joint",
         )
+    clash = sorted({name for name, *_ in OMNI_AXES} & set(robot.model.names))
+    if clash:
+        raise InvalidInput("mobile_base", "omni", "a robot without joints named base_x, base_y, base_yaw",
+                           f"{robot.name!r} already has joint(s) {', '.join(clash)}: it has a mobile base")
     base = pin.Model()
     base.name = f"omni_{robot.model.name}"
     identity = pin.SE3.Identity()

@@ -2,6 +2,8 @@ r"""Reading scenario files (TOML only: the loader never executes anything) and t
 
 from __future__ import annotations
 
+import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -25,15 +27,47 @@ def load_scenario(path: str | Path) -> Scenario:
             unknown key or a bad value (the error names the dotted key).
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise ScenarioError(str(path), "", error.strerror or str(error), "an existing, readable scenario file") from None
+    raw = read_regular_file(path)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as error:
         raise ScenarioError(str(path), "", f"bytes not in UTF-8 ({error.reason})", "a UTF-8 TOML file") from None
     return loads_scenario(text, source=str(path), base_dir=path.parent, stem=path.stem)
+
+
+# A scenario file is a page of TOML; anything larger is not one (or is /dev/zero).
+MAX_SCENARIO_BYTES = 1 * 2**20
+
+
+def read_regular_file(path: Path, limit: int = MAX_SCENARIO_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
+
+    Opened without blocking and checked before reading, so a FIFO, a device
+    (``/dev/zero``, ``/dev/urandom``) or a huge file is refused at once instead of
+    blocking or reading until memory runs out.
+
+    Raises:
+        ScenarioError: not a readable regular file, or too large.
+    """
+    allowed = f"an existing, readable regular scenario file of at most {limit} bytes"
+    try:
+        descriptor = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as error:
+        raise ScenarioError(str(path), "", error.strerror or str(error), allowed) from None
+    status = os.fstat(descriptor)
+    if not stat.S_ISREG(status.st_mode):
+        os.close(descriptor)
+        raise ScenarioError(str(path), "", "not a regular file (a device, FIFO or folder)", allowed)
+    with os.fdopen(descriptor, "rb") as handle:
+        if status.st_size > limit:
+            raise ScenarioError(str(path), "", f"{status.st_size} bytes", allowed)
+        try:
+            raw = handle.read(limit + 1)
+        except OSError as error:
+            raise ScenarioError(str(path), "", error.strerror or str(error), allowed) from None
+    if len(raw) > limit:
+        raise ScenarioError(str(path), "", f"more than {limit} bytes", allowed)
+    return raw
 
 
 def loads_scenario(text: str, source: str = "<string>", base_dir: str | Path | None = None,

@@ -8,7 +8,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from vlink.exceptions import ScenarioError, VlinkError
+from vlink.exceptions import InvalidInput, ScenarioError, VlinkError
 from vlink.scenario.config import EstimatorConfig, FaultsConfig, OutputConfig, RobotConfig, Scenario, SensorConfig, SolverConfig, TargetConfig, TaskConfig, VirtualLinkConfig
 from vlink.scenario.parsers import (
     MAX_STEPS_LIMIT,
@@ -114,6 +114,10 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
             head[key.name] = key.default
     try:
         ctx["robot"] = cached_robot(head["model"], head["mobile_base"])
+    except InvalidInput as error:
+        if error.name != "mobile_base":
+            raise _fail(ctx, "robot.model", robot_raw.get("model"), f"a loadable robot ({error})") from None
+        raise _fail(ctx, "robot.mobile_base", head["mobile_base"], f"{error.allowed} ({error})") from None
     except VlinkError as error:
         raise _fail(ctx, "robot.model", robot_raw.get("model"), f"a loadable robot ({error})") from None
     robot_section = _section(robot_raw, "robot", "robot.", ctx)
