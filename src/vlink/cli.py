@@ -50,14 +50,23 @@ MUJOCO_ROWS = (
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``vlink`` command; returns the exit status."""
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if not hasattr(args, "handler"):
-        parser.print_help()
-        return 2
-    previous = signal.getsignal(signal.SIGTERM)
-    signal.signal(signal.SIGTERM, _terminate)  # SIGTERM stops a run like Ctrl-C does
+    previous = {signum: signal.getsignal(signum) for signum in _STOP_SIGNALS}
+    # Until the modules a command needs are imported, Ctrl-C and SIGTERM are only noted:
+    # raising inside a compiled module's initialisation (NumPy, nanobind's ProxSuite)
+    # aborts the interpreter or leaves a half-imported module. Checked once imported.
+    for signum in _STOP_SIGNALS:
+        signal.signal(signum, _note)
     try:
+        parser = _parser()
+        args = parser.parse_args(argv)
+        if not hasattr(args, "handler"):
+            parser.print_help()
+            return 2
+        _import_for(args)
+        for signum in _STOP_SIGNALS:  # from now on a signal stops the run like Ctrl-C does
+            signal.signal(signum, _interrupt)
+        if _INTERRUPTED:
+            raise KeyboardInterrupt
         return int(args.handler(args) or 0)
     except VlinkError as error:
         print(f"vlink: error: {error}", file=sys.stderr)
@@ -66,11 +75,29 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("vlink: interrupted", file=sys.stderr)
         return 130
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
-def _terminate(signum: int, frame: Any) -> None:
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# Set when Ctrl-C or SIGTERM arrived while the command's modules were being imported.
+_INTERRUPTED = False
+
+
+def _note(signum: int, frame: Any) -> None:
+    global _INTERRUPTED
+    _INTERRUPTED = True
+
+
+def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
+
+
+def _import_for(args: argparse.Namespace) -> None:
+    """Import what the command will use (Pinocchio, Coal, ProxSuite, ...), signals noted only."""
+    if args.handler in (_run, _demo):
+        import vlink.app.runner  # noqa: F401 - the scenario, build, controller and solver modules with it
+        import vlink.scenario.build  # noqa: F401
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -248,12 +275,12 @@ def _first_blockers(result: Any) -> list[str]:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from vlink.outputs import prepare_run_folder
+    from vlink.outputs import claim_free_folder, prepare_run_folder
     from vlink.app.plots import plot_fig2
-    from vlink.app.runner import free_folder, run_scenario
+    from vlink.app.runner import run_scenario
     from vlink.scenario.load import bundled_scenario
 
-    root = prepare_run_folder(args.out, force=args.force) if args.out else prepare_run_folder(free_folder("vlink-demo"))
+    root = prepare_run_folder(args.out, force=args.force) if args.out else claim_free_folder("vlink-demo")
     results = []
     for name in DEMO_SCENARIOS:
         scenario = bundled_scenario(name)

@@ -8,10 +8,10 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from vlink.exceptions import ScenarioError, VlinkError
+from vlink.exceptions import InvalidInput, ScenarioError, VlinkError
 from vlink.scenario.config import EstimatorConfig, FaultsConfig, OutputConfig, RobotConfig, Scenario, SensorConfig, SimulatorConfig, SolverConfig, TargetConfig, TaskConfig, VirtualLinkConfig
 from vlink.scenario.parsers import (
-    MAX_STEPS,
+    MAX_STEPS_LIMIT,
     MISSING,
     REQUIRED,
     TASK_TYPES,
@@ -84,8 +84,10 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
     top = _section({k: v for k, v in data.items() if k in {key.name for key in keys_of("")}}, "", "", ctx)
     if top["duration"] < top["dt"]:
         raise _fail(ctx, "duration", top["duration"], f"a number >= dt ({top['dt']:g} s)")
-    if top["duration"] / top["dt"] > MAX_STEPS:
-        raise _fail(ctx, "duration", top["duration"], f"at most {MAX_STEPS} steps of dt")
+    if round(top["duration"] / top["dt"]) > top["max_steps"]:
+        raise _fail(ctx, "duration", top["duration"],
+                    f"at most max_steps = {top['max_steps']} steps of dt = {top['dt']:g} s "
+                    f"({top['max_steps'] * top['dt']:g} s); raise max_steps (up to {MAX_STEPS_LIMIT}) for a longer run")
     ctx.update(name=top["name"])
 
     # [robot]: load the robot to check the camera frame and q0.
@@ -112,6 +114,10 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
             head[key.name] = key.default
     try:
         ctx["robot"] = cached_robot(head["model"], head["mobile_base"])
+    except InvalidInput as error:
+        if error.name != "mobile_base":
+            raise _fail(ctx, "robot.model", robot_raw.get("model"), f"a loadable robot ({error})") from None
+        raise _fail(ctx, "robot.mobile_base", head["mobile_base"], f"{error.allowed} ({error})") from None
     except VlinkError as error:
         raise _fail(ctx, "robot.model", robot_raw.get("model"), f"a loadable robot ({error})") from None
     if head["locked_joints"]:
@@ -161,6 +167,7 @@ def validate_document(data: dict[str, Any], source: str, base_dir: Path, stem: s
         output=OutputConfig(**output),
         source=source,
         description=top["description"],
+        max_steps=top["max_steps"],
     )
 
 
