@@ -3,9 +3,10 @@
 Non-smooth points in the finite-difference tests are avoided, not hidden: a pair is
 skipped when its one-sided difference quotients disagree by more than KINK_TOL
 (the witness point is on an edge or a cap boundary, or the pair switches features),
-when it penetrates or nearly touches (L < 1 mm; EPA depths are less accurate), and,
-for the line of sight, when H is on the target's end cap (fraction > 0.999), where the
-range column is dropped on purpose. Each test asserts that enough pairs remain.
+and when it penetrates or nearly touches (L < 1 mm; EPA depths are less accurate).
+Line-of-sight pairs whose nearest point is the target's end (fraction 1) are compared
+too: there the range column of J_H moves H with the segment's end. Each test asserts
+that enough pairs remain.
 """
 
 from __future__ import annotations
@@ -227,8 +228,6 @@ def check_rows_by_finite_differences(chain, query, configurations, rng):
             for key, proximity in pairs.items():
                 if proximity.distance < 1e-3 or key not in plus or key not in minus:
                     continue
-                if proximity.kind == "line_of_sight" and proximity.fraction > 0.999:
-                    continue
                 forward = (plus[key].distance - proximity.distance) / FD_STEP
                 backward = (proximity.distance - minus[key].distance) / FD_STEP
                 if abs(forward - backward) > KINK_TOL:
@@ -321,6 +320,8 @@ def test_batched_point_jacobians_equal_the_per_pair_ones(robot_name, planar_chai
                     velocity = next(o.velocity for o in world if o.name == p.obstacle)
                     expected_rate = -float(p.normal @ velocity)
             expected = query._point_jacobian(joint, p.point_body)
+            if p.kind == "line_of_sight":  # the range column: how the segment's point moves with r
+                query._los_range_column(p.link, p.point_body, p.normal, expected)
             np.testing.assert_allclose(p.jacobian, expected, rtol=0.0, atol=BATCHED_JACOBIAN_TOLERANCE)
             np.testing.assert_allclose(p.jacobian_obstacle, expected_obstacle, rtol=0.0, atol=BATCHED_JACOBIAN_TOLERANCE)
             np.testing.assert_allclose(p.distance_rate_row, p.normal @ (expected - expected_obstacle), rtol=0.0,
@@ -330,7 +331,9 @@ def test_batched_point_jacobians_equal_the_per_pair_ones(robot_name, planar_chai
     assert {("robot", False), ("line_of_sight", False), ("line_of_sight", True)} <= kinds, kinds
 
 
-def test_line_of_sight_range_column_is_zero_and_jacobian_is_a_point_on_the_link(samm_chain):
+def test_line_of_sight_jacobian_is_a_point_on_the_link_plus_the_range_column(samm_chain):
+    """Inside the segment, J_H is the material point's fixed after tilt, and its range column
+    (lambda u, lambda the point's place on the segment) adds nothing to the row (v is normal to u)."""
     chain = samm_chain
     link = chain.links[0]
     q = chain.configuration(Q_LOOK_FORWARD, chain.camera_pose(Q_LOOK_FORWARD).act(np.array([0.1, 0.0, 2.0])))
@@ -338,10 +341,13 @@ def test_line_of_sight_range_column_is_zero_and_jacobian_is_a_point_on_the_link(
     query = DistanceQuery(chain, world, influence=math.inf, robot_pairs=False)
     (proximity,) = [p for p in query.update(q) if not p.obstacle_on_robot]
     assert proximity.kind == "line_of_sight" and proximity.link == 0 and proximity.body == "target"
+    assert 0.0 < proximity.fraction < 1.0
     range_index = link.v_indices[-1]
-    assert np.all(proximity.jacobian[:, range_index] == 0.0)
-    assert proximity.distance_rate_row[range_index] == 0.0
-    # The material point is fixed on the link after tilt: pin's frame Jacobian of that point.
+    camera = chain.camera_pose(Q_LOOK_FORWARD).translation
+    axis = (chain.target_position(q) - camera) / np.linalg.norm(chain.target_position(q) - camera)
+    np.testing.assert_allclose(proximity.jacobian[:, range_index], proximity.fraction * axis, atol=1e-12)
+    assert abs(proximity.distance_rate_row[range_index]) < 1e-12
+    # The other columns: the material point fixed on the link after tilt, pin's frame Jacobian of that point.
     data = chain.model.createData()
     pin.computeJointJacobians(chain.model, data, q)
     tilt = link.joint_ids[1]
@@ -351,9 +357,62 @@ def test_line_of_sight_range_column_is_zero_and_jacobian_is_a_point_on_the_link(
     frame_id = model.addFrame(frame)
     data = model.createData()
     expected = pin.computeFrameJacobian(model, data, q, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
-    np.testing.assert_allclose(proximity.jacobian, expected, atol=1e-12)
+    others = [i for i in range(chain.model.nv) if i != range_index]
+    np.testing.assert_allclose(proximity.jacobian[:, others], expected[:, others], atol=1e-12)
+    assert np.all(expected[:, range_index] == 0.0)
     np.testing.assert_allclose(proximity.point_body - proximity.point_obstacle,
                                proximity.distance * proximity.normal, atol=1e-12)
+
+
+# Where the obstacle lies, in the camera frame (target at (0.1, 0, 1.5)): beyond the target
+# on the axis and off it (nearest point: the target's end, fraction 1), and beside the
+# segment just before the end (fractions ~0.98, ~0.995).
+TARGET_END_CASES = {
+    "beyond": ([0.12, 0.0, 1.8], 1.0),
+    "beyond_aside": ([0.3, 0.0, 1.6], 1.0),
+    "near_end": ([0.35, 0.0, 1.45], None),
+    "nearer_end": ([0.399, 0.0, 1.4725], None),
+}
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.03])
+@pytest.mark.parametrize("case", list(TARGET_END_CASES))
+def test_line_of_sight_row_at_the_target_end_matches_finite_differences(samm_chain, case, radius):
+    """The distance-rate row of a line-of-sight pair against central differences over every
+    coordinate of the extended q (the range included), where the nearest point is the
+    target's end (fraction 1) and just before it. At fraction 1, lengthening the segment
+    moves its end: dL/dr = v^T u (-1 for an obstacle straight beyond the target)."""
+    chain = samm_chain
+    camera = chain.camera_pose(Q_LOOK_FORWARD)
+    target = camera.act(np.array([0.1, 0.0, 1.5]))
+    local, fraction = TARGET_END_CASES[case]
+    world = vlink.World([vlink.Sphere(0.1, position=camera.act(np.array(local)), name="ball")])
+    query = DistanceQuery(chain, world, influence=math.inf, robot_pairs=False, line_of_sight_radius=radius)
+    q = chain.configuration(Q_LOOK_FORWARD, target)
+
+    def pair(configuration):
+        (found,) = [p for p in query.update(configuration) if not p.obstacle_on_robot]
+        return found
+
+    proximity = pair(q)
+    row = proximity.distance_rate_row.copy()
+    if fraction is None:
+        assert 0.95 < proximity.fraction < 1.0
+    else:
+        assert proximity.fraction == pytest.approx(fraction, abs=1e-12)
+    model = chain.model
+    numeric = np.zeros(model.nv)
+    for i in range(model.nv):
+        step = np.zeros(model.nv)
+        step[i] = FD_STEP
+        numeric[i] = (pair(pin.integrate(model, q, step)).distance
+                      - pair(pin.integrate(model, q, -step)).distance) / (2 * FD_STEP)
+    np.testing.assert_allclose(row, numeric, atol=FD_TOL, rtol=0.0)
+    range_index = chain.links[0].v_indices[-1]
+    if case == "beyond":
+        assert row[range_index] == pytest.approx(-1.0, abs=1e-6)
+    if fraction is None:
+        assert abs(row[range_index]) < 1e-9
 
 
 def test_planar3_point_obstacle_closed_form(planar_chain):
@@ -385,7 +444,8 @@ def test_planar3_point_obstacle_closed_form(planar_chain):
         np.testing.assert_allclose(proximity.point_body[:2], h, atol=ANALYTIC_TOL)
         assert proximity.distance == pytest.approx(distance, abs=ANALYTIC_TOL)
         assert proximity.fraction == pytest.approx(d / r, abs=1e-12)
-        # dH/dPhi for H = hand(x_b, phi1, phi2) + d (cos alpha, sin alpha), d fixed on the link.
+        # dH/dPhi for H = hand(x_b, phi1, phi2) + d (cos alpha, sin alpha), d fixed on the link;
+        # the range column: H keeps its place d / r on the segment, which r stretches.
         perpendicular = d * np.array([-np.sin(alpha), np.cos(alpha)])
         jacobian = np.zeros((3, 5))
         jacobian[:2, 0] = [1.0, 0.0]
@@ -394,6 +454,7 @@ def test_planar3_point_obstacle_closed_form(planar_chain):
         jacobian[:2, 2] = [-l2 * np.sin(phi1 + phi2), l2 * np.cos(phi1 + phi2)]
         jacobian[:2, 2] += perpendicular
         jacobian[:2, 3] = perpendicular
+        jacobian[:2, 4] = (d / r) * u
         np.testing.assert_allclose(proximity.jacobian, jacobian, atol=JACOBIAN_TOL)
         v = (h - point) / np.linalg.norm(h - point)
         np.testing.assert_allclose(proximity.normal[:2], v, atol=ANALYTIC_TOL)

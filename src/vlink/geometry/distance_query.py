@@ -128,6 +128,8 @@ class DistanceQuery:
                 if body.joint == camera_joint or body.shape.name in self.exclude or body.link in self.exclude:
                     self._los_mask[k, i] = False
             self._los_joint.append(int(link.joint_ids[-2]))
+        # Per virtual link: the range's index in v (the one column of J_H not from the joint above).
+        self._los_range_v = [int(link.v_indices[-1]) for link in chain.links]
         self._los_names = [link.name for link in chain.links]
 
         # World obstacles, with AABBs at t = 0.
@@ -378,6 +380,10 @@ class DistanceQuery:
         points += [close[n][4][2] for n in on_robot]
         stacked = self._stacked_point_jacobians(joints, np.array(points))
         jacobians = stacked[:count]
+        fractions: list[float | None] = [None] * count
+        for n, (k, *_, found) in enumerate(close):
+            if k is not None:
+                fractions[n] = self._los_range_column(k, found[1], found[3], jacobians[n])
         jacobians_obstacle = np.zeros_like(jacobians)
         if on_robot:
             jacobians_obstacle[on_robot] = stacked[count:]
@@ -386,14 +392,12 @@ class DistanceQuery:
         proximities = []
         for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
             rate = 0.0 if robot else -float(normal @ self._obstacle_velocities[j])
+            fraction = fractions[n]
             if k is None:
-                body, obstacle, fraction = self._bodies[i].shape.name, self._obstacles[j].name, None
+                body, obstacle = self._bodies[i].shape.name, self._obstacles[j].name
             else:
                 body = self._los_names[k]
                 obstacle = self._bodies[j].shape.name if robot else self._obstacles[j].name
-                r = self._los_ranges[k]
-                along = float((point_body - self._los_starts[k]) @ self._los_axes[k])
-                fraction = min(max(along / r, 0.0), 1.0) if r > 0.0 else 0.0
             proximities.append(
                 Proximity(
                     "robot" if k is None else "line_of_sight", body, obstacle, k, distance, point_body,
@@ -401,6 +405,34 @@ class DistanceQuery:
                 )
             )
         return proximities
+
+    def _los_range_column(self, k: int, point: np.ndarray, normal: np.ndarray, jacobian: np.ndarray) -> float:
+        r"""Put :math:`\partial H / \partial r` in the range column of a line-of-sight point's
+        Jacobian (in place; the rest is the material point's, fixed after the last angle);
+        return the fraction of the way to the target (0 at the camera, 1 at the target).
+
+        The segment runs from ``near`` to ``r`` along the axis ``u`` (``near`` =
+        ``min(radius, r / 2)``). Its point at the fixed parameter ``lambda`` moves with the
+        range by ``((1 - lambda) d near/dr + lambda) u``: at the target's end
+        (``lambda = 1``) the nearest point moves with the target (``dL/dr = v^T u``); inside
+        the segment ``v`` is normal to ``u`` and the column adds nothing to ``v^T J_H``
+        (the envelope theorem: the nearest point's own sliding along the segment does not
+        change ``L`` to first order). ``lambda`` is that of the segment's point under ``H``
+        (``H - radius v``: on a cap, ``H`` itself projects inside the segment).
+        """
+        r = self._los_ranges[k]
+        axis = self._los_axes[k]
+        start = self._los_starts[k]
+        along = float((point - start) @ axis)
+        if r <= 0.0:
+            return 0.0
+        radius = self.line_of_sight_radius
+        near = min(radius, 0.5 * r)
+        on_segment = float((point - radius * normal - start) @ axis)
+        parameter = min(max((on_segment - near) / (r - near), 0.0), 1.0) if r > near else 1.0
+        d_near = 0.5 if radius > 0.5 * r else 0.0
+        jacobian[:, self._los_range_v[k]] += ((1.0 - parameter) * d_near + parameter) * axis
+        return min(max(along / r, 0.0), 1.0)
 
     def _los_candidates(
         self, gap: np.ndarray, centers: np.ndarray, radii: np.ndarray, limit: float

@@ -23,8 +23,13 @@ class Proximity:
         point_obstacle: :math:`P` in the world [m], on the obstacle.
         normal: :math:`v = (H - P) / L`, unit, pointing from the obstacle to the body.
         jacobian: :math:`J_H` (eq. 7), 3 x nv: linear velocity of the material point
-            :math:`H` of the body, LOCAL_WORLD_ALIGNED. For the line of sight the
-            range column is 0.
+            :math:`H` of the body, LOCAL_WORLD_ALIGNED. For the line of sight, the
+            point fixed on the link after the last angle, but for the range column
+            :math:`\partial H / \partial r = \lambda u` (``u`` the segment's axis,
+            :math:`\lambda` the place of H's segment point between the segment's
+            start, 0, and the target, 1), so that :math:`v^T J_H` is :math:`dL/d\Phi`
+            also where the nearest point is the target's end (there
+            :math:`dL/dr = v^T u`; inside the segment :math:`v \perp u`).
         jacobian_obstacle: :math:`J_P`, 3 x nv, of the material point :math:`P` when
             the obstacle is a robot link; zeros for world obstacles.
         distance_rate_row: :math:`v^T (J_H - J_P)`, shape (nv,).
