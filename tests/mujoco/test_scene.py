@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import warnings
 
+import vlink.mujoco  # noqa: F401, I001 - first: it sets MUJOCO_GL before mujoco's first import (docs/mujoco.md)
 import mujoco
 import numpy as np
 import pinocchio as pin

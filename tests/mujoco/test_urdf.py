@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import vlink.mujoco  # noqa: F401, I001 - first: it sets MUJOCO_GL before mujoco's first import (docs/mujoco.md)
 import mujoco
 import pytest
 

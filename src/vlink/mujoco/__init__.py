@@ -4,7 +4,9 @@
   :class:`vlink.World`, a target sphere, a floor, lights and one camera per virtual link;
 - :class:`MujocoPlant` (``plant``): servos tracking vlink's joint-velocity command;
 - :class:`RenderedCamera` (``camera``): renders each camera and detects the target;
-- :class:`BlobDetector` (``detector``): pure numpy colour-blob detector.
+- :class:`BlobDetector` (``detector``): pure numpy colour-blob detector;
+- :func:`build_mujoco_model` (``robot_model``): the robot alone (and static obstacles),
+  e.g. for mink; :class:`JointMap` (``joints``): Pinocchio <-> MuJoCo coordinates by name.
 
 This is the only part of vlink that imports ``mujoco``; ``import vlink`` never loads it.
 Offscreen rendering needs an OpenGL context, chosen by the ``MUJOCO_GL`` environment
@@ -42,18 +44,21 @@ GL_CHOICE = _choose_gl()
 
 from .camera import RenderedCamera  # noqa: E402
 from .detector import BlobDetector, Detection  # noqa: E402
-from .errors import JointNotFound, MujocoModelError, RenderingUnavailable  # noqa: E402
+from .errors import JointKindMismatch, JointNotFound, MujocoModelError, RenderingUnavailable  # noqa: E402
 from .joints import JointMap, JointPair  # noqa: E402
 from .plant import MujocoPlant  # noqa: E402
 from .render import RGBDRenderer  # noqa: E402
+from .robot_model import build_mujoco_model  # noqa: E402
 from .scene import MujocoScene  # noqa: E402
 from .urdf import MujocoUrdf, inertia_problems, prepare_urdf  # noqa: E402
 
 __all__ = [
     "BlobDetector",
+    "build_mujoco_model",
     "Detection",
     "GL_CHOICE",
     "inertia_problems",
+    "JointKindMismatch",
     "JointMap",
     "JointNotFound",
     "JointPair",

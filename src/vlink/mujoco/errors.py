@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from vlink.exceptions import ModelFileError, NameNotFound, VlinkError
+from vlink.exceptions import InvalidInput, ModelFileError, ModelMismatch, NameNotFound, VlinkError
 
 
 class RenderingUnavailable(VlinkError, RuntimeError):
@@ -50,8 +50,19 @@ class MujocoModelError(ModelFileError):
         super().__init__(path, f"MuJoCo cannot load it: {where}{reason}")
 
 
-class JointNotFound(NameNotFound):
-    """A joint of the Pinocchio model has no MuJoCo joint of the same name (or the reverse)."""
+class JointNotFound(NameNotFound, ModelMismatch):
+    """A joint of the Pinocchio model has no MuJoCo joint of the same name (or the reverse).
+
+    Also a :class:`vlink.ModelMismatch`: the two models are not of the same robot.
+    """
 
     def __init__(self, name: str, available: Iterable[str], side: str = "MuJoCo model") -> None:
         super().__init__("joint", name, available, hint=f"the {side} has no joint of this name")
+
+
+class JointKindMismatch(InvalidInput, ModelMismatch):
+    """A joint is of another kind in MuJoCo than in Pinocchio (a hinge for a prismatic joint),
+    or of a kind the joint map does not handle (free flyer, spherical, ...); names the joint.
+
+    An :class:`vlink.InvalidInput` (``name``, ``value``, ``allowed``) and a :class:`vlink.ModelMismatch`.
+    """

@@ -31,26 +31,27 @@ from typing import Any
 import numpy as np
 
 from vlink.exceptions import InvalidInput
-from vlink.geometry.obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
+from vlink.geometry.obstacles import World
 from vlink.model.virtual_link import Chain
 from vlink.validation import as_colour, as_float, as_vector
 
 from .errors import MujocoModelError
 from .joints import JointMap
-from .urdf import prepare_urdf
+from .robot_model import (
+    HIDDEN_GROUP,
+    OBSTACLE_BITS,
+    ROBOT_BITS,
+    SCENE_GROUP,
+    add_obstacle,
+    compile_spec,
+    robot_spec,
+)
 
 # Rotation from a vlink planar camera frame to its optical frame (columns: the optical
 # x right, y down, z forward axes in the planar frame).
 OPTICAL_FROM_PLANAR = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 # MuJoCo camera axes in the optical frame: R_x(pi).
 MUJOCO_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0])
-# Contact bits (contype, conaffinity): robot <-> obstacles only.
-ROBOT_BITS = (2, 1)
-OBSTACLE_BITS = (1, 2)
-# Geom groups: 1 robot visuals (MuJoCo's URDF importer), 2 scene; 5 hidden obstacles.
-SCENE_GROUP = 2
-HIDDEN_GROUP = 5
-OBSTACLE_RGBA = (0.72, 0.68, 0.6, 1.0)
 # Default reflected rotor inertia of a joint when the robot gives none [kg m^2 or kg].
 DEFAULT_ARMATURE = 0.01
 # Corke's Puma 560 (Robotics Toolbox, models.DH.Puma560): motor inertia Jm [kg m^2] times
@@ -114,11 +115,8 @@ class MujocoScene:
         self.timestep = as_float("timestep", timestep, positive=True, unit="s")
         self.appear_times = _appear_times(appear_times, len(world))
 
-        urdf = prepare_urdf(self.robot)
+        spec, urdf = robot_spec(self.robot)
         self.fallbacks = urdf.fallbacks
-        spec = _load(urdf.text, urdf.source)
-        for equality in list(spec.equalities):  # URDF mimic joints: independent in Pinocchio
-            spec.delete(equality)
         spec.option.timestep = self.timestep
         spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
         spec.visual.quality.shadowsize = 0
@@ -132,8 +130,6 @@ class MujocoScene:
         for geom in spec.geoms:  # only the robot's exist yet
             if geom.contype or geom.conaffinity:
                 geom.contype, geom.conaffinity = ROBOT_BITS
-            if geom.name in urdf.capsules and geom.type == mujoco.mjtGeom.mjGEOM_CYLINDER:
-                geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE  # same radius, same half-length of the segment
         self._set_armature(spec, armature)
         self.camera_names = self._add_cameras(spec)
         self._add_environment(spec, start, floor)
@@ -143,7 +139,7 @@ class MujocoScene:
             velocity = spec.add_actuator(name=f"{joint.name}_velocity", target=joint.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
             velocity.set_to_velocity(kv=1.0)
         self.spec = spec
-        self.model = _compile(spec, urdf.source)
+        self.model = compile_spec(spec, urdf.source)
         self.model.actuator_gainprm[:, 0] = 0.0  # passive until a plant sets its gains
         self.model.actuator_biasprm[:, 1:3] = 0.0
         self.data = mujoco.MjData(self.model)
@@ -216,7 +212,7 @@ class MujocoScene:
         target.add_geom(name="vlink_target", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[self.target_radius, 0, 0],
                         material="vlink_target", contype=0, conaffinity=0, group=SCENE_GROUP)
         for obstacle in self.world:
-            _add_obstacle(spec, obstacle)
+            add_obstacle(spec, obstacle, mocap=True)
 
     # -- state ------------------------------------------------------------------------
     def set_robot(self, q_robot: Any) -> None:
@@ -291,49 +287,3 @@ def _appear_times(value: Sequence[float | None] | None, count: int) -> tuple[flo
     if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != count:
         raise InvalidInput("appear_times", value, f"one time [s] or None per obstacle ({count})")
     return tuple(None if t is None else as_float(f"appear_times[{i}]", t, nonnegative=True, unit="s") for i, t in enumerate(value))
-
-
-def _load(text: str, source: str):
-    import mujoco
-
-    try:
-        return mujoco.MjSpec.from_string(text)
-    except ValueError as error:
-        raise _model_error(source, error) from error
-
-
-def _compile(spec, source: str):
-    try:
-        return spec.compile()
-    except ValueError as error:
-        raise _model_error(source, error) from error
-
-
-def _model_error(source: str, error: Exception) -> MujocoModelError:
-    import re
-
-    message = str(error)
-    match = re.search(r"Element name '([^']*)'", message)
-    reason = message.splitlines()[0].removeprefix("Error: ") if message else type(error).__name__
-    return MujocoModelError(source, match.group(1) if match else "", reason)
-
-
-def _add_obstacle(spec, obstacle) -> None:
-    import mujoco
-
-    body = spec.worldbody.add_body(name=f"obstacle:{obstacle.name}", mocap=True, pos=obstacle.position.tolist())
-    common = dict(name=f"obstacle:{obstacle.name}", rgba=list(OBSTACLE_RGBA), contype=OBSTACLE_BITS[0],
-                  conaffinity=OBSTACLE_BITS[1], group=SCENE_GROUP)
-    if isinstance(obstacle, Sphere):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[obstacle.radius, 0, 0], **common)
-    elif isinstance(obstacle, Box):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=(np.asarray(obstacle.size) / 2).tolist(), **common)
-    elif isinstance(obstacle, Capsule):  # vlink's length: between the cap centres; MuJoCo's size[1]: half of it
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[obstacle.radius, obstacle.length / 2, 0], **common)
-    elif isinstance(obstacle, Cylinder):
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[obstacle.radius, obstacle.length / 2, 0], **common)
-    elif isinstance(obstacle, ConvexMesh):  # MuJoCo takes the convex hull of the vertices
-        spec.add_mesh(name=f"obstacle:{obstacle.name}", uservert=np.asarray(obstacle.vertices).reshape(-1).tolist())
-        body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"obstacle:{obstacle.name}", **common)
-    else:
-        raise InvalidInput("obstacle", type(obstacle).__name__, "a vlink Sphere, Box, Capsule, Cylinder or ConvexMesh")

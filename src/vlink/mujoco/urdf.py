@@ -64,8 +64,14 @@ class MujocoUrdf:
     capsules: tuple[str, ...] = ()
 
 
-def prepare_urdf(robot: Robot) -> MujocoUrdf:
+def prepare_urdf(robot: Robot, *, visuals: bool = True, collisions: bool = True) -> MujocoUrdf:
     """The URDF of ``robot`` as MuJoCo must read it (see the module's docstring).
+
+    Args:
+        robot: The vlink robot.
+        visuals: Keep the links' visual geometry (``False``: drop it, e.g. for a
+            kinematics-only model; no visual then falls back to a collision mesh).
+        collisions: Keep the links' collision geometry.
 
     Raises:
         ModelFileError: the URDF cannot be read or parsed.
@@ -75,6 +81,10 @@ def prepare_urdf(robot: Robot) -> MujocoUrdf:
         root = ElementTree.parse(path).getroot()
     except (OSError, ElementTree.ParseError) as error:
         raise ModelFileError(str(path), f"MuJoCo's copy cannot be read: {error}") from error
+    for link in root.findall("link"):
+        for kind, keep in (("visual", visuals), ("collision", collisions)):
+            for element in [] if keep else link.findall(kind):
+                link.remove(element)
     for old in root.findall("mujoco"):
         root.remove(old)
     extension = ElementTree.Element("mujoco")
