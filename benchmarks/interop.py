@@ -9,7 +9,7 @@ past it), stepped in turn in one process (step k of every loop, then step k + 1)
 - ``Pink + vlink``: the same plus ``vlink.interop.pink.LineOfSightBarrier`` and
   ``FieldOfViewBarrier`` (the two lines);
 - ``mink``: the same tasks on a MuJoCo model of Samm
-  (``vlink.interop.mujoco_model.build_mujoco_model``), ConfigurationLimit,
+  (``vlink.mujoco.build_mujoco_model``), ConfigurationLimit,
   VelocityLimit, CollisionAvoidanceLimit (robot geoms vs the pillar), daqp;
 - ``mink + vlink``: plus ``vlink.interop.mink.LineOfSightBarrier`` and ``FieldOfViewBarrier``;
 - ``vlink priority``, ``vlink hqp``: the scenario's own stack (``vlink.build``).

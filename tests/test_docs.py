@@ -193,7 +193,8 @@ def test_readme_python_block_runs(index, tmp_path, monkeypatch, capsys):
 
 def test_readme_links_the_docs_and_notebooks():
     text = README.read_text(encoding="utf-8")
-    for target in ["docs/api.md", "docs/scenarios.md", *(f"notebooks/{path.name}" for path in NOTEBOOKS)]:
+    docs = ["docs/api.md", "docs/scenarios.md", "docs/mujoco.md", "docs/interop.md"]
+    for target in [*docs, *(f"notebooks/{path.name}" for path in NOTEBOOKS)]:
         assert f"({target})" in text, f"the README does not link {target}"
         assert (ROOT / target).exists()
 
@@ -201,9 +202,9 @@ def test_readme_links_the_docs_and_notebooks():
 # -- notebooks ----------------------------------------------------------------------------
 
 
-def test_there_are_the_three_notebooks():
+def test_there_are_the_four_notebooks():
     assert [path.name for path in NOTEBOOKS] == [
-        "01_virtual_link.ipynb", "02_samm_visibility.ipynb", "03_pinv_vs_qp.ipynb",
+        "01_virtual_link.ipynb", "02_samm_visibility.ipynb", "03_pinv_vs_qp.ipynb", "04_interop.ipynb",
     ]
 
 

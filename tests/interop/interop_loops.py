@@ -118,14 +118,14 @@ class MinkLoop:
         import mink
 
         from vlink.interop.mink import FieldOfViewBarrier, LineOfSightBarrier, TargetTrackingTask
-        from vlink.interop.mujoco_model import JointMap, build_mujoco_model
+        from vlink.mujoco import JointMap, build_mujoco_model
 
         self.mink, self.scene = mink, scene
         model = build_mujoco_model(scene.chain.robot, scene.world)
         self.model = model
         self.joint_map = JointMap(scene.chain.robot.model, model)
         self.configuration = mink.Configuration(model)
-        q0 = self.joint_map.to_mujoco(np.asarray(scene.scenario.robot.q0, dtype=float))
+        q0 = self.joint_map.full_qpos(np.asarray(scene.scenario.robot.q0, dtype=float))
         self.configuration.update(q0)
         self.frame = mink.FrameTask(scene.scenario.robot.camera, "body", position_cost=1.0, orientation_cost=0.5)
         posture = mink.PostureTask(model, cost=1e-3)
@@ -136,7 +136,7 @@ class MinkLoop:
                       for name in self.joint_map.names}
         robot_geoms = [i for i in range(model.ngeom) if model.geom_bodyid[i] != 0]
         self.limits = [mink.ConfigurationLimit(model), mink.VelocityLimit(model, velocities),
-                       mink.CollisionAvoidanceLimit(model, [(robot_geoms, ["pillar"])], gain=1.0,
+                       mink.CollisionAvoidanceLimit(model, [(robot_geoms, ["obstacle:pillar"])], gain=1.0,
                                                     minimum_distance_from_collisions=0.05,
                                                     collision_detection_distance=0.3)]
         self.camera = model.body(scene.scenario.robot.camera).id
@@ -164,7 +164,7 @@ class MinkLoop:
         self.configuration.integrate_inplace(v, self.scene.dt)
 
     def q_robot(self) -> np.ndarray:
-        return self.joint_map.to_pinocchio(self.configuration.q)
+        return self.joint_map.q_of(self.configuration.q)
 
 
 @dataclass

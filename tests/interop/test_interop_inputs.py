@@ -10,13 +10,14 @@ import pytest
 
 import vlink
 
+import vlink.mujoco  # noqa: F401, I001 - first: it sets MUJOCO_GL before mujoco's first import (docs/mujoco.md)
 pink = pytest.importorskip("pink")
 mink = pytest.importorskip("mink")
 mujoco = pytest.importorskip("mujoco")
 
 from vlink.interop import mink as vmink  # noqa: E402
 from vlink.interop import pink as vpink  # noqa: E402
-from vlink.interop.mujoco_model import JointMap, build_mujoco_model  # noqa: E402
+from vlink.mujoco import JointMap, build_mujoco_model  # noqa: E402
 
 Q0 = np.array([0.0, 0.15005, 0.0, 0.0, 1.221730, -3.368485, 0.0, 0.575959, -1.570796])  # samm-visibility's
 TARGET = np.array([2.6, -0.5, 1.0])
@@ -164,7 +165,7 @@ def test_velocity_feed_forward_enters_the_bound_only(chain, samm_mujoco):
                                    (vmink.LineOfSightBarrier(samm_mujoco, chain, PILLAR, TARGET),
                                     mink.Configuration(samm_mujoco))):
         if isinstance(configuration, mink.Configuration):
-            configuration.update(JointMap(chain.robot.model, samm_mujoco).to_mujoco(Q0))
+            configuration.update(JointMap(chain.robot.model, samm_mujoco).full_qpos(Q0))
             G0, h0 = barrier.compute_qp_inequalities(configuration, 0.01)
         else:
             G0, h0 = barrier.compute_qp_inequalities(configuration, 0.01)

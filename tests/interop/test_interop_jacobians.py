@@ -15,13 +15,14 @@ import pytest
 
 import vlink
 
+import vlink.mujoco  # noqa: F401, I001 - first: it sets MUJOCO_GL before mujoco's first import (docs/mujoco.md)
 pink = pytest.importorskip("pink")
 mink = pytest.importorskip("mink")
 mujoco = pytest.importorskip("mujoco")
 
 from vlink.interop import mink as vmink  # noqa: E402
 from vlink.interop import pink as vpink  # noqa: E402
-from vlink.interop.mujoco_model import JointMap, build_mujoco_model  # noqa: E402
+from vlink.mujoco import JointMap, build_mujoco_model  # noqa: E402
 
 EPS = 1e-6  # FD step [rad, m]
 FD_TOL = 2e-6  # central differences, O(EPS^2) truncation plus round-off / EPS
@@ -131,7 +132,7 @@ def test_mink_objects_value_and_jacobian(spec, base, frame):
     rng = np.random.default_rng(5)
     for _ in range(2):
         q, target, world = random_case(chain, rng)
-        qpos = joint_map.to_mujoco(q)
+        qpos = joint_map.full_qpos(q)
         configuration = mink.Configuration(model)
         configuration.update(qpos)
         line_of_sight = vmink.LineOfSightBarrier(model, chain, world, target, safety=0.05)
@@ -147,7 +148,7 @@ def test_mink_objects_value_and_jacobian(spec, base, frame):
             # The same numbers as the Pink twin, the Jacobian's columns mapped by joint name.
             assert np.allclose(value(configuration), getattr(twin, name)(pink_configuration), atol=1e-12)
             analytic = obj.compute_jacobian(configuration)
-            assert np.allclose(analytic, joint_map.jacobian_to_mujoco(twin.compute_jacobian(pink_configuration)),
+            assert np.allclose(analytic, joint_map.mujoco_columns(twin.compute_jacobian(pink_configuration)),
                                atol=1e-12)
             numeric = mink_fd(value, model, qpos)
             assert np.allclose(analytic, numeric, atol=FD_TOL, rtol=0), (type(obj).__name__, np.abs(analytic - numeric).max())
@@ -165,14 +166,14 @@ def test_mujoco_model_has_pinocchios_kinematics(spec, base, frame):
     for _ in range(5):
         q = pin.randomConfiguration(robot.model, np.maximum(robot.model.lowerPositionLimit, -3),
                                     np.minimum(robot.model.upperPositionLimit, 3))
-        data.qpos[:] = joint_map.to_mujoco(q)
+        data.qpos[:] = joint_map.full_qpos(q)
         mujoco.mj_kinematics(model, data)
         pin.framesForwardKinematics(robot.model, pin_data, q)
         assert np.allclose(data.xpos[body], pin_data.oMf[frame_id].translation, atol=1e-12)
         assert np.allclose(data.xmat[body].reshape(3, 3), pin_data.oMf[frame_id].rotation, atol=1e-12)
-        assert np.allclose(joint_map.to_pinocchio(data.qpos), q, atol=1e-15)
+        assert np.allclose(joint_map.q_of(data.qpos), q, atol=1e-15)
         v = rng.normal(size=robot.model.nv)
-        assert np.allclose(joint_map.velocity_to_pinocchio(joint_map.velocity_to_mujoco(v)), v)
+        assert np.allclose(joint_map.v_of(joint_map.qvel_of(v)), v)
     if base == "omni":
         kinds = [model.jnt_type[model.joint(name).id] for name in ("base_x", "base_y", "base_yaw")]
         assert kinds == [mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE]

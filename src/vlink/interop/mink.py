@@ -12,9 +12,10 @@ Add the line of sight to an existing mink controller::
                              limits=[*limits, line_of_sight, field_of_view])
 
 ``model`` is the ``mujoco.MjModel`` that mink's ``Configuration`` holds (for example
-from :func:`vlink.interop.mujoco_model.build_mujoco_model`); the chain is vlink's
-(Pinocchio) model of the same robot. The two are joined joint by joint, by name
-(:class:`~vlink.interop.mujoco_model.JointMap`): a joint missing or of another kind is
+from :func:`vlink.mujoco.build_mujoco_model`); the chain is vlink's (Pinocchio) model
+of the same robot. The two are joined joint by joint, by name
+(:class:`vlink.mujoco.joints.JointMap`, with ``other_joints=True``: joints of other
+objects in the MuJoCo model get zero columns): a joint missing or of another kind is
 a :class:`vlink.ModelMismatch` at construction, and a ``Configuration`` of another
 MuJoCo model is one at each call. The geometry (distances, bearing) is vlink's: the
 line of sight against the :class:`~vlink.World`'s obstacles (Coal), not MuJoCo's geoms.
@@ -29,7 +30,6 @@ mink and MuJoCo (``pip install mink``).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import mink
@@ -37,17 +37,20 @@ import mujoco
 import numpy as np
 from mink.limits import Constraint, Limit
 
-from vlink import Chain, InvalidInput, World
+from vlink.geometry.obstacles import World
+from vlink.model.virtual_link import Chain
+from vlink.mujoco.joints import JointMap
 
-from ._core import (
-    LineOfSightKinematics,
+from .line_of_sight_rows import (
+    LineOfSightHolder,
+    MovingTargetHolder,
     TargetHolder,
     VirtualLinkKinematics,
+    check_costs,
     check_number,
     field_of_view_rows,
     tracking_goal,
 )
-from .mujoco_model import JointMap
 
 __all__ = ["FieldOfViewBarrier", "LineOfSightBarrier", "TargetTrackingTask"]
 
@@ -60,19 +63,19 @@ class _MinkAdapter(TargetHolder):
     def _init_adapter(self, model: Any, chain: Any, target: Any, link: int | str) -> None:
         self._init_target(chain, target, link)
         if isinstance(model, JointMap):
-            if model.pinocchio_model is not self.chain.robot.model:
-                model = JointMap(self.chain.robot.model, model.mujoco_model)
+            if model.pin_model is not self.chain.robot.model:
+                model = JointMap(self.chain.robot.model, model.mj_model, other_joints=True)
             self.joint_map = model
         else:
-            self.joint_map = JointMap(self.chain.robot.model, model)
-        self.model = self.joint_map.mujoco_model
+            self.joint_map = JointMap(self.chain.robot.model, model, other_joints=True)
+        self.model = self.joint_map.mj_model
 
     def _robot_q(self, configuration: mink.Configuration) -> np.ndarray:
-        self.joint_map.check_mujoco_model(getattr(configuration, "model", configuration))
-        return self.joint_map.to_pinocchio(configuration.q)
+        self.joint_map.check_model(getattr(configuration, "model", configuration))
+        return self.joint_map.q_of(np.asarray(configuration.q, dtype=float))
 
 
-class LineOfSightBarrier(_MinkAdapter, Limit):
+class LineOfSightBarrier(LineOfSightHolder, _MinkAdapter, Limit):
     r"""Keep the segment camera -> target ``safety`` [m] away from every obstacle (a mink limit).
 
     One row per obstacle of ``world``, ``h_j(q) = L_j(q) - safety`` (``L_j`` the
@@ -98,23 +101,16 @@ class LineOfSightBarrier(_MinkAdapter, Limit):
     def __init__(self, model: mujoco.MjModel | JointMap, chain: Chain, world: World | None, target: Any,
                  safety: float = 0.1, gain: float = 1.0, link: int | str = 0) -> None:
         self._init_adapter(model, chain, target, link)
-        self.safety = check_number("safety", safety, low=0.0, unit="[m]")
         self.gain = check_number("gain", gain, low=0.0, low_open=True, unit="[1/s]")
-        self._kinematics = LineOfSightKinematics(self.chain, world, self.link_index)
-        self.world = self._kinematics.world
-
-    @property
-    def obstacle_names(self) -> tuple[str, ...]:
-        """The obstacle of each row, in order."""
-        return self._kinematics.names
+        self._init_line_of_sight(world, safety)
 
     @property
     def dim(self) -> int:
         """Number of rows (one per obstacle)."""
-        return self._kinematics.count
+        return len(self.obstacle_names)
 
     def _evaluate(self, configuration: mink.Configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self._kinematics.evaluate(self._robot_q(configuration), self._target, self._time, self._velocity)
+        return self.line_of_sight_rows(self._robot_q(configuration))
 
     def compute_barrier(self, configuration: mink.Configuration) -> np.ndarray:
         """``h(q) = L(q) - safety`` [m], one per obstacle."""
@@ -122,12 +118,11 @@ class LineOfSightBarrier(_MinkAdapter, Limit):
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         """``dh/dq`` over MuJoCo's dofs, shape ``(len(world), model.nv)``, the target fixed."""
-        return self.joint_map.jacobian_to_mujoco(self._evaluate(configuration)[1])
+        return self.joint_map.mujoco_columns(self._evaluate(configuration)[1])
 
     def clearance(self, configuration: mink.Configuration) -> float:
         """The line of sight's distance [m] to the nearest obstacle (``math.inf`` without obstacles)."""
-        distances = self._evaluate(configuration)[0]
-        return float(distances.min()) if distances.size else math.inf
+        return self.clearance_at(self._robot_q(configuration))
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         """``-J dq <= dt (gain h(q) + rate)``; inactive without obstacles."""
@@ -137,14 +132,14 @@ class LineOfSightBarrier(_MinkAdapter, Limit):
         dt = check_number("dt", dt, low=0.0, low_open=True, unit="[s]")
         distances, jacobian, rates = self._evaluate(configuration)
         h = dt * (self.gain * (distances - self.safety) + rates)
-        return Constraint(G=-self.joint_map.jacobian_to_mujoco(jacobian), h=h)
+        return Constraint(G=-self.joint_map.mujoco_columns(jacobian), h=h)
 
     def __repr__(self) -> str:
         return (f"LineOfSightBarrier(link={self.chain.links[self.link_index].name!r}, "
                 f"obstacles={list(self.obstacle_names)}, safety={self.safety}, gain={self.gain})")
 
 
-class FieldOfViewBarrier(_MinkAdapter, Limit):
+class FieldOfViewBarrier(MovingTargetHolder, _MinkAdapter, Limit):
     r"""Keep the target inside the camera's field of view (and depth range) (a mink limit).
 
     Rows ``s_i - (lower_i + margin)`` and ``(upper_i - margin) - s_i`` for the virtual
@@ -183,7 +178,7 @@ class FieldOfViewBarrier(_MinkAdapter, Limit):
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         """``dh/dq`` over MuJoCo's dofs, shape ``(dim, model.nv)``, the target fixed."""
         rows = self._kinematics.evaluate(self._robot_q(configuration), self._target)[2][self._indices]
-        return self.joint_map.jacobian_to_mujoco(np.vstack([rows, -rows]))
+        return self.joint_map.mujoco_columns(np.vstack([rows, -rows]))
 
     def compute_qp_inequalities(self, configuration: mink.Configuration, dt: float) -> Constraint:
         """``-J dq <= dt (gain h(q) + dh/dX X_dot)``."""
@@ -192,7 +187,7 @@ class FieldOfViewBarrier(_MinkAdapter, Limit):
         s, rows = s[self._indices], ds_dq[self._indices]
         follow = (ds_dx @ self._velocity[: ds_dx.shape[1]])[self._indices]
         h = dt * np.concatenate([self.gain * (s - self.lower) + follow, self.gain * (self.upper - s) - follow])
-        return Constraint(G=-self.joint_map.jacobian_to_mujoco(np.vstack([rows, -rows])), h=h)
+        return Constraint(G=-self.joint_map.mujoco_columns(np.vstack([rows, -rows])), h=h)
 
     def __repr__(self) -> str:
         return f"FieldOfViewBarrier(link={self.chain.links[self.link_index].name!r}, margin={self.margin}, dim={self.dim})"
@@ -222,18 +217,11 @@ class TargetTrackingTask(_MinkAdapter, mink.Task):
         self._init_adapter(model, chain, target, link)
         self.goal = tracking_goal(self.chain, self.link_index, range, pan, tilt)
         dim = self.goal.shape[0]
-        costs = np.broadcast_to(np.asarray(cost, dtype=float), (dim,)).copy() if np.ndim(cost) <= 1 and np.size(cost) in (1, dim) else None
-        if costs is None or not np.all(np.isfinite(costs)) or np.any(costs < 0.0):
-            raise InvalidInput("cost", cost, f"a number >= 0 or {dim} of them (one per coordinate)")
+        costs = check_costs(cost, dim)
         gain = check_number("gain", gain, low=0.0, high=1.0)
         lm_damping = check_number("lm_damping", lm_damping, low=0.0)
         self._kinematics = VirtualLinkKinematics(self.chain, self.link_index)
         mink.Task.__init__(self, cost=costs, gain=gain, lm_damping=lm_damping)
-
-    def set_target(self, position: Any) -> None:  # type: ignore[override]
-        """Move the target to ``position`` [m] in the world (every control step). The task
-        has no velocity feed-forward (the library's task interface has no step duration)."""
-        TargetHolder.set_target(self, position)
 
     def set_goal(self, range: float, pan: float = 0.0, tilt: float = 0.0) -> None:
         """A new goal ``(pan, tilt, range)`` ([rad], [rad], [m])."""
@@ -245,7 +233,7 @@ class TargetTrackingTask(_MinkAdapter, mink.Task):
 
     def compute_jacobian(self, configuration: mink.Configuration) -> np.ndarray:
         """``ds/dq`` over MuJoCo's dofs, shape ``(link dim, model.nv)``."""
-        return self.joint_map.jacobian_to_mujoco(self._kinematics.evaluate(self._robot_q(configuration), self._target)[2])
+        return self.joint_map.mujoco_columns(self._kinematics.evaluate(self._robot_q(configuration), self._target)[2])
 
     def __repr__(self) -> str:
         return (f"TargetTrackingTask(link={self.chain.links[self.link_index].name!r}, goal={self.goal.tolist()}, "

@@ -25,7 +25,6 @@ the ``safety`` distance). This module imports Pink (``pip install pin-pink``).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -33,12 +32,15 @@ import pink
 from pink.barriers import Barrier
 from pink.tasks import Task
 
-from vlink import Chain, InvalidInput, World
+from vlink.geometry.obstacles import World
+from vlink.model.virtual_link import Chain
 
-from ._core import (
-    LineOfSightKinematics,
+from .line_of_sight_rows import (
+    LineOfSightHolder,
+    MovingTargetHolder,
     TargetHolder,
     VirtualLinkKinematics,
+    check_costs,
     check_number,
     check_pinocchio_model,
     field_of_view_rows,
@@ -60,7 +62,7 @@ class _PinkAdapter(TargetHolder):
         return np.asarray(configuration.q, dtype=float)
 
 
-class LineOfSightBarrier(_PinkAdapter, Barrier):
+class LineOfSightBarrier(LineOfSightHolder, _PinkAdapter, Barrier):
     r"""Keep the segment camera -> target ``safety`` [m] away from every obstacle.
 
     One row per obstacle of ``world``: ``h_j(q) = L_j(q) - safety``, ``L_j`` the
@@ -91,19 +93,12 @@ class LineOfSightBarrier(_PinkAdapter, Barrier):
     def __init__(self, chain: Chain, world: World | None, target: Any, safety: float = 0.1, gain: float = 1.0,
                  link: int | str = 0) -> None:
         self._init_adapter(chain, target, link)
-        self.safety = check_number("safety", safety, low=0.0, unit="[m]")
         gain = check_number("gain", gain, low=0.0, low_open=True, unit="[1/s]")
-        self._kinematics = LineOfSightKinematics(self.chain, world, self.link_index)
-        self.world = self._kinematics.world
-        Barrier.__init__(self, dim=self._kinematics.count, gain=gain)
-
-    @property
-    def obstacle_names(self) -> tuple[str, ...]:
-        """The obstacle of each row, in order."""
-        return self._kinematics.names
+        self._init_line_of_sight(world, safety)
+        Barrier.__init__(self, dim=len(self.obstacle_names), gain=gain)
 
     def _evaluate(self, configuration: pink.Configuration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self._kinematics.evaluate(self._robot_q(configuration), self._target, self._time, self._velocity)
+        return self.line_of_sight_rows(self._robot_q(configuration))
 
     def compute_barrier(self, configuration: pink.Configuration) -> np.ndarray:
         """``h(q) = L(q) - safety`` [m], one per obstacle."""
@@ -115,8 +110,7 @@ class LineOfSightBarrier(_PinkAdapter, Barrier):
 
     def clearance(self, configuration: pink.Configuration) -> float:
         """The line of sight's distance [m] to the nearest obstacle (``math.inf`` without obstacles)."""
-        distances = self._evaluate(configuration)[0]
-        return float(distances.min()) if distances.size else math.inf
+        return self.clearance_at(self._robot_q(configuration))
 
     def compute_qp_inequalities(self, configuration: pink.Configuration, dt: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
         """``G dq <= h``: ``-J dq / dt <= gain h(q) + obstacle rate`` (computed afresh for the current
@@ -136,7 +130,7 @@ class LineOfSightBarrier(_PinkAdapter, Barrier):
                 f"obstacles={list(self.obstacle_names)}, safety={self.safety}, gain={float(self.gain[0]) if self.dim else None})")
 
 
-class FieldOfViewBarrier(_PinkAdapter, Barrier):
+class FieldOfViewBarrier(MovingTargetHolder, _PinkAdapter, Barrier):
     r"""Keep the target inside the camera's field of view (and depth range).
 
     Rows ``s_i - (lower_i + margin)`` and ``(upper_i - margin) - s_i`` for the virtual
@@ -223,18 +217,11 @@ class TargetTrackingTask(_PinkAdapter, Task):
         self._init_adapter(chain, target, link)
         self.goal = tracking_goal(self.chain, self.link_index, range, pan, tilt)
         dim = self.goal.shape[0]
-        costs = np.broadcast_to(np.asarray(cost, dtype=float), (dim,)).copy() if np.ndim(cost) <= 1 and np.size(cost) in (1, dim) else None
-        if costs is None or not np.all(np.isfinite(costs)) or np.any(costs < 0.0):
-            raise InvalidInput("cost", cost, f"a number >= 0 or {dim} of them (one per coordinate)")
+        costs = check_costs(cost, dim)
         gain = check_number("gain", gain, low=0.0, high=1.0)
         lm_damping = check_number("lm_damping", lm_damping, low=0.0)
         self._kinematics = VirtualLinkKinematics(self.chain, self.link_index)
         Task.__init__(self, cost=costs, gain=gain, lm_damping=lm_damping)
-
-    def set_target(self, position: Any) -> None:  # type: ignore[override]
-        """Move the target to ``position`` [m] in the world (every control step). The task
-        has no velocity feed-forward (the library's task interface has no step duration)."""
-        TargetHolder.set_target(self, position)
 
     def set_goal(self, range: float, pan: float = 0.0, tilt: float = 0.0) -> None:
         """A new goal ``(pan, tilt, range)`` ([rad], [rad], [m])."""

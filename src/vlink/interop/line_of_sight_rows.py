@@ -1,20 +1,21 @@
-"""The computations shared by the Pink and mink adapters, on the robot's own Pinocchio q.
+"""The rows of vlink's virtual link over a robot's own q, shared by the Pink and mink adapters.
 
-Everything here is written against vlink's public names only (``Chain``, ``World``,
-``DistanceQuery``, ``Proximity``) and Pinocchio. Each quantity is a function of the
-robot's configuration ``q`` with the target **held fixed in the world** for the step:
+Each quantity is a function of the robot's configuration ``q`` with the target **held
+fixed in the world** for the step:
 
 - the virtual link's coordinates ``s(q)`` (pan, tilt, range; planar: theta, r), the
   inverse of eq. (2) (``Chain.configuration``), and their Jacobian
-  ``ds/dq = -J_ts^+ J_tq``, from the closure ``J_t Phi_dot = X_t_dot = 0`` (eq. 3)
+  ``ds/dq = -J_ts^-1 J_tq``, from the closure ``J_t Phi_dot = X_t_dot = 0`` (eq. 3)
   split into the robot's columns ``J_tq`` and the pseudo-joints' ``J_ts``;
-- per world obstacle, the distance ``L_j(q)`` of the segment camera -> target, with
-  its gradient ``dL_j/dq = (1 - f_j) v_j^T J_c``: the segment depends on ``q`` only
-  through the camera's position ``c(q)`` (the target is fixed), its nearest point is
-  ``H = c + f (target - c)`` and, by the envelope theorem, moving ``c`` moves ``H``
-  by ``(1 - f) dc`` to first order (``v`` the unit normal from the obstacle, ``J_c``
-  the camera's linear Jacobian in LOCAL_WORLD_ALIGNED). This holds at the ends of the
-  segment too (``f = 1``: the target is the nearest point and the robot cannot move it).
+- per world obstacle, the distance ``L_j(q)`` of the segment camera -> target
+  (:class:`vlink.geometry.distance_query.DistanceQuery`), with its gradient through the
+  same closure: vlink's distance-rate row over the extended ``Phi = (q, s)``,
+  ``dL/dPhi = v^T J_H``, gives ``dL/dq = dL/dq|_s + dL/ds ds/dq``. It equals
+  ``(1 - f) v^T J_c`` (``f`` where the nearest point lies on the segment, ``J_c`` the
+  camera's linear Jacobian): the segment moves with the camera only; at the target's
+  end (``f = 1``) the robot cannot move it.
+
+Also the input checks and the target holder the adapters share.
 """
 
 from __future__ import annotations
@@ -25,10 +26,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from vlink import Chain, DistanceQuery, InvalidInput, ModelMismatch, World
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
+from vlink.exceptions import InvalidInput, ModelMismatch
+from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.obstacles import World
+from vlink.model.virtual_link import Chain
+from vlink.validation import as_float
 
 def check_chain(chain: Any) -> Chain:
     if not isinstance(chain, Chain):
@@ -48,11 +50,16 @@ def check_world(world: Any) -> World:
 
 def check_number(name: str, value: Any, *, low: float = -math.inf, high: float = math.inf,
                  low_open: bool = False, unit: str = "") -> float:
+    """``value`` as a finite float (:func:`vlink.validation.as_float`) in ``[low, high]``
+    (``(low, high]`` with ``low_open``)."""
     allowed = f"a finite number in {'(' if low_open else '['}{low:g}, {high:g}]{' ' + unit if unit else ''}"
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if isinstance(value, str):
         raise InvalidInput(name, value, allowed)
-    number = float(value)
-    if not math.isfinite(number) or number < low or number > high or (low_open and number == low):
+    try:
+        number = as_float(name, value)
+    except InvalidInput:
+        raise InvalidInput(name, value, allowed) from None
+    if number < low or number > high or (low_open and number == low):
         raise InvalidInput(name, value, allowed)
     return number
 
@@ -125,7 +132,7 @@ class VirtualLinkKinematics:
         self.link_index = link_index(self.chain, link)
         self.link = self.chain.links[self.link_index]
         self._key: tuple[bytes, bytes] | None = None
-        self._value: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._value: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def evaluate(self, q_robot: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(q_extended, s, ds/dq, ds/dX)``: ``ds/dq`` of shape ``(link.dim, robot nv)``,
@@ -147,8 +154,9 @@ class VirtualLinkKinematics:
         else:
             J_ts_inverse = np.linalg.pinv(J_ts, rcond=1e-12)
         ds_dq = -J_ts_inverse @ J_tq
-        self._key, self._value = key, (q, s, ds_dq, J_ts_inverse)
-        return self._value
+        value = (q, s, ds_dq, J_ts_inverse)
+        self._key, self._value = key, value
+        return value
 
 
 class LineOfSightKinematics:
@@ -167,10 +175,8 @@ class LineOfSightKinematics:
             # with the robot's own links (all of them excluded as occluders).
             bodies = DistanceQuery(self.chain, None, robot_pairs=False).body_names
             self.query = DistanceQuery(self.chain, self.world, influence=math.inf, robot_pairs=False, exclude=bodies)
-        robot = self.chain.robot
-        self._robot_model = robot.model
-        self._robot_data = robot.model.createData()
-        self._camera_frame = robot.model.getFrameId(self.link.camera_frame)
+        self._robot_nv = self.chain.robot.model.nv
+        self._robot_v = np.asarray(self.chain.robot_indices)
         self._virtual = VirtualLinkKinematics(self.chain, self.link_index)
         self._key: tuple[bytes, bytes, float, bytes] | None = None
         self._value: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
@@ -184,34 +190,35 @@ class LineOfSightKinematics:
         """``(L, dL/dq, L_rate)``: distances [m] (one per obstacle, shape (m,)), their
         gradients (m, robot nv), and the rates [m/s] that the obstacles' and the
         target's own velocities add (``dL/dt = dL/dq v + L_rate``)."""
-        nv = self._robot_model.nv
+        nv = self._robot_nv
         if self.query is None:
             return np.zeros(0), np.zeros((0, nv)), np.zeros(0)
         velocity = np.zeros(3) if target_velocity is None else np.asarray(target_velocity, dtype=float)
         key = (np.asarray(q_robot, dtype=float).tobytes(), target.tobytes(), float(t), velocity.tobytes())
         if key == self._key and self._value is not None:
             return self._value
-        q = self._virtual.evaluate(q_robot, target)[0]
+        q, _, ds_dq, ds_dx = self._virtual.evaluate(q_robot, target)
         proximities = self.query.update(q, t)
         distances = np.full(self.count, math.inf)
         gradients = np.zeros((self.count, nv))
         rates = np.zeros(self.count)
-        J_c = pin.computeFrameJacobian(self._robot_model, self._robot_data, q[: self.chain.robot_nq],
-                                       self._camera_frame, LWA)[:3]
+        # With the robot still, the target's own motion moves the pseudo-joints by ds/dX X_dot.
+        follow = ds_dx @ velocity[: ds_dx.shape[1]]
         for p in proximities:
             if p.kind != "line_of_sight" or p.obstacle_on_robot or p.link != self.link_index:
                 continue
             row = self._rows[p.obstacle]
-            fraction = 0.0 if p.fraction is None else min(max(float(p.fraction), 0.0), 1.0)
+            rate_row = p.distance_rate_row  # dL/dPhi over the extended chain
+            virtual = rate_row[self.link.v_indices]
             distances[row] = p.distance
-            gradients[row] = (1.0 - fraction) * (p.normal @ J_c)
-            # The target's own motion moves the nearest point by f * X_t_dot.
-            rates[row] = p.obstacle_rate + fraction * float(p.normal[: velocity.shape[0]] @ velocity)
+            gradients[row] = rate_row[self._robot_v] + virtual @ ds_dq
+            rates[row] = p.obstacle_rate + float(virtual @ follow)
         if not np.all(np.isfinite(distances)):  # every pair is reported with influence = inf
             missing = [name for name, d in zip(self.names, distances) if not math.isfinite(d)]
             raise InvalidInput("world", missing, "obstacles whose distance to the line of sight is finite")
-        self._key, self._value = key, (distances, gradients, rates)
-        return self._value
+        value = (distances, gradients, rates)
+        self._key, self._value = key, value
+        return value
 
 
 class TargetHolder:
@@ -237,6 +244,29 @@ class TargetHolder:
         """The target's velocity [m/s] given to :meth:`set_target` (zeros by default)."""
         return self._velocity
 
+    def set_target(self, position: Any) -> None:
+        """Move the target to ``position`` [m] in the world (every control step). A task
+        has no velocity feed-forward (the libraries' task interface has no step duration).
+
+        Raises:
+            InvalidInput: not a finite (x, y, z) (planar links: also (x, y)).
+        """
+        target = check_target(self.chain, self.link_index, position)
+        self._target, self._velocity = target, np.zeros(target.shape[0])
+
+    @property
+    def time(self) -> float:
+        """Time [s] at which moving obstacles are placed (``position + velocity * t``)."""
+        return self._time
+
+    def set_time(self, t: float) -> None:
+        """Place moving obstacles at time ``t`` [s] (static worlds never need it)."""
+        self._time = check_number("t", t, unit="[s]")
+
+
+class MovingTargetHolder(TargetHolder):
+    """A :class:`TargetHolder` whose target's velocity is fed forward (the barriers)."""
+
     def set_target(self, position: Any, velocity: Any = None) -> None:
         """Move the target to ``position`` [m] in the world (call it every control step).
 
@@ -258,14 +288,43 @@ class TargetHolder:
                                    "like the position")
         self._target, self._velocity = target, speed
 
-    @property
-    def time(self) -> float:
-        """Time [s] at which moving obstacles are placed (``position + velocity * t``)."""
-        return self._time
 
-    def set_time(self, t: float) -> None:
-        """Place moving obstacles at time ``t`` [s] (static worlds never need it)."""
-        self._time = check_number("t", t, unit="[s]")
+class LineOfSightHolder(MovingTargetHolder):
+    """A :class:`MovingTargetHolder` with a world and a safety distance: a line-of-sight barrier's
+    rows at a robot ``q`` (the adapters turn a configuration into ``q`` and map the columns)."""
+
+    safety: float
+    world: World
+    _line_of_sight: LineOfSightKinematics
+
+    def _init_line_of_sight(self, world: Any, safety: Any) -> None:
+        self.safety = check_number("safety", safety, low=0.0, unit="[m]")
+        self._line_of_sight = LineOfSightKinematics(self.chain, world, self.link_index)
+        self.world = self._line_of_sight.world
+
+    @property
+    def obstacle_names(self) -> tuple[str, ...]:
+        """The obstacle of each row, in order."""
+        return self._line_of_sight.names
+
+    def line_of_sight_rows(self, q_robot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(L, dL/dq, L_rate)`` at ``q_robot`` for the held target, time and velocity
+        (:meth:`LineOfSightKinematics.evaluate`)."""
+        return self._line_of_sight.evaluate(q_robot, self._target, self._time, self._velocity)
+
+    def clearance_at(self, q_robot: np.ndarray) -> float:
+        """The line of sight's distance [m] to the nearest obstacle (``math.inf`` without obstacles)."""
+        distances = self.line_of_sight_rows(q_robot)[0]
+        return float(distances.min()) if distances.size else math.inf
+
+
+def check_costs(cost: Any, dim: int) -> np.ndarray:
+    """A task's cost: one number >= 0, or ``dim`` of them (one per coordinate)."""
+    costs = (np.broadcast_to(np.asarray(cost, dtype=float), (dim,)).copy()
+             if np.ndim(cost) <= 1 and np.size(cost) in (1, dim) else None)
+    if costs is None or not np.all(np.isfinite(costs)) or np.any(costs < 0.0):
+        raise InvalidInput("cost", cost, f"a number >= 0 or {dim} of them (one per coordinate)")
+    return costs
 
 
 def tracking_goal(chain: Chain, index: int, range_: Any, pan: Any, tilt: Any) -> np.ndarray:
