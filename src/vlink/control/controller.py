@@ -36,6 +36,10 @@ SOLVE_FAILURES: tuple[type[BaseException], ...] = (VlinkError, ArithmeticError, 
 SOLVER_ERROR = "solver_error"
 
 
+# A joint's command may pass its one-step position bound by this much (times 1 + |bound|,
+# in [rad/s or m/s]) before the saturation holds it: round-off, not a violation.
+SATURATION_TOL = 1e-9
+
 # Velocity limits at or below this are read as "not given" (URDFs write 0 for none).
 UNSET_VELOCITY_LIMIT = 0.0
 
@@ -88,6 +92,11 @@ class Controller:
         strict: ``hqp``: raise on infeasible bounds or levels instead of degrading.
         bound_virtual_joints: ``hqp``: keep the pseudo-joints inside their limits
             (field of view, depth range) as hard bounds (default ``True``).
+        joint_limits: ``paper`` and ``priority``: keep every robot joint inside its
+            position limits by saturation in the null space (Flacco, De Luca & Khatib
+            2012): a joint whose command would pass its limit over one step is held at
+            the limit and the tasks are solved again without it, priorities kept (status
+            ``+saturated``). Default ``True``; ``hqp`` always keeps them (hard bounds).
         timer: A :class:`vlink.timing.PhaseTimer` to fill with the time of
             each phase of every step (benchmarks, profiles); ``None`` for none.
 
@@ -112,6 +121,7 @@ class Controller:
         bound_virtual_joints: bool = True,
         timer: PhaseTimer | None = None,
         backend_options: dict[str, Any] | None = None,
+        joint_limits: bool = True,
     ) -> None:
         if not isinstance(chain, Chain):
             raise InvalidInput("chain", type(chain).__name__, "a vlink.Chain")
@@ -137,6 +147,10 @@ class Controller:
         self.backend_options = backend_options
         self.strict = bool(strict)
         self.bound_virtual_joints = bool(bound_virtual_joints)
+        if not isinstance(joint_limits, bool):
+            raise InvalidInput("joint_limits", joint_limits, "True or False")
+        self.joint_limits = joint_limits
+        self.saturated_joints: tuple[int, ...] = ()
         model = chain.model
         self._bounded_joints: tuple[bool, np.ndarray, np.ndarray] | None = None
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
@@ -197,7 +211,46 @@ class Controller:
                         raise
                     solution = Solution(x=np.zeros(state.nv), status=Status.SOLVER_FAILED, method=self.method)
                     return self._command(state, levels, solution, start, f"{SOLVER_ERROR}:{type(error).__name__}")
-            return self._command(state, levels, solution, start)
+                self.saturated_joints = ()
+                if self.joint_limits and not self.solver.uses_bounds:
+                    levels, solution = self._saturate(state, levels, solution)
+            status = None
+            if self.saturated_joints:
+                status = f"{solution.status}+saturated"
+            return self._command(state, levels, solution, start, status)
+
+    def _saturate(self, state: State, levels: list[Level], solution: Solution) -> tuple[list[Level], Solution]:
+        """Joint-limit saturation in the null space (SNS): while a robot joint's command
+        would take it past a position limit over one step, hold the worst one at that limit
+        and solve again with it fixed above every task. At most one pass per joint."""
+        lower, upper, v_index = self._position_box(state.q)
+        if v_index.size == 0:
+            return levels, solution
+        fixed: dict[int, float] = {}
+        base = levels
+        for _ in range(v_index.size):
+            x = np.asarray(solution.x, dtype=float)[v_index]
+            if not np.isfinite(x).all():
+                break
+            tolerance = SATURATION_TOL * (1.0 + np.maximum(np.abs(lower), np.abs(upper)))
+            excess = np.maximum(x - upper, lower - x)
+            excess[[k for k, i in enumerate(v_index) if int(i) in fixed]] = -np.inf
+            worst = int(np.argmax(excess))
+            if not excess[worst] > tolerance[worst]:
+                break
+            fixed[int(v_index[worst])] = float(np.clip(x[worst], lower[worst], upper[worst]))
+            levels = self.solver.saturated(base, list(fixed), list(fixed.values()))
+            solution = self.solver.solve(levels, n=state.nv)
+        self.saturated_joints = tuple(sorted(fixed))
+        return levels, solution
+
+    def _position_box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The robot's one-coordinate joints with finite limits: velocity bounds that keep
+        them inside their position limits over one step, and their velocity indices."""
+        bounds_lower, bounds_upper = self._position_bounds(q, virtual=False)
+        finite = np.isfinite(bounds_lower) | np.isfinite(bounds_upper)
+        v_index = np.flatnonzero(finite[: self.chain.robot_nv])
+        return bounds_lower[v_index], bounds_upper[v_index], v_index
 
     def _command(self, state: State, levels: list[Level], solution: Solution, start: float,
                  status: str | None = None) -> Command:
@@ -219,6 +272,34 @@ class Controller:
         self.last_command = command
         return command
 
+    def _position_bounds(self, q: np.ndarray, virtual: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity bounds that keep every one-coordinate joint (the pseudo-joints too when
+        ``virtual``) inside its position limits over one step; +-inf where none."""
+        chain, model, dt = self.chain, self.chain.model, self.dt
+        nv = int(model.nv)
+        lower, upper = np.full(nv, -np.inf), np.full(nv, np.inf)
+        # The one-coordinate joints' indices are fixed by the model: found once.
+        if self._bounded_joints is None or self._bounded_joints[0] != virtual:
+            iq: list[int] = []
+            iv: list[int] = []
+            for joint_id in range(1, model.njoints):
+                joint = model.joints[joint_id]
+                if joint.nq != 1 or joint.nv != 1:
+                    continue
+                if joint.idx_v >= chain.robot_nv and not virtual:
+                    continue
+                iq.append(joint.idx_q)
+                iv.append(joint.idx_v)
+            self._bounded_joints = (virtual, np.array(iq, dtype=int), np.array(iv, dtype=int))
+        _, q_index, v_index = self._bounded_joints
+        if q_index.size:
+            low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
+            values = np.asarray(q, dtype=float)[q_index]
+            with np.errstate(invalid="ignore", over="ignore"):
+                lower[v_index] = np.where(np.isfinite(low), np.minimum((low - values) / dt, 0.0), -np.inf)
+                upper[v_index] = np.where(np.isfinite(high), np.maximum((high - values) / dt, 0.0), np.inf)
+        return lower, upper
+
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r"""Hard bounds of ``hqp`` on :math:`\dot\Phi` at ``q``.
 
@@ -229,29 +310,8 @@ class Controller:
         coordinate already outside its limits may not move further out (bound 0),
         rather than be asked to jump back in one step, so the bounds stay feasible.
         """
-        chain, model, dt = self.chain, self.chain.model, self.dt
-        nv = int(model.nv)
-        lower, upper = np.full(nv, -np.inf), np.full(nv, np.inf)
-        # The one-coordinate joints' indices are fixed by the model: found once.
-        if self._bounded_joints is None or self._bounded_joints[0] != self.bound_virtual_joints:
-            iq: list[int] = []
-            iv: list[int] = []
-            for joint_id in range(1, model.njoints):
-                joint = model.joints[joint_id]
-                if joint.nq != 1 or joint.nv != 1:
-                    continue
-                if joint.idx_v >= chain.robot_nv and not self.bound_virtual_joints:
-                    continue
-                iq.append(joint.idx_q)
-                iv.append(joint.idx_v)
-            self._bounded_joints = (self.bound_virtual_joints, np.array(iq, dtype=int), np.array(iv, dtype=int))
-        _, q_index, v_index = self._bounded_joints
-        if q_index.size:
-            low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
-            values = np.asarray(q, dtype=float)[q_index]
-            with np.errstate(invalid="ignore", over="ignore"):
-                lower[v_index] = np.where(np.isfinite(low), np.minimum((low - values) / dt, 0.0), -np.inf)
-                upper[v_index] = np.where(np.isfinite(high), np.maximum((high - values) / dt, 0.0), np.inf)
+        lower, upper = self._position_bounds(q, virtual=self.bound_virtual_joints)
+        chain = self.chain
         robot = slice(0, chain.robot_nv)
         lower[robot] = np.maximum(lower[robot], -self.velocity_limit)
         upper[robot] = np.minimum(upper[robot], self.velocity_limit)

@@ -47,7 +47,7 @@ from vlink.solvers.polishing import (
     polish,
     relative_to_scale,
 )
-from vlink.solvers.solver import register_solver
+from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, null_space_basis, weight_factor
 from vlink.validation import as_float
 
@@ -141,6 +141,11 @@ class HierarchicalQP:
     def assemble(self, stack: Any, state: Any, dt: float) -> list[Level]:
         """One level per priority group; tasks with an inequality form give it."""
         return list(stack.build(state, dt, inequalities=True))
+
+    def saturated(self, levels: Sequence[Level], indices: Sequence[int], values: Sequence[float]) -> list[Level]:
+        """The saturated joints as a first level (hqp keeps limits as hard bounds and needs none of this)."""
+        n = levels[0].n if levels else len(values)
+        return [fixed_variables_level(indices, values, n), *levels]
 
     def reset(self) -> None:
         """Forget the warm-start state (the next solve starts cold)."""

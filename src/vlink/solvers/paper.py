@@ -33,7 +33,7 @@ import numpy as np
 
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status
-from vlink.solvers.solver import register_solver
+from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, pseudo_inverse_unchecked, weight_factor
 from vlink.validation import as_float, as_matrix, as_vector
 
@@ -165,6 +165,15 @@ class PaperSolver:
 
     def assemble(self, stack: Any, state: Any, dt: float) -> list[Level]:
         return list(stack.paper_levels(state))
+
+    def saturated(self, levels: Sequence[Level], indices: Sequence[int], values: Sequence[float]) -> list[Level]:
+        r"""The saturated joints join the closure rows of eq. (3): eq. (12) then takes the
+        stacked primary task, so :math:`\xi` and :math:`\xi_2` act in the null space of both."""
+        closure = levels[0]
+        fixed = fixed_variables_level(indices, values, closure.n)
+        primary = Level.from_trusted(np.vstack([closure.A, fixed.A]), np.concatenate([closure.b, fixed.b]),
+                                     name=closure.name)
+        return [primary, *levels[1:]]
 
     def solve(self, levels: Sequence[Level], *, bounds: Any = None, n: int | None = None) -> Solution:
         start = time.perf_counter()

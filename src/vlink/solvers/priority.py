@@ -83,7 +83,7 @@ import numpy as np
 
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
-from vlink.solvers.solver import register_solver
+from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, inverted_singular_values, weight_factor
 from vlink.validation import as_float, as_matrix, as_vector
 
@@ -371,6 +371,11 @@ class PrioritySolver:
     def assemble(self, stack: Any, state: Any, dt: float) -> list[Level]:
         """One equality level per priority group (tasks with both forms give their equality)."""
         return list(stack.build(state, dt, inequalities=False))
+
+    def saturated(self, levels: Sequence[Level], indices: Sequence[int], values: Sequence[float]) -> list[Level]:
+        """The saturated joints as a first level: every task below it is solved in its null space."""
+        n = levels[0].n if levels else len(values)
+        return [fixed_variables_level(indices, values, n), *levels]
 
     def _weight_factor(self, weights: Any, size: int) -> np.ndarray | None:
         """:math:`L` of :math:`W = L L^T` (``None`` for :math:`W = I`), kept while ``W`` stays the same."""

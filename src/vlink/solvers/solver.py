@@ -20,6 +20,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
+
 from vlink.exceptions import NameNotFound
 from vlink.solvers.levels import Level, Solution
 
@@ -72,6 +74,22 @@ class Solver(Protocol):
     def reset(self) -> None:
         """Forget what was kept from earlier calls (warm starts)."""
         ...
+
+    def saturated(self, levels: Sequence[Level], indices: Sequence[int], values: Sequence[float]) -> list[Level]:
+        """``levels`` with the variables ``indices`` held at ``values`` above every task.
+
+        Joint-limit saturation in the null space (Flacco, De Luca & Khatib 2012): a joint
+        that would pass its limit over a step is fixed at the limit, and the tasks are
+        solved again with what the other joints can do, priorities kept.
+        """
+        ...
+
+
+def fixed_variables_level(indices: Sequence[int], values: Sequence[float], n: int) -> Level:
+    """The level ``x[indices] = values`` (rows of the identity): saturated joints."""
+    rows = np.zeros((len(indices), n))
+    rows[np.arange(len(indices)), np.asarray(indices, dtype=int)] = 1.0
+    return Level(A=rows, b=np.asarray(values, dtype=float), name="saturated_joints")
 
 
 SolverFactory = Callable[..., Solver]
