@@ -233,5 +233,9 @@ def test_package_never_imports_bench_dependencies() -> None:
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert result.stdout.strip() == "[]"
-    sources = (ROOT / "src" / "vlink").rglob("*.py")
-    assert not any("import pink" in path.read_text() or "from pink" in path.read_text() for path in sources)
+    # Only vlink.interop (Pink's and mink's own task and limit classes, imported when a user
+    # asks for them: the 'interop' extra) may import Pink; nothing else of the package does.
+    package = ROOT / "src" / "vlink"
+    sources = [path for path in package.rglob("*.py") if path.relative_to(package).parts[0] != "interop"]
+    assert sources and not any("import pink" in path.read_text() or "from pink" in path.read_text()
+                               for path in sources)
