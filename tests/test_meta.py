@@ -54,3 +54,8 @@ def test_the_main_job_runs_as_documented(tmp_path):
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "vlink-demo" / "fig2.png").exists()
     assert (tmp_path / "vlink-demo" / "samm-visibility" / "animation.html").exists()
+    # ... and Fig. 2 through MuJoCo: both cameras' images at the same instants, each camera's view
+    assert (tmp_path / "vlink-demo" / "fig2_camera.png").stat().st_size > 0
+    for name in ("samm-tracking-mujoco", "samm-visibility-mujoco"):
+        assert (tmp_path / "vlink-demo" / name / "camera.gif").stat().st_size > 0
+    assert "image_visible_fraction" in result.stdout
