@@ -68,9 +68,13 @@ class TargetClosure(Task):
             velocity = velocity[:2]
         self.target_velocity = as_vector("target_velocity", velocity, self.dim)
 
-    def compute_error(self, state: State, target_in_world: Any) -> np.ndarray:
-        """Closure error: the chain's end minus the true target position [m]."""
-        return state.target_position(self.link_index) - as_vector("target_in_world", target_in_world)[: self.dim]
+    def compute_error(self, state: State) -> np.ndarray:
+        """Closure error [m]: the chain's end minus the target position set by
+        :meth:`set_target_position` (zeros when none is set: the measurement resets the
+        virtual coordinates, so the chain's end is the target)."""
+        if self.target_position is None:
+            return np.zeros(self.dim)
+        return state.target_position(self.link_index) - self.target_position
 
     def compute_jacobian(self, state: State) -> np.ndarray:
         """:math:`J_t` (eq. 3)."""
@@ -80,5 +84,5 @@ class TargetClosure(Task):
         self.check_state(state)
         xdot = self.target_velocity.copy()
         if self.gain > 0.0 and self.target_position is not None:
-            xdot -= self.gain * (state.target_position(self.link_index) - self.target_position)
+            xdot -= self.gain * self.compute_error(state)
         return Equality(self.compute_jacobian(state), xdot)

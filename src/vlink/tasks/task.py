@@ -51,7 +51,10 @@ class Task:
 
     Subclasses implement :meth:`compute_equality` and/or :meth:`compute_inequality`
     (returning ``None`` when they have no such part) and say which they give by
-    ``gives_equality`` / ``gives_inequality``.
+    ``gives_equality`` / ``gives_inequality``. Tasks with an error to drive to zero
+    also offer ``compute_error(state)`` and ``compute_jacobian(state)``, with these
+    signatures in every task (Pink's and mink's contract), so the error of any task is
+    read the same way. Priority belongs to the stack, not to the task.
 
     Args:
         chain: The chain the task is built for; solving it on a state of another

@@ -41,12 +41,11 @@ from typing import Any
 
 import numpy as np
 
-from vlink.vocabulary import FORCE_PROFILES as PROFILES
-from vlink.vocabulary import PROXIMITY_FORMS as FORMS
 from vlink.validation import as_float, one_of
 from vlink.exceptions import InvalidInput
 from vlink.model.state import State
 from vlink.model.virtual_link import Chain
+from vlink.tasks.proximity_forms import DistanceForm, ProximityForm, make_form
 from vlink.tasks.task import Equality, Inequality, Task
 
 
@@ -60,7 +59,8 @@ CAMERA_END_FRACTION = 1e-3
 
 
 class ProximityTask(Task):
-    r"""Keep close pairs of one kind apart (see the module docstring for the forms).
+    r"""Keep close pairs of one kind apart, in one of three forms (module docstring;
+    :mod:`vlink.tasks.proximity_forms` has one class per form).
 
     Args:
         chain: The chain.
@@ -82,6 +82,9 @@ class ProximityTask(Task):
             0 gives every active row :math:`h = 1` (the switching law). Default
             ``None``: :math:`(L_i - L_s) / 2`, fully active half-way to the safety
             distance.
+
+    Attributes:
+        form: The form's name; ``form_model`` the :class:`~vlink.tasks.proximity_forms.ProximityForm`.
     """
 
     def __init__(
@@ -106,23 +109,20 @@ class ProximityTask(Task):
         if not self.safety < self.influence:
             raise InvalidInput("safety", safety, f"a distance below the influence distance {self.influence} m")
         self.gain = as_float("gain", gain, nonnegative=True)
-        self.form = one_of("form", form, FORMS)
-        self.profile = one_of("profile", profile, PROFILES)
-        self.f_max = as_float("f_max", f_max, nonnegative=True)
-        self.sigma = self.influence / 2.0 if sigma is None else as_float("sigma", sigma, positive=True)
-        self.G = as_float("G", G, nonnegative=True)
+        self.form_model: ProximityForm = make_form(form, influence=self.influence, safety=self.safety, G=G,
+                                                   profile=profile, f_max=f_max, sigma=sigma, blend=blend)
+        self.form = self.form_model.name
         room = self.influence - self.safety
-        self.blend = room / 2.0 if blend is None else as_float("blend", blend, nonnegative=True)
-        if self.blend > room:
-            raise InvalidInput("blend", blend, f"a width in [0, {room:g}] m (influence - safety)")
+        self.blend = self.form_model.blend if isinstance(self.form_model, DistanceForm) else (
+            room / 2.0 if blend is None else float(blend))
 
     @property
     def gives_equality(self) -> bool:  # type: ignore[override]
-        return self.form != "damper"
+        return self.form_model.gives_equality
 
     @property
     def gives_inequality(self) -> bool:  # type: ignore[override]
-        return self.form == "damper"
+        return self.form_model.gives_inequality
 
     def active_pairs(self, state: State) -> list:
         """Close pairs of this task's kind with :math:`L < L_i` (line-of-sight pairs
@@ -137,46 +137,17 @@ class ProximityTask(Task):
         ]
 
     def activation(self, distance: Any) -> np.ndarray:
-        r"""Activation :math:`h(L) \in [0, 1]` of ``"distance"`` rows at distances ``distance``
-        [m]: the smooth step of the module docstring (1 where ``blend`` is 0)."""
-        distance = np.asarray(distance, dtype=float)
-        if self.blend == 0.0:
-            return np.ones_like(distance)
-        u = np.clip((self.influence - distance) / self.blend, 0.0, 1.0)
-        return u**3 * (u * (6.0 * u - 15.0) + 10.0)
-
-    def force(self, distance: float) -> float:
-        r"""Magnitude of :math:`F_H` at distance :math:`L` (eq. 8 or eq. 9)."""
-        if self.profile == "gaussian":
-            return self.f_max * float(np.exp(-(distance**2) / (2.0 * self.sigma**2)))  # eq. (8)
-        return self.f_max / (1.0 + max(distance, 0.0))  # eq. (9)
-
-    def compute_joint_motion(self, state: State) -> np.ndarray:
-        r"""Eq. (6): :math:`\Delta\Phi = G \sum_{pairs} J_H^T F_H`, shape (nv,)."""
-        motion = np.zeros(state.nv)
-        for pair in self.active_pairs(state):
-            motion += pair.jacobian.T @ (self.force(pair.distance) * pair.normal)
-        return self.G * motion
+        r"""Activation :math:`h(L) \in [0, 1]` of ``"distance"`` rows at ``distance`` [m]
+        (:meth:`~vlink.tasks.proximity_forms.DistanceForm.activation`)."""
+        return DistanceForm(self.influence, self.blend).activation(distance)
 
     def compute_equality(self, state: State) -> Equality | None:
         self.check_state(state)
-        if self.form == "damper":
-            return None
-        if self.form == "force":
-            return Equality(np.eye(state.nv), self.compute_joint_motion(state))
-        pairs = self.active_pairs(state)
-        J = np.array([pair.distance_rate_row for pair in pairs]).reshape(len(pairs), state.nv)
-        xdot = np.array([self.gain * (self.influence - pair.distance) - pair.obstacle_rate for pair in pairs])
-        return Equality(J, xdot, self.activation([pair.distance for pair in pairs]).reshape(len(pairs)))
+        return self.form_model.equality(self.active_pairs(state), state.nv, self.influence, self.gain)
 
     def compute_inequality(self, state: State, dt: float) -> Inequality | None:
         self.check_state(state)
-        if self.form != "damper":
-            return None
-        pairs = self.active_pairs(state)
-        C = -np.array([pair.distance_rate_row for pair in pairs]).reshape(len(pairs), state.nv)
-        d = np.array([self.gain * (pair.distance - self.safety) + pair.obstacle_rate for pair in pairs])
-        return Inequality(C, d)
+        return self.form_model.inequality(self.active_pairs(state), state.nv, self.safety, self.gain)
 
 
 class Visibility(ProximityTask):
