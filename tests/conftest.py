@@ -9,6 +9,10 @@ import numpy as np
 import pytest
 
 import vlink
+# vlink.mujoco chooses the offscreen GL backend (MUJOCO_GL) before MuJoCo is first imported;
+# mink (tests/interop) imports MuJoCo itself, and MuJoCo fixes its backend at that first
+# import, so the choice is made here, before any test module is collected.
+import vlink.mujoco  # noqa: E402,F401
 
 
 @functools.lru_cache(maxsize=None)
