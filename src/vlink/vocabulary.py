@@ -10,7 +10,6 @@ from __future__ import annotations
 # Control methods (docs/design.md section 3): the paper's closed-form law of eq. (20),
 # the recursive task-priority law, and the lexicographic hierarchical QP.
 METHODS = ("paper", "priority", "hqp")
-DEFAULT_METHOD = "priority"
 
 # The kinds of virtual link: bearing (pan, tilt) and range in space; (theta, range) planar.
 CHAIN_KINDS = ("spatial", "planar")

@@ -415,11 +415,14 @@ def _schema() -> tuple[Key, ...]:
         # [solver]
         _k("solver", "method", "string", "", "hqp", "paper, priority, hqp",
            "paper: eqs. (4), (5), (12), (20) as printed; priority: recursive task priority; hqp: "
-           "lexicographic QPs.", parse_choice(METHODS), "hqp"),
+           "lexicographic QPs. The default is hqp, a run's safest choice (hard bounds keep the target in "
+           "the field of view); vlink.Controller's own default is priority, the bare closed-form law.",
+           parse_choice(METHODS), "hqp"),
         _k("solver", "backend", "string", "", "proxsuite", "an installed QP backend name",
            "QP backend of hqp (ProxSuite, or any qpsolvers name).", parse_name, "proxsuite"),
         _k("solver", "damping", "float", "", 1e-3, f"number in [0, {DAMPING_LIMIT:g}]",
-           "Damping lambda of the pseudo-inverses (J W J^T + lambda^2 I); 0: none.",
+           "Damping lambda of the pseudo-inverses (J W J^T + lambda^2 I); 0: none. A run defaults to a "
+           "little damping near singularities; vlink.Controller's default is 0, the exact law.",
            parse_bounded(0.0, DAMPING_LIMIT), 1e-3),
         _k("solver", "weights", "list of floats", "", None,
            "robot.nv or robot.nv + 2|3 numbers in [1e-06, 1e+06]; omitted: all 1",
