@@ -299,19 +299,28 @@ def _draw_topdown(axes: Any, log: Mapping[str, Any], scenario: Scenario | None, 
                           color=COLORS["obstacle"])
     axes.plot(target[index, 0], target[index, 1], color=COLORS["target"], lw=1.5, label="target")
     if camera is not None and base is not None:
-        axes.plot(base[:, 0], base[:, 1], color=COLORS["base"], lw=2.0, label="base")
+        axes.plot(base[:, 0], base[:, 1], color=COLORS["base"], lw=2.0, label="base (start o, end >)")
         axes.plot(*base[0, :2], "o", ms=5, color=COLORS["base"])
-        axes.plot(camera[:, 0], camera[:, 1], color=COLORS["camera"], lw=1.5, label="camera")
+        _arrow_at_end(axes, base, COLORS["base"])
+        axes.plot(camera[:, 0], camera[:, 1], color=COLORS["camera"], lw=1.5, label="camera (end >)")
+        _arrow_at_end(axes, camera, COLORS["camera"])
         instants = np.unique(np.linspace(0, index.size - 1, LINE_OF_SIGHT_INSTANTS).astype(int))
+        occurred: set[str] = set()
         for row in instants:
             k = index[row]
-            color = COLORS["seen"] if visible[k] else COLORS["occluded"] if occluded[k] else COLORS["unseen"]
-            axes.plot([camera[row, 0], target[k, 0]], [camera[row, 1], target[k, 1]], color=color, lw=1.0)
+            kind = "seen" if visible[k] else "occluded" if occluded[k] else "unseen"
+            occurred.add(kind)
+            axes.plot([camera[row, 0], target[k, 0]], [camera[row, 1], target[k, 1]], color=COLORS[kind], lw=1.0)
             axes.plot(*camera[row, :2], "o", ms=3, color=COLORS["camera"])
             axes.plot(*target[k, :2], "o", ms=3, color=COLORS["target"])
-            axes.annotate(f"{t[k]:.1f}s", target[k, :2], textcoords="offset points", xytext=(4, 2), fontsize=7)
-        for name, color in (("line of sight: seen", "seen"), ("occluded", "occluded"), ("not seen", "unseen")):
-            axes.plot([], [], color=COLORS[color], label=name)
+            # Time labels beside the target's path, on a white ground, off the lines of sight.
+            axes.annotate(f"{t[k]:.1f} s", target[k, :2], textcoords="offset points", xytext=(8, -3), fontsize=7,
+                          bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
+        # The legend lists only what occurred at the drawn instants.
+        for name, kind in (("line of sight: seen", "seen"), ("line of sight: occluded", "occluded"),
+                           ("line of sight: not seen", "unseen")):
+            if kind in occurred:
+                axes.plot([], [], color=COLORS[kind], label=name)
     axes.set_aspect("equal", adjustable="datalim")
     axes.set_xlabel("x [m]")
     axes.set_ylabel("y [m]")
@@ -320,6 +329,15 @@ def _draw_topdown(axes: Any, log: Mapping[str, Any], scenario: Scenario | None, 
     seen = 100.0 * float(np.mean(visible)) if visible.size else 0.0
     axes.set_title(f"{title}\nseen {seen:.0f} % of steps, occluded {int(np.count_nonzero(occluded))} steps",
                    fontsize=10)
+
+
+def _arrow_at_end(axes: Any, path: np.ndarray, color: str) -> None:
+    """An arrowhead on the last segment of ``path`` that moved: which way it went."""
+    moves = np.flatnonzero(np.linalg.norm(np.diff(path[:, :2], axis=0), axis=1) > 1e-6)
+    if moves.size:
+        k = int(moves[-1])
+        axes.annotate("", xy=path[k + 1, :2], xytext=path[k, :2],
+                      arrowprops=dict(arrowstyle="-|>", color=color, lw=1.5, mutation_scale=12))
 
 
 def _draw_clearance_strip(axes: Any, log: Mapping[str, Any]) -> None:
