@@ -31,6 +31,7 @@ TASK_TYPES = (
     "joint_limits",
     "posture",
     "manipulability",
+    "search",
 )
 
 # How a proximity task (visibility, obstacle avoidance) acts: a repulsive joint-space

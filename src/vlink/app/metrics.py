@@ -34,7 +34,14 @@ contiguous, angles first and range last):
 - ``range_rms_error`` [m] = RMS of ``range - range_goal`` over all steps (``None``
   without a goal); ``bearing_rms`` [rad] = RMS of the bearing;
 - ``max_closure_error`` [m], ``max_joint_limit_violation`` [rad or m];
-- ``step_time_us`` = ``{"median", "p95"}`` of the controller's time per step [us].
+- ``step_time_us`` = ``{"median", "p95"}`` of the controller's time per step [us];
+- ``lost_episodes`` = stretches of steps without a measurement (on some link) longer
+  than ``hold_time``, i.e. those in which the loop went past ``hold_time`` (it searched
+  or held: the ``searching`` / ``holding`` columns); ``searching_steps`` = steps on
+  which the robot searched (``None`` for logs without the column);
+  ``time_to_reacquire`` [s] = ``{"per_episode", "median", "max"}``: per episode the
+  time from its first step without a measurement to the first step measured again
+  (``None`` for an episode the run ended in), median and max over the re-acquired ones.
 
 Runs closed through MuJoCo's physics and rendered camera add what only images can
 tell (:func:`image_metrics`): ``image_visible_fraction``, ``partial_steps``,
@@ -59,7 +66,7 @@ LOG_KEYS = (
     "t", "q", "q_robot", "s_true", "s_measured", "measured", "visible", "occluded", "los_clearance",
     "robot_clearance", "target", "command", "phi_dot", "closure_error", "joint_limit_violation",
     "status", "holding", "step_time", "link_sizes", "in_view", "rejected", "sensor_status", "fault",
-    "self_occluded",
+    "self_occluded", "searching", "search_status",
 )
 # The keys compute_metrics reads.
 REQUIRED_KEYS = (
@@ -117,7 +124,8 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
     Returns:
         A dict holding every field of :data:`METRIC_FIELDS`, plus ``duration`` [s],
         ``measured_fraction``, ``holding_steps``, ``status_counts``, ``in_view_fraction``,
-        ``fault_counts`` and ``rejected_steps``. ``None``
+        ``fault_counts``, ``rejected_steps``, ``lost_episodes``, ``searching_steps`` and
+        ``time_to_reacquire``. ``None``
         stands for "cannot be computed" (no steps, no obstacles, only NaN).
 
     Raises:
@@ -148,7 +156,9 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
         metrics.update({field: None for field in METRIC_FIELDS[4:]})
         metrics.update(occluded_steps=0, collisions=0, step_time_us={"median": None, "p95": None},
                        duration=0.0, measured_fraction=None, holding_steps=0, status_counts={},
-                       in_view_fraction=None, fault_counts={}, rejected_steps=0, self_occluded_steps=0)
+                       in_view_fraction=None, fault_counts={}, rejected_steps=0, self_occluded_steps=0,
+                       lost_episodes=0, searching_steps=0,
+                       time_to_reacquire={"per_episode": [], "median": None, "max": None})
         return metrics
 
     s_true = _per_step(log["s_true"], steps, "s_true").astype(float)
@@ -189,6 +199,7 @@ def compute_metrics(log: Mapping[str, Any], scenario_name: str, method: str,
         rejected_steps=(int(np.count_nonzero(np.any(_per_step(log["rejected"], steps, "rejected").astype(bool)
                                                      .reshape(steps, -1), axis=1))) if "rejected" in log else None),
     )
+    metrics.update(_lost_episodes(log, t, measured, steps))
     metrics["self_occluded_steps"] = (
         int(np.count_nonzero(np.any(_per_step(log["self_occluded"], steps, "self_occluded").astype(bool)
                                     .reshape(steps, -1), axis=1))) if "self_occluded" in log else None)
@@ -229,6 +240,39 @@ def image_metrics(log: Mapping[str, Any], steps: int, size: int) -> dict[str, An
     if "physics_time" in log:
         out["physics_time_ms"] = _nan_reduce(np.asarray(log["physics_time"], dtype=float) * 1e3, np.median)
     return out
+
+
+def _lost_episodes(log: Mapping[str, Any], t: np.ndarray, measured: np.ndarray, steps: int) -> dict[str, Any]:
+    """``lost_episodes``, ``searching_steps`` and ``time_to_reacquire`` (module docstring)."""
+    past_hold = np.zeros(steps, dtype=bool)
+    for key in ("holding", "searching"):
+        if key in log:
+            past_hold |= _per_step(log[key], steps, key).astype(bool).reshape(steps)
+    unmeasured = ~np.all(measured, axis=1)
+    times: list[float | None] = []
+    k = 0
+    while k < steps:
+        if not unmeasured[k]:
+            k += 1
+            continue
+        end = k
+        while end < steps and unmeasured[end]:
+            end += 1
+        if past_hold[k:end].any():
+            times.append(_finite(t[end] - t[k]) if end < steps else None)
+        k = end
+    found = [value for value in times if value is not None]
+    searching = (int(np.count_nonzero(_per_step(log["searching"], steps, "searching").astype(bool)))
+                 if "searching" in log else None)
+    return {
+        "lost_episodes": len(times),
+        "searching_steps": searching,
+        "time_to_reacquire": {
+            "per_episode": times,
+            "median": _finite(float(np.median(found))) if found else None,
+            "max": _finite(max(found)) if found else None,
+        },
+    }
 
 
 def _fault_counts(fault: np.ndarray) -> dict[str, int]:

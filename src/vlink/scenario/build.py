@@ -29,7 +29,7 @@ from vlink.geometry.appearing import AppearingDistances
 from vlink.sim.faults import SensorFaults
 from vlink.sim.loop import Simulation
 from vlink import vocabulary
-from vlink.tasks import TASK_TYPES, ProximityTask, Task, TaskStack, make_task
+from vlink.tasks import TASK_TYPES, JointLimits, ProximityTask, Search, Task, TaskStack, make_task
 
 # The fault draws use seed + this, so that they are independent of the camera noise
 # (seeded with seed + link index).
@@ -99,6 +99,10 @@ def _posture_arguments(chain: Chain, params: dict[str, Any], config: Any, method
     return dict(q_ref=q0 if q_ref is None else q_ref, gain=params["gain"])
 
 
+def _search_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str, q0: np.ndarray) -> dict[str, Any]:
+    return dict(gain=params["gain"], speed=params["speed"], max_angle=params["max_angle"])
+
+
 def _manipulability_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str,
                               q0: np.ndarray) -> dict[str, Any]:
     return dict(frame=params["frame"], gain=params["gain"])
@@ -109,7 +113,7 @@ def _manipulability_arguments(chain: Chain, params: dict[str, Any], config: Any,
 _ARGUMENTS: dict[str, Callable[[Chain, dict[str, Any], Any, str, np.ndarray], dict[str, Any]]] = dict(zip(
     vocabulary.TASK_TYPES,
     (_closure_arguments, _tracking_arguments, _relative_pose_arguments, _proximity_arguments, _proximity_arguments,
-     _joint_limits_arguments, _posture_arguments, _manipulability_arguments),
+     _joint_limits_arguments, _posture_arguments, _manipulability_arguments, _search_arguments),
     strict=True,
 ))
 
@@ -139,7 +143,23 @@ def build_stack(scenario: Scenario, chain: Chain, method: str | None = None) -> 
             seen[config.type] = index + 1
             tasks.append(build_task(chain, config, method, index if counts[config.type] > 1 else -1, q0))
         levels.append(tasks)
+    estimator = scenario.target.estimator
+    if estimator.search and "search" not in counts:
+        search = Search(chain, gain=estimator.search_gain, speed=estimator.search_speed,
+                        max_angle=estimator.search_angle, name="search")
+        levels.insert(search_level(levels), [search])
     return TaskStack(levels)
+
+
+def search_level(levels: list[list[Task]]) -> int:
+    """Where ``[target.estimator] search`` puts its search task: a level of its own
+    right below the lowest level that holds a safety task (visibility, obstacle
+    avoidance, joint limits), or right below the first level (the closure) when there
+    is none, so the search never overrides safety. Tracking may sit above it: while
+    searching, the simulation points the virtual link along the search direction, so
+    tracking centres the same direction the search task turns to."""
+    safety = [i for i, level in enumerate(levels) if any(isinstance(t, ProximityTask | JointLimits) for t in level)]
+    return (max(safety) + 1) if safety else min(1, len(levels))
 
 
 def influence_of(stack: TaskStack) -> float:
@@ -214,6 +234,7 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         appear_times=appear_times if appearing else None,
         plant=plant,
         sensor=sensor,
+        search=estimator.search,
     )
     return Built(scenario, robot, chain, world, stack, controller, simulation)
 

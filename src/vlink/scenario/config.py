@@ -47,11 +47,17 @@ class VirtualLinkConfig:
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    """``[target.estimator]``: time_constant [s], hold_time [s], gate [m] (0: off)."""
+    """``[target.estimator]``: time_constant [s], hold_time [s], gate [m] (0: off), and the
+    search for a lost target: search (on/off), search_gain [1/s], search_speed [rad/s],
+    search_angle [rad]."""
 
     time_constant: float
     hold_time: float
     gate: float
+    search: bool = True
+    search_gain: float = 2.0
+    search_speed: float = 1.0
+    search_angle: float = 1.5707963267948966
 
 
 @dataclass(frozen=True)

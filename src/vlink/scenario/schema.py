@@ -115,6 +115,7 @@ def _k(section: str, name: str, type_: str, unit: str, default: Any, allowed: st
 
 
 _GAIN = f"number in (0, {GAIN_LIMIT:g}]"
+SEARCH_SPEED_LIMIT = 10.0  # [rad/s] the search direction's speed
 _SIZE = f"number in (0, {SIZE_LIMIT:g}]"
 _DISTANCE = f"number in [0, {SIZE_LIMIT:g}]"
 _TIME = f"number in [0, {TIME_LIMIT:g}]"
@@ -312,6 +313,21 @@ def _schema() -> tuple[Key, ...]:
         _k("target.estimator", "gate", "float", "m", 0.0, f"{_DISTANCE} (0: off)",
            "Outlier gate: a measurement whose target position is farther than this from the prediction "
            "is rejected.", _distance(), 0.0),
+        _k("target.estimator", "search", "bool", "", True, "true, false",
+           "true: after hold_time without a measurement the robot searches (a search task turns the camera "
+           "toward the prediction, then ever wider about it) until the target is seen again; false: it "
+           "holds still. Adds a search task below the safety tasks unless [[tasks]] has one.",
+           parse_boolean, True),
+        _k("target.estimator", "search_gain", "float", "1/s", 2.0, _GAIN,
+           "Gain k of the search task: how fast the camera's axis is turned onto the search direction.",
+           _gain(), 2.0),
+        _k("target.estimator", "search_speed", "float", "rad/s", 1.0, f"number in (0, {SEARCH_SPEED_LIMIT:g}]",
+           "Angular speed of the search direction along its widening spiral (planar: sweep) about the predicted "
+           "bearing; the turns are the narrower field of view p apart, so the searched cone's half-angle "
+           "a widens at p search_speed / (2 pi a).", parse_bounded(0.0, SEARCH_SPEED_LIMIT, low_open=True), 1.0),
+        _k("target.estimator", "search_angle", "float", "rad", math.pi / 2.0, "number in (0, pi]",
+           "Widest angle of the search about the predicted bearing; the pattern then starts again from it.",
+           parse_bounded(0.0, math.pi, low_open=True), 1.5),
         # [sensor]
         _k("sensor", "noise", "list of floats", "m, rad", Derived("zeros", lambda ctx: (0.0,) * dimension_of(ctx)),
            "3 (spatial: range, pan, tilt) or 2 (planar: range, theta) numbers >= 0: range <= 10 m, "
@@ -412,6 +428,15 @@ def _schema() -> tuple[Key, ...]:
            "a frame of the robot", "Frame whose manipulability is increased.", parse_frame, "camera"),
         _k("tasks.manipulability", "gain", "float", "1/s", 0.1, _GAIN, "Gain of the gradient step.",
            _gain(), 0.1),
+        _k("tasks.search", "gain", "float", "1/s", 2.0, _GAIN,
+           "Gain k of the search: how fast the camera's axis is turned onto the search direction.",
+           _gain(), 2.0),
+        _k("tasks.search", "speed", "float", "rad/s", 1.0, f"number in (0, {SEARCH_SPEED_LIMIT:g}]",
+           "Angular speed of the search direction along its widening spiral (planar: sweep).",
+           parse_bounded(0.0, SEARCH_SPEED_LIMIT, low_open=True), 1.0),
+        _k("tasks.search", "max_angle", "float", "rad", math.pi / 2.0, "number in (0, pi]",
+           "Widest angle of the search about the predicted bearing.",
+           parse_bounded(0.0, math.pi, low_open=True), 1.5),
         # [solver]
         _k("solver", "method", "string", "", "hqp", "paper, priority, hqp",
            "paper: eqs. (4), (5), (12), (20) as printed; priority: recursive task priority; hqp: "

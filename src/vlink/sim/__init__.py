@@ -15,10 +15,10 @@ from .faults import (
     FAULT_KINDS,
     SensorFaults,
 )
+from .estimator import TargetEstimator
 from .loop import (
     NO_OBSTACLE_CLEARANCE,
     MISSING_VALUES,
-    TargetEstimator,
     SimulationLog,
     Simulation,
 )

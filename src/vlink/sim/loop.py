@@ -9,8 +9,15 @@ Each step of :class:`Simulation`:
 3. the virtual coordinates are reset from the measurement, so the model never drifts
    from the world. When the target is not seen, the last estimate of the target's
    position (extrapolated with its estimated velocity) stands in for
-   ``hold_time`` seconds; after that the controller holds still. The log marks those
-   steps (``holding``);
+   ``hold_time`` seconds; after that the robot **searches** (when the stack has a
+   :class:`vlink.Search` task for the link and ``search`` is on): the virtual link
+   points along the task's widening search direction about the predicted bearing
+   (its end at the predicted range), so the camera turns toward the prediction, then
+   ever wider about it, until the target is measured again and tracking resumes.
+   Without a search (no task, ``search=False``, no estimate yet, a prediction outside
+   the depth range, which turning the camera cannot bring back) the controller holds
+   still. The log marks those steps (``searching``, ``holding``) and says why
+   (``search_status``);
    Sensor faults (:mod:`vlink.sim.faults`: dropouts, bursts, outliers) act on the
    measurement through the ``faults`` hook; the estimator's innovation gate refuses
    outliers; obstacles may appear at a time (``appear_times``), before which they
@@ -32,76 +39,23 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.control.controller import Controller
-from vlink.exceptions import InvalidInput, SingularConfiguration, SolverError
+from vlink.exceptions import InvalidInput, SingularConfiguration
 from vlink.model.virtual_link import Chain
 from vlink.sim.camera import SimulatedCamera
+from vlink.sim.estimator import TargetEstimator
 from vlink.sim.plant import KinematicPlant, Plant
 from vlink.sim.sensor import GeometricSensor, Sensor
 from vlink.sim.target import TargetTrajectory
+from vlink.tasks.search_task import Search
 from vlink.validation import as_float
 
 # robot_clearance logged when there are no obstacles (finite, so logs stay plain numbers).
 NO_OBSTACLE_CLEARANCE = 1e9
 MISSING_VALUES = object()
-
-
-class TargetEstimator:
-    r"""Estimates the target's position and velocity from measured positions.
-
-    Velocity by finite differences of successive measured positions, through a
-    first-order low-pass filter of time constant ``tau``; an innovation gate rejects
-    outliers: a measurement farther than ``gate`` [m] from the prediction is refused
-    (after ``max_rejections`` refusals in a row the estimator accepts the measurement
-    and restarts, so a target that really jumped is followed).
-
-    Args:
-        tau: Filter time constant [s] (0: raw finite differences).
-        gate: Innovation gate [m] (``inf``: no gating).
-        max_rejections: Consecutive rejections before a restart.
-    """
-
-    def __init__(self, tau: float = 0.1, gate: float = np.inf, max_rejections: int = 5) -> None:
-        self.tau = as_float("tau", tau, nonnegative=True)
-        self.gate = float(gate) if gate == np.inf else as_float("gate", gate, positive=True)
-        self.max_rejections = int(max_rejections)
-        self.position: np.ndarray | None = None
-        self.velocity: np.ndarray | None = None
-        self.t_last = 0.0
-        self._rejections = 0
-
-    @property
-    def ready(self) -> bool:
-        """True once a measurement has been accepted."""
-        return self.position is not None
-
-    def predict(self, t: float) -> np.ndarray:
-        """Position extrapolated to ``t`` [s].
-
-        Raises:
-            SolverError: no measurement has been accepted yet (check :attr:`ready`).
-        """
-        if self.position is None or self.velocity is None:
-            raise SolverError("the target estimator has no measurement yet; check TargetEstimator.ready first")
-        return self.position + self.velocity * (t - self.t_last)
-
-    def update(self, t: float, measured: np.ndarray) -> bool:
-        """Feed a measured position at ``t``; returns False if the gate rejected it."""
-        if self.position is None or self.velocity is None:
-            self.position, self.velocity, self.t_last = measured.copy(), np.zeros_like(measured), t
-            return True
-        elapsed = t - self.t_last
-        if elapsed <= 0.0:
-            return True
-        if np.linalg.norm(measured - self.predict(t)) > self.gate and self._rejections < self.max_rejections:
-            self._rejections += 1
-            return False
-        restart = self._rejections >= self.max_rejections
-        self._rejections = 0
-        raw = (measured - self.position) / elapsed
-        alpha = 1.0 if self.tau == 0.0 else elapsed / (self.tau + elapsed)
-        self.velocity = np.zeros_like(measured) if restart else self.velocity + alpha * (raw - self.velocity)
-        self.position, self.t_last = measured.copy(), t
-        return True
+# How far past the last measurement [s] a search extrapolates the estimate (at least
+# hold_time): a velocity estimate says little about where the target is seconds later,
+# and an unbounded extrapolation would carry the searched bearing away.
+PREDICTION_HORIZON = 1.0
 
 
 @dataclass
@@ -139,7 +93,7 @@ class SimulationLog:
         # the log keeps the steps every column holds.
         steps = min((len(values) for values in self.columns.values()), default=0)
         arrays = {key: np.asarray(values[:steps]) for key, values in self.columns.items()}
-        for key in ("status", "sensor_status", "fault"):
+        for key in ("status", "sensor_status", "fault", "search_status"):
             if key in arrays:
                 arrays[key] = arrays[key].astype(str)
         if extra:
@@ -173,7 +127,10 @@ class Simulation:
             estimate it from measurements.
         estimator_tau: Time constant [s] of the velocity filter.
         hold_time: How long [s] to go on with the last estimate when the target is
-            not seen, before holding still.
+            not seen, before searching (or holding still).
+        search: Search for a target unseen for longer than ``hold_time`` (default
+            True), with the controller's stack's :class:`vlink.Search` task of the link
+            (a stack without one holds still, as with ``search=False``).
         gate: Outlier gate [m] of the estimator.
         seed: Seed of the camera noise.
         faults: Optional callable ``faults(k, t, link_index, measurement) -> measurement``
@@ -200,7 +157,13 @@ class Simulation:
     camera's status after the faults (``"ok"``, ``"out_of_fov"``, ...,
     ``"dropout"``); ``fault`` (N,) the faults of the step joined by ``"+"``
     (``"dropout"``, ``"burst"``, ``"outlier"``, ``"jump"`` of the target,
-    ``"appear"`` of an obstacle; ``""`` for none).
+    ``"appear"`` of an obstacle; ``""`` for none); ``searching`` (N,) the robot
+    searched for a lost target on that step; ``holding`` (N,) it held still;
+    ``search_status`` (N, L) why, per link: ``""`` (measured, or unseen for less than
+    ``hold_time``: the estimate stands in), ``"search:<why lost>"`` (the camera's status
+    or ``"rejected"``, e.g. ``"search:out_of_fov"``), or ``"hold:<why>"``
+    (``no_estimate``, ``search_off``, ``no_search_task``, ``out_of_range``: the
+    prediction lies outside the depth range).
     """
 
     def __init__(
@@ -225,6 +188,7 @@ class Simulation:
         appear_times: Sequence[float | None] | None = None,
         plant: Plant | None = None,
         sensor: Sensor | None = None,
+        search: bool = True,
     ) -> None:
         self.chain = chain
         self.controller = controller
@@ -274,6 +238,14 @@ class Simulation:
         plant.reset(self.q_robot)
         self.plant = plant
         self.estimators = [TargetEstimator(estimator_tau, gate) for _ in chain.links]
+        self.search = bool(search)
+        # The stack's search task of each link (the first one, if several name a link).
+        self.search_tasks: dict[int, Search] = {}
+        for task in controller.stack.tasks:
+            if isinstance(task, Search):
+                self.search_tasks.setdefault(task.link_index, task)
+                task.stop()  # a task left on by an earlier run starts off
+        self._search_start: list[float | None] = [None] * len(chain.links)
         self._last_seen = [-np.inf] * len(chain.links)
         self._s_last: list[np.ndarray | None] = [None] * len(chain.links)
         self.log = SimulationLog()
@@ -337,9 +309,10 @@ class Simulation:
         start = time.perf_counter()
         target = np.asarray(self.trajectory.position(t), dtype=float)
         s_parts, s_true_parts, s_meas_parts = [], [], []
-        measured, holding = [], False
+        measured, holding, searching = [], False, False
         velocities = []
-        marks: dict[str, list] = {"in_view": [], "visible": [], "rejected": [], "sensor_status": []}
+        marks: dict[str, list] = {"in_view": [], "visible": [], "rejected": [], "sensor_status": [],
+                                  "search_status": []}
         faults = [event for time, event in self._events if t - dt < time <= t]
         measurements = self.sensor.measure(self.q_robot, target, t)
         if len(measurements) != len(chain.links):
@@ -368,14 +341,27 @@ class Simulation:
                 else:
                     self._last_seen[i] = t
             marks["rejected"].append(rejected)
+            search_velocity, why = None, ""
             if not seen:
                 s_i, stale = self._stand_in(i, t, link)
-                holding = holding or stale
+                if stale:
+                    lost = "rejected" if rejected else measurement.status
+                    found = self._searched(i, t, link)
+                    if isinstance(found, str):
+                        why, holding = f"hold:{found}", True
+                    else:
+                        s_i, search_velocity = found
+                        why, searching = f"search:{lost}", True
+            else:
+                self._stop_search(i)
+            marks["search_status"].append(why)
             measured.append(seen)
             s_meas_parts.append(measurement.values if measurement.visible else np.zeros(link.dim))
             s_parts.append(s_i)
             self._s_last[i] = s_i
-            if self.velocity_known:
+            if search_velocity is not None:
+                velocities.append(search_velocity[: link.dim])
+            elif self.velocity_known:
                 velocities.append(np.asarray(self.trajectory.velocity(t), dtype=float)[: link.dim])
             else:
                 velocities.append(estimator.velocity[: link.dim] if estimator.velocity is not None else np.zeros(link.dim))
@@ -385,6 +371,7 @@ class Simulation:
         step_time = time.perf_counter() - start
         record = self._record(k, t, q, target, s_true_parts, s_meas_parts, measured, command, q_dot, holding, step_time,
                               marks, "+".join(faults))
+        record.update(searching=searching, search_status=np.array(marks["search_status"], dtype=str))
         record.update(self.sensor.extras())
         record.update(self.plant.apply(q_dot, t, dt))
         self.q_robot = self.plant.configuration()
@@ -439,6 +426,61 @@ class Simulation:
             last = np.zeros(link.dim)
             last[-1] = link.depth_range[0]
         return np.asarray(last, dtype=float), True
+
+    def _searched(self, link_index: int, t: float, link: Any) -> tuple[np.ndarray, np.ndarray] | str:
+        """The virtual coordinates and target velocity of a search step, or why the robot holds.
+
+        The link's search task turns about the bearing of the estimate's prediction
+        (extrapolated at most ``max(hold_time, PREDICTION_HORIZON)`` past the last
+        measurement); the virtual link's end is put on the search direction at the
+        predicted range, and its velocity (the direction's rate times the range, plus
+        the prediction's) feeds the closure forward, so the tracking task centres the
+        same direction the search task turns to, and the field-of-view limits of the
+        virtual joints hold under every method.
+        """
+        estimator = self.estimators[link_index]
+        task = self.search_tasks.get(link_index)
+        position, velocity = estimator.position, estimator.velocity
+        if position is None or velocity is None or task is None or not self.search:
+            self._stop_search(link_index)
+            return ("no_estimate" if position is None or velocity is None
+                    else "search_off" if not self.search else "no_search_task")
+        elapsed = t - estimator.t_last
+        horizon = max(self.hold_time, PREDICTION_HORIZON)
+        predicted = position + velocity * min(elapsed, horizon)
+        if elapsed >= horizon:
+            velocity = np.zeros_like(velocity)
+        camera = self.chain.camera_pose(self.q_robot, link_index).translation
+        offset = np.zeros(3)
+        offset[: predicted.shape[0]] = predicted[:3]
+        offset -= camera
+        if link.kind == "planar":
+            offset[2] = 0.0
+        distance = float(np.linalg.norm(offset))
+        near, far = link.depth_range
+        if not near < distance < far:
+            self._stop_search(link_index)
+            return "out_of_range"
+        start = self._search_start[link_index]
+        if start is None:
+            start = self._search_start[link_index] = t
+        direction, rate = task.aim(offset, t - start)
+        point = camera + distance * direction
+        try:
+            s = self.chain.virtual_coordinates(self.q_robot, point[:2] if link.kind == "planar" else point, link_index)
+        except SingularConfiguration:
+            self._stop_search(link_index)
+            return "out_of_range"
+        target_velocity = distance * rate
+        target_velocity[: velocity.shape[0]] += velocity[:3]
+        return s, target_velocity
+
+    def _stop_search(self, link_index: int) -> None:
+        """End a link's search (the target is seen again, or the robot holds)."""
+        self._search_start[link_index] = None
+        task = self.search_tasks.get(link_index)
+        if task is not None and task.active:
+            task.stop()
 
     def _record(self, k, t, q, target, s_true, s_meas, measured, command, q_dot, holding, step_time, marks,
                 fault) -> dict[str, Any]:

@@ -12,6 +12,7 @@ from vlink.tasks.joint_limits_task import JointLimits
 from vlink.tasks.manipulability_task import Manipulability
 from vlink.tasks.posture_task import Posture
 from vlink.tasks.relative_pose_task import RelativePose
+from vlink.tasks.search_task import Search
 from vlink.tasks.stack import TaskStack
 from vlink.tasks.task import Equality, Inequality, Task
 from vlink.tasks.tracking_task import Tracking, VirtualCoordinateTask
@@ -19,7 +20,7 @@ from vlink.tasks.visibility_task import ObstacleAvoidance, ProximityTask, Visibi
 
 # The class of each task type of vlink.vocabulary.TASK_TYPES, in that order.
 _CLASSES: tuple[type[Task], ...] = (
-    TargetClosure, Tracking, RelativePose, Visibility, ObstacleAvoidance, JointLimits, Posture, Manipulability,
+    TargetClosure, Tracking, RelativePose, Visibility, ObstacleAvoidance, JointLimits, Posture, Manipulability, Search,
 )
 TASK_TYPES: dict[str, type[Task]] = dict(zip(vocabulary.TASK_TYPES, _CLASSES, strict=True))
 
@@ -45,6 +46,7 @@ __all__ = sorted(
         "Posture",
         "ProximityTask",
         "RelativePose",
+        "Search",
         "TASK_TYPES",
         "TargetClosure",
         "Task",

@@ -15,6 +15,8 @@ from vlink.exceptions import InvalidInput, ModelMismatch, NameNotFound
 from vlink.solvers.levels import Level
 from vlink.model.state import State
 from vlink.tasks.closure_task import TargetClosure
+from vlink.tasks.joint_limits_task import JointLimits
+from vlink.tasks.search_task import Search
 from vlink.tasks.task import Task
 from vlink.tasks.tracking_task import VirtualCoordinateTask
 from vlink.tasks.visibility_task import ProximityTask
@@ -154,6 +156,15 @@ class TaskStack:
         summed into :math:`\xi` of eq. (12). The last two are levels
         :math:`I \dot\Phi = \xi` and :math:`I \dot\Phi = \xi_2`.
 
+        A :class:`~vlink.tasks.Search` (active only while the target is searched
+        for) gives its damped least-squares joint-space motion
+        (:meth:`~vlink.tasks.Search.joint_space_motion`) to :math:`\xi` of eq. (12),
+        not to :math:`\xi_2` (whose term is zero, docs/design.md section 2). The law
+        sums :math:`\xi` without priorities, so the search is made to yield to safety
+        there: it is projected onto the orthogonal complement of the active safety
+        motions (proximity tasks, joint limits) before it joins the sum, so it can
+        neither cancel nor strengthen any of them.
+
         Raises:
             InvalidInput: a task with a general Jacobian (the paper's eqs. 12 and 20
                 take joint-space motions only).
@@ -161,7 +172,12 @@ class TaskStack:
         J_rows, x_rows = [], []
         xi = np.zeros(state.nv)
         xi_2 = np.zeros(state.nv)
+        search = np.zeros(state.nv)
+        safety: list[np.ndarray] = []
         for task in self.tasks:
+            if isinstance(task, Search):
+                search += task.joint_space_motion(state)
+                continue
             equality = task.compute_equality(state)
             if equality is None or equality.inactive:
                 continue
@@ -174,6 +190,9 @@ class TaskStack:
                 xi_2 += motion  # Task 1 / Task 2 through eq. (20)
             else:
                 xi += motion  # Task 3 (eq. 6) and other joint-space motions, eq. (12)
+                if isinstance(task, ProximityTask | JointLimits):
+                    safety.append(motion)
+        xi += _yielding(search, safety)
         J_t = np.vstack(J_rows) if J_rows else np.zeros((0, state.nv))
         xdot_t = np.concatenate(x_rows) if x_rows else np.zeros(0)
         identity = np.eye(state.nv)
@@ -189,6 +208,18 @@ class TaskStack:
     def __repr__(self) -> str:
         return f"TaskStack({self.level_names()})"
 
+
+
+def _yielding(motion: np.ndarray, safety: list[np.ndarray]) -> np.ndarray:
+    """``motion`` projected onto the orthogonal complement of the active ``safety``
+    motions (an orthonormal basis of their span by SVD), so that adding it to them
+    changes none of them: ``result @ m == 0`` for every ``m`` of ``safety``."""
+    active = [m for m in safety if m.any()]
+    if not motion.any() or not active:
+        return motion
+    U, singular, _ = np.linalg.svd(np.column_stack(active), full_matrices=False)
+    basis = U[:, singular > 1e-12 * singular[0]]
+    return motion - basis @ (basis.T @ motion)
 
 
 def _joint_space_motion(name: str, J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
