@@ -61,7 +61,9 @@ def test_omni_base_makes_a_mobile_manipulator(name):
     assert model.nq == arm.model.nq + 3 and model.nv == arm.model.nv + 3
     assert [model.names[i] for i in (1, 2, 3)] == ["base_x", "base_y", "base_yaw"]
     assert mobile.collision_model.ngeoms == arm.collision_model.ngeoms
-    assert mobile.visual_model.ngeoms == arm.visual_model.ngeoms
+    # every visual of the arm, plus the body the viewers draw for the base (visual only)
+    assert mobile.visual_model.ngeoms == arm.visual_model.ngeoms + 1
+    assert mobile.visual_model.geometryObjects[mobile.visual_model.ngeoms - 1].name == "mobile_base_body"
     # The base moves every frame of the arm rigidly: frame poses equal base pose * arm pose.
     rng = np.random.default_rng(3)
     data_arm, data_mobile = arm.model.createData(), model.createData()

@@ -38,6 +38,9 @@ OMNI_BASE_POSITION_LIMIT = 20.0  # [m] on x and y
 OMNI_BASE_YAW_LIMIT = 2.0 * np.pi  # [rad]
 OMNI_BASE_LINEAR_VELOCITY = 1.0  # [m/s]
 OMNI_BASE_YAW_VELOCITY = 1.5  # [rad/s]
+# The disc the viewers draw for the omni base, under the arm's root [m].
+OMNI_BODY_RADIUS = 0.3
+OMNI_BODY_HEIGHT = 0.08
 
 
 def bundled_robot_names() -> list[str]:
@@ -369,5 +372,12 @@ def _add_omni_base(robot: Robot) -> Robot:
     )
     _, visual_model = pin.appendModel(base, robot.model, pin.GeometryModel(), robot.visual_model, frame, identity)
     model.name = robot.model.name
+    # A body for the viewers to show (visual only: the distance engine reads collision_model,
+    # and the base's footprint is not the user's geometry to invent).
+    body = pin.GeometryObject("mobile_base_body", model.getJointId("base_yaw"),
+                              pin.SE3(np.eye(3), np.array([0.0, 0.0, -OMNI_BODY_HEIGHT / 2.0])),
+                              coal.Cylinder(OMNI_BODY_RADIUS, OMNI_BODY_HEIGHT))
+    body.meshColor = np.array([0.35, 0.35, 0.4, 1.0])
+    visual_model.addGeometryObject(body)
     return Robot(robot.name, model, collision_model, visual_model, robot.urdf_path, robot.package_dirs, "omni",
                  dict(robot.locked_joints))
