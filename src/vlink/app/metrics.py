@@ -22,8 +22,8 @@ contiguous, angles first and range last):
   = steps on which the gate refused a measurement on any link;
 - ``occluded_steps`` = steps on which any link's line of sight was blocked, by a world
   obstacle or by the robot itself; ``self_occluded_steps`` = those on which the robot
-  itself blocked it (the links that hold the camera excepted; ``None`` for logs without
-  the ``self_occluded`` column);
+  itself blocked it (the camera's own body and ``robot.line_of_sight_exclude``
+  excepted; ``None`` for logs without the ``self_occluded`` column);
 - ``min_los_clearance`` [m]: least clearance of the lines of sight from the world's
   obstacles (the robot left out, so a self-occluded run can show a positive clearance:
   read it with ``self_occluded_steps``); ``min_robot_clearance`` [m]: least clearance of
@@ -35,6 +35,12 @@ contiguous, angles first and range last):
   without a goal); ``bearing_rms`` [rad] = RMS of the bearing;
 - ``max_closure_error`` [m], ``max_joint_limit_violation`` [rad or m];
 - ``step_time_us`` = ``{"median", "p95"}`` of the controller's time per step [us].
+
+A scenario run (:func:`vlink.run_scenario`) adds what the log does not hold:
+``line_of_sight_excluded`` = per virtual link (by name), the robot links (or single
+geometries) its line of sight leaves out: the camera's own body, found by the rule of
+:mod:`vlink.geometry.camera_body` (the links that carry the camera and those that contain
+or touch its origin in every pose), and ``robot.line_of_sight_exclude``.
 
 Runs closed through MuJoCo's physics and rendered camera add what only images can
 tell (:func:`image_metrics`): ``image_visible_fraction``, ``partial_steps``,

@@ -149,6 +149,9 @@ def run_scenario(
             files: dict[str, Path] = {"log.npz": writer.finish()}
             log = read_log(files["log.npz"])
             metrics = compute_metrics(log, scenario.name, scenario.solver.method, range_goal=range_goal_of(scenario))
+            # What the lines of sight left out (the camera's own body and robot.line_of_sight_exclude),
+            # so a run that sees through a link says which and why.
+            metrics["line_of_sight_excluded"] = dict(built.line_of_sight_excluded)
             if simulation.interrupted:
                 metrics["interrupted"] = True
             files["metrics.json"] = _written(write_json, folder / "metrics.json", metrics, writer)

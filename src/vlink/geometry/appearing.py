@@ -99,6 +99,9 @@ class AppearingDistances:
     def occluders(self, link: int | str = 0) -> list[str]:
         return self._active.occluders(link)
 
+    def line_of_sight_excluded(self, link: int | str = 0) -> list[str]:
+        return self._active.line_of_sight_excluded(link)
+
     @property
     def influence(self) -> float:
         """The influence distance [m] (the same for every set of obstacles)."""

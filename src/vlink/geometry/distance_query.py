@@ -2,7 +2,6 @@ r"""The distance engine: nearest points between the robot's links, the lines of 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -12,7 +11,8 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch, NameNotFound
-from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, bounding_radius, pair_distance, skew
+from vlink.geometry.camera_body import camera_body, excluded_names
+from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, branch_and_bound, bounding_radius, pair_distance, skew
 from vlink.geometry.obstacles import World, as_world
 from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo, describe_shape, robot_geometry
@@ -59,7 +59,9 @@ class DistanceQuery:
             pairs closer than this. Default :data:`DEFAULT_INFLUENCE` (0.5 m);
             ``math.inf`` reports every pair.
         exclude: Names of robot links or collision geometries that never occlude a
-            line of sight (added to the links that carry each camera).
+            line of sight, added to the camera's own body (the links that carry the
+            camera, and those that contain or touch its origin in every pose: the rule
+            of :mod:`vlink.geometry.camera_body`; :meth:`line_of_sight_excluded` lists them).
         robot_pairs: Report robot-link x obstacle pairs (default True).
         line_of_sight_pairs: Report line-of-sight pairs (default True).
         record_pairs: Record every narrow-phase evaluation in :attr:`recorded_pairs`
@@ -134,13 +136,15 @@ class DistanceQuery:
             excluded_names.append(name)
         self.exclude = tuple(excluded_names)
 
-        # Per virtual link: the joint after pan/tilt (theta), and the robot bodies it may meet.
+        # Per virtual link: the joint after pan/tilt (theta), and the robot bodies it may
+        # meet: all but the camera's own body and the excluded names (vlink.geometry.camera_body).
         self._los_mask = np.ones((len(chain.links), len(self._bodies)), dtype=bool)
         self._los_joint = []
+        shapes = [(body.joint, body.shape, body.placement) for body in self._bodies]
         for k, link in enumerate(chain.links):
-            camera_joint = self.model.frames[link.camera_frame_id].parentJoint
+            own = camera_body(self.model, chain.neutral(), link.camera_frame_id, shapes, self.line_of_sight_radius)
             for i, body in enumerate(self._bodies):
-                if body.joint == camera_joint or body.shape.name in self.exclude or body.link in self.exclude:
+                if own[i] or body.shape.name in self.exclude or body.link in self.exclude:
                     self._los_mask[k, i] = False
             self._los_joint.append(int(link.joint_ids[-2]))
         # Per virtual link: the range's index in v (the one column of J_H not from the joint above).
@@ -188,6 +192,12 @@ class DistanceQuery:
         """Robot geometries that can occlude a virtual link's line of sight."""
         k = self._link_index(link)
         return [body.shape.name for i, body in enumerate(self._bodies) if self._los_mask[k, i]]
+
+    def line_of_sight_excluded(self, link: int | str = 0) -> list[str]:
+        """What a virtual link's line of sight leaves out (the camera's own body and
+        ``exclude``): link names, or geometry names where only part of a link is left out."""
+        k = self._link_index(link)
+        return excluded_names([(body.link, body.shape.name) for body in self._bodies], self._los_mask[k])
 
     def _link_index(self, link: int | str | None) -> int:
         virtual_link = self.chain.link(link if link is not None else 0)
@@ -502,14 +512,14 @@ class DistanceQuery:
                 return self._narrow_los(k, index, on_robot=False)[0]
             return self._narrow_los(k, index - count, on_robot=True)[0]
 
-        return _branch_and_bound(bounds, distance)
+        return branch_and_bound(bounds, distance)
 
     def robot_clearance(self) -> float:
         """Signed distance [m] from the robot's links to the nearest world obstacle (``math.inf`` if none)."""
         self._require_placed()
         bounds = self._gap_robot.ravel()
         count = max(len(self._obstacles), 1)
-        return _branch_and_bound(bounds, lambda index: self._narrow_robot(index // count, index % count)[0])
+        return branch_and_bound(bounds, lambda index: self._narrow_robot(index // count, index % count)[0])
 
     def is_occluded(self, link: int | str | None = None) -> bool:
         """True when a line of sight (any, or the given link's) touches or enters an obstacle or robot link.
@@ -581,14 +591,4 @@ class DistanceQuery:
             f"{len(self.chain.links)} lines of sight, {len(self.world)} obstacles, collision={self.collision!r}, "
             f"influence={self.influence})"
         )
-
-
-def _branch_and_bound(bounds: np.ndarray, distance: Any) -> float:
-    """Smallest ``distance(i)`` over the pairs, visiting them by increasing lower bound."""
-    best = math.inf
-    for index in np.argsort(bounds, kind="stable"):
-        if not bounds[index] < best:
-            break
-        best = min(best, distance(int(index)))
-    return best
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 from dataclasses import dataclass
 
 import coal
@@ -291,5 +292,12 @@ def bounding_radius(shape: ShapeInfo) -> float:
     return float(np.linalg.norm(shape.aabb_half))  # box: its half-diagonal; others: the AABB's
 
 
-# -- the query ----------------------------------------------------------------------
+def branch_and_bound(bounds: np.ndarray, distance: Any) -> float:
+    """Smallest ``distance(i)`` over the pairs, visiting them by increasing lower bound."""
+    best = math.inf
+    for index in np.argsort(bounds, kind="stable"):
+        if not bounds[index] < best:
+            break
+        best = min(best, distance(int(index)))
+    return best
 

@@ -26,7 +26,7 @@ the links were attached.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -59,7 +59,9 @@ class VirtualLink:
             are ``{name}_pan``, ``{name}_tilt``, ``{name}_range`` (spatial) or
             ``{name}_theta``, ``{name}_r`` (planar).
         kind: ``"spatial"`` or ``"planar"``.
-        camera_frame: Name of the robot frame where the link starts.
+        camera_frame: Name of the frame where the link starts: the robot frame it was
+            attached to, or with a ``camera_offset``, the fixed frame
+            ``{name}_camera`` added at that offset (a frame of ``chain.model`` only).
         camera_frame_id: Its index in ``chain.model.frames``.
         target_frame_id: Index of the frame at the link's end (the target).
         joint_ids: Pinocchio joint indices of the pseudo-joints, in order.
@@ -70,6 +72,8 @@ class VirtualLink:
         depth_range: (near, far) in [m].
         lower: Lower limits of the pseudo-joints ([rad], [m]).
         upper: Upper limits of the pseudo-joints ([rad], [m]).
+        mount_frame: The robot frame the camera is fixed to (``camera_frame`` without an offset).
+        camera_offset: The camera frame's pose in ``mount_frame`` (identity without an offset).
     """
 
     name: str
@@ -85,6 +89,8 @@ class VirtualLink:
     depth_range: tuple[float, float]
     lower: np.ndarray
     upper: np.ndarray
+    mount_frame: str = ""
+    camera_offset: pin.SE3 = field(default_factory=pin.SE3.Identity)
 
     @property
     def dim(self) -> int:
@@ -252,9 +258,9 @@ class Chain:
         return self._camera_pose(virtual_link, q_robot)
 
     def _camera_pose(self, link: VirtualLink, q_robot: np.ndarray) -> pin.SE3:
-        frame_id = self.robot.frame_id(link.camera_frame)
+        frame_id = self.robot.frame_id(link.mount_frame or link.camera_frame)
         pin.framesForwardKinematics(self.robot.model, self._robot_data, q_robot)
-        return self._robot_data.oMf[frame_id].copy()
+        return self._robot_data.oMf[frame_id] * link.camera_offset
 
     def _virtual_coordinates(self, link: VirtualLink, q_robot: np.ndarray, target: np.ndarray, pan_hint: float) -> np.ndarray:
         camera = self._camera_pose(link, q_robot)
@@ -320,6 +326,7 @@ def attach_virtual_link(
     fov: float | Sequence[float] = DEFAULT_FOV,
     depth_range: Sequence[float] = DEFAULT_DEPTH_RANGE,
     name: str | None = None,
+    camera_offset: Any = None,
 ) -> Chain:
     """Append a virtual link from ``camera_frame`` to a target.
 
@@ -336,6 +343,13 @@ def attach_virtual_link(
         depth_range: (near, far) in [m], 0 <= near < far.
         name: The link's name, also its target frame's; default ``"target"`` for
             the first link, ``"target_1"``, ``"target_2"``, ... for the next.
+        camera_offset: The camera's pose in ``camera_frame``: 6 numbers, xyz [m] then
+            roll, pitch, yaw [rad] (``pin.rpy.rpyToMatrix``), or a ``pin.SE3``; default
+            none. A camera is rarely at a URDF frame's origin (a wrist camera sits beside
+            the flange, an optical frame a few cm off the link): the offset becomes a fixed
+            frame ``{name}_camera`` of ``chain.model``, the link's ``camera_frame``, so the
+            chain, the distance engine, the MuJoCo scene and the viewers all start the line
+            of sight there.
 
     Returns:
         A new :class:`Chain`; the input is not modified.
@@ -360,9 +374,17 @@ def attach_virtual_link(
     existing = {frame.name for frame in base_model.frames}
     if not isinstance(name, str) or not name or name in existing:
         raise InvalidInput("name", name, "a new frame name, not one of the model's frames")
+    offset = camera_offset_of(camera_offset)
 
     model = pin.Model(base_model)
-    camera_frame_id = base_robot.frame_id(camera_frame)
+    mount_frame, camera_frame_id = camera_frame, base_robot.frame_id(camera_frame)
+    if offset is not None:
+        camera_frame = f"{name}_camera"
+        if camera_frame in existing:
+            raise InvalidInput("name", name, f"a name whose camera frame {camera_frame!r} is not a frame of the model")
+        mount = model.frames[camera_frame_id]
+        camera_frame_id = int(model.addFrame(pin.Frame(camera_frame, mount.parentJoint, camera_frame_id,
+                                                       mount.placement * offset, pin.FrameType.OP_FRAME)))
     frame = model.frames[camera_frame_id]
     if kind == "spatial":
         joints: tuple[tuple[str, Any, float, float], ...]
@@ -417,8 +439,28 @@ def attach_virtual_link(
         depth_range=(near, far),
         lower=np.array([low for _, _, low, _ in joints]),
         upper=np.array([high for _, _, _, high in joints]),
+        mount_frame=mount_frame,
+        camera_offset=pin.SE3.Identity() if offset is None else offset,
     )
     return Chain(base_robot, model, [*links, link])
+
+
+def camera_offset_of(value: Any) -> pin.SE3 | None:
+    """A camera offset as a ``pin.SE3``: ``None`` stays None, a ``pin.SE3`` is copied, 6
+    numbers are xyz [m] then roll, pitch, yaw [rad].
+
+    Raises:
+        InvalidInput: anything else (the error names what is allowed).
+    """
+    if value is None:
+        return None
+    if isinstance(value, pin.SE3):
+        return value.copy()
+    allowed = "None, a pin.SE3, or 6 numbers: x, y, z [m] then roll, pitch, yaw [rad]"
+    if isinstance(value, str) or np.ndim(value) != 1 or len(value) != 6:
+        raise InvalidInput("camera_offset", value, allowed)
+    numbers = as_vector("camera_offset", value, 6)
+    return pin.SE3(pin.rpy.rpyToMatrix(*numbers[3:]), numbers[:3].copy())
 
 
 def _fov_pair(fov: Any) -> tuple[float, float]:

@@ -180,7 +180,9 @@ class MujocoScene:
         model = self.robot.model
         names = []
         for link in self.chain.links:
-            frame = model.frames[self.robot.frame_id(link.camera_frame)]
+            # The chain's camera frame (its camera_offset included): its joint is the
+            # robot's joint of the same index, the chain's joints coming after the robot's.
+            frame = self.chain.model.frames[link.camera_frame_id]
             parent = int(frame.parentJoint)
             body = spec.worldbody if parent == 0 else spec.body(_joint_body(spec, model.names[parent]))
             optical = OPTICAL_FROM_PLANAR if link.kind == "planar" else np.eye(3)

@@ -8,15 +8,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from vlink.control.controller import Controller
-from vlink.exceptions import NameNotFound
+from vlink.exceptions import NameNotFound, VlinkError
+from vlink.geometry.camera_body import warn_if_self_occluded
 from vlink.geometry.distance_query import DistanceQuery
-from vlink.geometry.engine import DistanceEngine
+from vlink.geometry.tolerances import DEFAULT_INFLUENCE
 from vlink.geometry.obstacles import World
 from vlink.model.robot import Robot
 from vlink.model.virtual_link import Chain
@@ -48,6 +49,9 @@ class Built:
         stack: The task stack.
         controller: The controller (method, solver, distances).
         simulation: The closed loop, ready to ``run()``.
+        line_of_sight_excluded: Per virtual link, the robot links (or geometries) its line
+            of sight leaves out: the camera's own body (:mod:`vlink.geometry.camera_body`)
+            and ``robot.line_of_sight_exclude``.
     """
 
     scenario: Scenario
@@ -57,6 +61,7 @@ class Built:
     stack: TaskStack
     controller: Controller
     simulation: Simulation
+    line_of_sight_excluded: dict[str, list[str]] = field(default_factory=dict)
 
 
 def _closure_arguments(chain: Chain, params: dict[str, Any], config: Any, method: str, q0: np.ndarray) -> dict[str, Any]:
@@ -165,13 +170,30 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
     radius = scenario.virtual_link.line_of_sight_radius
     appear_times = scenario.appear_times()
     appearing = any(time is not None for time in appear_times)
-    distances: DistanceEngine | None = None
-    if any(isinstance(task, ProximityTask) for task in stack.tasks):
-        influence = influence_of(stack)
+    # The robot's collision geometry and the links its lines of sight leave out, for the
+    # controller's distances and the camera's occlusion test alike.
+    options: dict[str, Any] = dict(line_of_sight_radius=radius, collision=scenario.robot.collision,
+                   exclude=scenario.robot.line_of_sight_exclude)
+
+    def engine(influence: float) -> DistanceQuery | AppearingDistances:
         if appearing:  # an obstacle absent before its appear_time, for the controller too
-            distances = AppearingDistances(chain, world, appear_times, line_of_sight_radius=radius, influence=influence)
-        else:
-            distances = DistanceQuery(chain, world, line_of_sight_radius=radius, influence=influence)
+            return AppearingDistances(chain, world, appear_times, influence=influence, **options)
+        return DistanceQuery(chain, world, influence=influence, **options)
+
+    distances: DistanceQuery | AppearingDistances | None = None
+    if any(isinstance(task, ProximityTask) for task in stack.tasks):
+        distances = engine(influence_of(stack))
+    # The controller's distance engine is of the same world (the same chain, geometry,
+    # exclusions, obstacles, appear times and line-of-sight radius; its influence distance
+    # only limits what update() reports), so it serves as the truth too: the camera's
+    # occlusion test then reuses the placement the controller makes at the same (q, t)
+    # instead of placing every shape again. With occlusion on, the robot's own links can
+    # hide the target in an empty world too.
+    truth = distances
+    if truth is None and (len(world) or scenario.sensor.occlusion):
+        truth = engine(DEFAULT_INFLUENCE)
+    reporter = truth if truth is not None else DistanceQuery(chain, None, **options)
+    excluded = {link.name: list(reporter.line_of_sight_excluded(link.name)) for link in chain.links}
     weights = None if scenario.solver.weights is None else np.asarray(scenario.solver.weights, dtype=float)
     controller = Controller(
         chain,
@@ -195,12 +217,7 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         dt=scenario.dt,
         duration=scenario.duration,
         world=world if len(world) else None,
-        # The controller's distance engine is of the same world (the same chain,
-        # obstacles, appear times and line-of-sight radius; its influence distance
-        # only limits what update() reports), so it serves as the truth too: the
-        # camera's occlusion test then reuses the placement the controller makes at
-        # the same (q, t) instead of placing every shape again.
-        truth=distances if distances is not None and len(world) else None,
+        truth=truth,
         line_of_sight_radius=radius,
         noise=[scenario.sensor.noise],
         occlusion=scenario.sensor.occlusion,
@@ -215,7 +232,14 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         plant=plant,
         sensor=sensor,
     )
-    return Built(scenario, robot, chain, world, stack, controller, simulation)
+    if truth is not None and scenario.sensor.occlusion:
+        try:
+            q_start = chain.configuration(scenario.robot.q0, trajectory.position(0.0))
+        except VlinkError:  # a target at the camera: the simulation says so at its first step
+            q_start = None
+        if q_start is not None:
+            warn_if_self_occluded(truth, q_start, 0.0)
+    return Built(scenario, robot, chain, world, stack, controller, simulation, excluded)
 
 
 def engine_of(scenario: Scenario, chain: Chain, world: World, trajectory: TargetMotion) -> tuple[Plant | None, Sensor | None]:

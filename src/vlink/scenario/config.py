@@ -16,13 +16,17 @@ from vlink.scenario.parsers import FORM_FOR_METHOD, MAX_STEPS
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """``[robot]``. ``model`` is a robot name, or the absolute path of a URDF."""
+    """``[robot]``. ``model`` is a robot name, or the absolute path of a URDF; ``camera_offset``
+    (xyz [m], rpy [rad]) is ``None`` when the camera is at its frame."""
 
     model: str
     mobile_base: str
     locked_joints: Mapping[str, float]
     camera: str
     q0: tuple[float, ...]
+    camera_offset: tuple[float, ...] | None = None
+    collision: str = "capsules"
+    line_of_sight_exclude: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -123,7 +123,8 @@ def build_chain(scenario: Scenario, robot: Any = None) -> Any:
     link = scenario.virtual_link
     fov = link.fov[0] if link.kind == "planar" else link.fov
     return attach_virtual_link(robot if robot is not None else build_robot(scenario), scenario.robot.camera,
-                               kind=link.kind, fov=fov, depth_range=link.depth_range)
+                               kind=link.kind, fov=fov, depth_range=link.depth_range,
+                               camera_offset=scenario.robot.camera_offset)
 
 
 def build_world(scenario: Scenario) -> Any:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from vlink.vocabulary import CHAIN_KINDS as KINDS
-from vlink.vocabulary import COORDINATES, FORM_FOR_METHOD, METHODS, MOBILE_BASES, PROXIMITY_FORMS, TASK_TYPES
+from vlink.vocabulary import COLLISION_MODES, COORDINATES, FORM_FOR_METHOD, METHODS, MOBILE_BASES, PROXIMITY_FORMS, TASK_TYPES
 from vlink.vocabulary import FORCE_PROFILES as PROFILES
 from vlink.vocabulary import SCENARIO_SHAPE_KINDS as SHAPES
 from vlink.vocabulary import TRAJECTORY_KINDS as TRAJECTORIES
@@ -333,6 +333,30 @@ def parse_frame(value: Any, ctx: dict) -> str:
         shown = ", ".join(frames[:40]) + (", ..." if len(frames) > 40 else "")
         raise BadValue(f"a frame of robot {robot_of(ctx).name!r}: {shown}")
     return value
+
+
+def collision_names(robot: Any) -> list[str]:
+    """The names a line of sight can leave out: the robot's links that have collision
+    geometry, then the geometries themselves (what :class:`vlink.DistanceQuery`'s
+    ``exclude`` takes)."""
+    model, objects = robot.model, robot.collision_model.geometryObjects
+    links = [str(model.frames[o.parentFrame].name) if o.parentFrame < len(model.frames)
+             else str(model.names[o.parentJoint]) for o in objects]
+    return list(dict.fromkeys(links)) + [str(o.name) for o in objects if str(o.name) not in links]
+
+
+def parse_line_of_sight_exclude(value: Any, ctx: dict) -> tuple[str, ...]:
+    """Distinct names of links or collision geometries of the robot."""
+    names = collision_names(robot_of(ctx))
+    shown = ", ".join(names[:60]) + (", ..." if len(names) > 60 else "")
+    allowed = f"a list of distinct link or collision geometry names of robot {robot_of(ctx).name!r}: {shown}"
+    if not isinstance(value, list) or not all(isinstance(name, str) for name in value) \
+            or len(set(value)) != len(value):
+        raise BadValue(allowed)
+    unknown = [name for name in value if name not in names]
+    if unknown:
+        raise BadValue(f"{allowed} (not among them: {', '.join(unknown)})")
+    return tuple(value)
 
 
 def parse_configuration(value: Any, ctx: dict) -> tuple[float, ...]:

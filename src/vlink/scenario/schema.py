@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from vlink.validation import MAX_IMAGE_SIZE
-from vlink.vocabulary import ENGINES
+from vlink.vocabulary import COLLISION_MODES, ENGINES
 from vlink.scenario.parsers import (
     COORDINATES,
     FORMS,
@@ -31,6 +31,7 @@ from vlink.scenario.parsers import (
     parse_fov,
     parse_frame,
     parse_interval,
+    parse_line_of_sight_exclude,
     parse_locked_joints,
     parse_name,
     parse_number,
@@ -248,10 +249,26 @@ def _schema() -> tuple[Key, ...]:
         _k("robot", "camera", "string", "", "camera", "a frame of the robot",
            "Frame where the virtual link starts (optical frame: z forward, x right, y down).",
            parse_frame, "camera"),
+        _k("robot", "camera_offset", "list of 6 floats", "m, rad", None,
+           f"x, y, z of magnitude <= {SIZE_LIMIT:g} m, then roll, pitch, yaw of magnitude <= 2 pi; "
+           "omitted: the camera is at the frame",
+           "Pose of the camera in robot.camera: the virtual link starts at a fixed frame <link>_camera at this "
+           "offset (for the chain, the line of sight, the MuJoCo camera and the viewers).",
+           parse_vector(6, limit=(SIZE_LIMIT,) * 3 + (ANGLE_LIMIT,) * 3), [0.0, 0.0, 0.05, 0.0, 0.0, 0.0]),
         _k("robot", "q0", "list of floats", "rad or m", Derived("the robot's neutral configuration",
            lambda ctx: tuple(float(x) for x in ctx["robot"].neutral())),
            "robot.nq numbers within the joint limits", "Initial configuration.", parse_configuration,
            [0.0, 0.15005, 0.0, 0.0, 1.22173, -3.368485, 0.0, 0.575959, -1.570796]),
+        _k("robot", "collision", "string", "", "capsules", ", ".join(COLLISION_MODES),
+           "The robot's collision geometry for obstacles and lines of sight: capsules (a bounding capsule per "
+           "mesh, fast, larger than the link), convex (the meshes' convex hulls) or urdf (the URDF's own "
+           "geometry); primitives are kept as they are in every mode.", parse_choice(COLLISION_MODES), "capsules"),
+        _k("robot", "line_of_sight_exclude", "list of strings", "", (),
+           "names of the robot's links or collision geometries",
+           "Links a line of sight never counts as occluders, added to the camera's own body (the links that "
+           "carry the camera, and those that contain or touch its origin in every pose: left out "
+           "automatically; metrics.json lists them all as line_of_sight_excluded).",
+           parse_line_of_sight_exclude, ["puma_link5"]),
         # [virtual_link]
         _k("virtual_link", "kind", "string", "", "spatial", "spatial, planar",
            "spatial: pan, tilt, range; planar: theta, range.", parse_choice(KINDS), "spatial"),
