@@ -245,11 +245,16 @@ class Controller:
         return levels, solution
 
     def _position_box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The robot's one-coordinate joints with finite limits: velocity bounds that keep
-        them inside their position limits over one step, and their velocity indices."""
-        bounds_lower, bounds_upper = self._position_bounds(q, virtual=False)
+        """The one-coordinate joints with finite limits: velocity bounds that keep them inside
+        their position limits over one step, and their velocity indices. With
+        ``bound_virtual_joints`` and a solver that ``keeps_field_of_view`` (``priority``; not
+        ``paper``, kept as printed so its erratum shows) the pseudo-joints are in it too, as
+        ``hqp``'s bounds have them: a bearing held at the edge of the field of view keeps the target in view, and
+        the robot's joints take over the rest of the closure."""
+        virtual = self.bound_virtual_joints and self.solver.keeps_field_of_view
+        bounds_lower, bounds_upper = self._position_bounds(q, virtual=virtual)
         finite = np.isfinite(bounds_lower) | np.isfinite(bounds_upper)
-        v_index = np.flatnonzero(finite[: self.chain.robot_nv])
+        v_index = np.flatnonzero(finite)
         return bounds_lower[v_index], bounds_upper[v_index], v_index
 
     def _command(self, state: State, levels: list[Level], solution: Solution, start: float,

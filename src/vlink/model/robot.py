@@ -184,6 +184,13 @@ def lock_joints(robot: Robot, locked: Sequence[str] | Mapping[str, float | None]
         joint_ids.append(joint_id)
     reduced, (collision, visual) = pin.buildReducedModel(
         model, [robot.collision_model, robot.visual_model], sorted(joint_ids), q_reference)
+    # buildReducedModel can leave a geometry's parent frame out of range (seen for an
+    # OP_FRAME parent): point it at the frame of the same name, which the reduced model keeps.
+    for original, geometry_model in ((robot.collision_model, collision), (robot.visual_model, visual)):
+        for index, geometry in enumerate(geometry_model.geometryObjects):
+            if geometry.parentFrame >= reduced.nframes:
+                name = model.frames[original.geometryObjects[index].parentFrame].name
+                geometry.parentFrame = reduced.getFrameId(name)
     reduced.name = model.name
     all_locked = {**robot.locked_joints, **{name: float(v) for name, v in values.items() if v is not None}}
     return Robot(robot.name, reduced, collision, visual, robot.urdf_path, robot.package_dirs, robot.mobile_base,
@@ -374,7 +381,8 @@ def _add_omni_base(robot: Robot) -> Robot:
     model.name = robot.model.name
     # A body for the viewers to show (visual only: the distance engine reads collision_model,
     # and the base's footprint is not the user's geometry to invent).
-    body = pin.GeometryObject("mobile_base_body", model.getJointId("base_yaw"),
+    yaw = model.getJointId("base_yaw")
+    body = pin.GeometryObject("mobile_base_body", yaw, model.getFrameId("mobile_base"),
                               pin.SE3(np.eye(3), np.array([0.0, 0.0, -OMNI_BODY_HEIGHT / 2.0])),
                               coal.Cylinder(OMNI_BODY_RADIUS, OMNI_BODY_HEIGHT))
     body.meshColor = np.array([0.35, 0.35, 0.4, 1.0])

@@ -95,6 +95,7 @@ class HierarchicalQP:
 
     method = "hqp"
     uses_bounds = True
+    keeps_field_of_view = True  # as hard bounds (Controller.bounds)
 
     def __init__(
         self,

@@ -143,6 +143,9 @@ class PaperSolver:
 
     method = "paper"
     uses_bounds = False
+    # As printed: the paper's law lets the bearing drift (the erratum of eq. 20), and vlink
+    # shows it; only the robot's joint limits are saturated.
+    keeps_field_of_view = False
 
     def __init__(self, weights: Any = None, damping: float = 0.0, damping_threshold: float | None = None,
                  rcond: float = RCOND) -> None:

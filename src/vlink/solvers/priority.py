@@ -345,6 +345,7 @@ class PrioritySolver:
 
     method = "priority"
     uses_bounds = False
+    keeps_field_of_view = True
 
     def __init__(
         self,

@@ -54,10 +54,13 @@ class Solver(Protocol):
         method: The name it is registered under (``"priority"``, ...).
         uses_bounds: Whether :meth:`solve` honours hard bounds (the controller
             computes them only then).
+        keeps_field_of_view: Whether the controller's joint-limit saturation also holds
+            the pseudo-joints inside their limits (field of view, depth range).
     """
 
     method: str
     uses_bounds: bool
+    keeps_field_of_view: bool
 
     def check_stack(self, stack: LevelSource) -> None:
         """Raise :class:`~vlink.InvalidInput` at construction if this method cannot solve ``stack``."""
