@@ -139,7 +139,7 @@ CASES = [
      ["obstacles[0].radius", "> 0"]),
     ("obstacle-shape-unknown", _edit('shape = "sphere"', 'shape = "torus"'), vlink.ScenarioError,
      ["obstacles[0].shape", "torus", "cylinder"]),
-    ("gate-negative", _edit("velocity_known = true", "velocity_known = true\nestimator.gate = -0.1"),
+    ("gate-negative", _edit("search = false", "search = false\ngate = -0.1"),  # in [target.estimator]
      vlink.ScenarioError, ["target.estimator.gate", ">= 0"]),
     # -- robots and URDFs -------------------------------------------------------------------
     ("robot-not-found", lambda tmp_path: vlink.load_robot("r2d2"), vlink.RobotNotFound, ["r2d2", "planar3"]),

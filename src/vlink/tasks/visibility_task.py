@@ -45,7 +45,7 @@ from vlink.validation import as_float, one_of
 from vlink.exceptions import InvalidInput
 from vlink.model.state import State
 from vlink.model.virtual_link import Chain
-from vlink.tasks.proximity_forms import DistanceForm, ProximityForm, make_form
+from vlink.tasks.proximity_forms import DistanceForm, ForceForm, ProximityForm, make_form
 from vlink.tasks.task import Equality, Inequality, Task
 
 
@@ -111,10 +111,33 @@ class ProximityTask(Task):
         self.gain = as_float("gain", gain, nonnegative=True)
         self.form_model: ProximityForm = make_form(form, influence=self.influence, safety=self.safety, G=G,
                                                    profile=profile, f_max=f_max, sigma=sigma, blend=blend)
+        # The force form's parameters, whatever the form: a task rebuilt with another form
+        # (a benchmark, a method switch) keeps them.
+        self.force_form = ForceForm(G, profile, f_max, self.influence / 2.0 if sigma is None else sigma)
         self.form = self.form_model.name
         room = self.influence - self.safety
         self.blend = self.form_model.blend if isinstance(self.form_model, DistanceForm) else (
             room / 2.0 if blend is None else float(blend))
+
+    @property
+    def profile(self) -> str:
+        """Force profile of eqs. (8)-(9) (``"gaussian"``, ``"hyperbolic"``)."""
+        return self.force_form.profile
+
+    @property
+    def f_max(self) -> float:
+        r""":math:`F_{max}` of eqs. (8)-(9)."""
+        return self.force_form.f_max
+
+    @property
+    def sigma(self) -> float:
+        r""":math:`\sigma` of eq. (8) [m]."""
+        return self.force_form.sigma
+
+    @property
+    def G(self) -> float:
+        """The gain :math:`G` of eq. (6)."""
+        return self.force_form.G
 
     @property
     def gives_equality(self) -> bool:  # type: ignore[override]
