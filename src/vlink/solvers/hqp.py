@@ -48,7 +48,16 @@ from vlink.solvers.polishing import (
     relative_to_scale,
 )
 from vlink.solvers.solver import register_solver
-from vlink.solvers.pseudo_inverse import RCOND, null_space_basis, weight_factor
+from vlink.solvers.pseudo_inverse import RCOND, check_rcond, null_space_basis, weight_factor
+from vlink.solvers.scaling import (
+    equality_residual,
+    inequality_violation,
+    level_exponent,
+    normalized_level,
+    scaled,
+    unscaled_answer,
+    variable_exponent,
+)
 from vlink.validation import as_float
 
 
@@ -113,7 +122,7 @@ class HierarchicalQP:
         if not isinstance(strict, bool):
             raise InvalidInput("strict", strict, "True or False")
         self.strict = strict
-        self.rcond = as_float("rcond", rcond, nonnegative=True)
+        self.rcond = check_rcond(rcond)
         self.tolerance = as_float("tolerance", tolerance, positive=True)
         self._backends: list[QPBackend] = []
         self._minimum_norm: tuple[Any, Level] | None = None
@@ -154,6 +163,7 @@ class HierarchicalQP:
             return cached[1]
         L = weight_factor(weights, size)
         level = Level(A=np.linalg.solve(L, np.eye(size)), b=np.zeros(size), name="minimum norm")
+        level = normalized_level(level, level_exponent(level), 0)  # W's scale does not change the minimizer
         if key[1] is not False:
             self._minimum_norm = (key, level)
         return level
@@ -204,7 +214,15 @@ class HierarchicalQP:
             lower, upper = lower.copy(), upper.copy()
             lower[crossed] = upper[crossed] = middle
             status = Status.BOUNDS_INFEASIBLE
-        stack = list(levels) + [minimum_norm]
+        # Scale-free (vlink.solvers.scaling): level k divided by 2^e_k (its largest
+        # matrix entry), x = 2^e_x y. Everything below, tolerances and status tests
+        # included, is on the normalized stack; x, residuals and violations are given
+        # back in the caller's units.
+        powers = [level_exponent(level) for level in levels]
+        variable = variable_exponent(levels, powers, lower, upper)
+        normalized = [normalized_level(level, power, variable) for level, power in zip(levels, powers)]
+        lower, upper = scaled(lower, -variable), scaled(upper, -variable)
+        stack = normalized + [minimum_norm]
 
         x = np.clip(np.zeros(size), lower, upper)
         Z = np.eye(size)
@@ -237,27 +255,29 @@ class HierarchicalQP:
             level_status.append(outcome.status)
 
         # Round-off may leave x a hair (<= solver tolerance) outside: never return that.
-        x = np.clip(x, lower, upper)
+        y = np.clip(x, lower, upper)
+        x = unscaled_answer(y, variable)
+        original_lower, original_upper = check_bounds(bounds, size)
+        if status != Status.BOUNDS_INFEASIBLE:
+            x = np.clip(x, original_lower, original_upper)  # the unscaled bounds, exactly
         bounds_violation = 0.0
         if status == Status.BOUNDS_INFEASIBLE:
-            original_lower, original_upper = check_bounds(bounds, size)
             bounds_violation = float(np.max(np.maximum(original_lower - x, x - original_upper).clip(min=0.0)))
         results = []
-        for k, level in enumerate(levels):
+        for k, (level, scaled_level) in enumerate(zip(levels, normalized)):
             own = level_status[k]
-            violation = level.inequality_violation(x)
-            if own == Status.OPTIMAL and violation > self.tolerance:
+            # Feasibility and activity relative to the level's scale: in normalized units.
+            if own == Status.OPTIMAL and scaled_level.inequality_violation(y) > self.tolerance:
                 own = Status.LEVEL_INFEASIBLE
-            results.append(
-                LevelResult(level.name, level.equality_residual(x), violation, level.active_set(x), own, 0)
-            )
+            results.append(LevelResult(level.name, equality_residual(level, x), inequality_violation(level, x),
+                                       scaled_level.active_set(y), own, 0))
         if status == Status.OPTIMAL:
             for candidate in (Status.SOLVER_FAILED, Status.MAX_ITER, Status.LEVEL_INFEASIBLE):
                 if candidate in level_status[: len(levels) + 1] or any(r.status == candidate for r in results):
                     status = candidate
                     break
-        at_bound = (np.isfinite(lower) & (x <= lower + 1e-9 * relative_to_scale(lower))) | (
-            np.isfinite(upper) & (x >= upper - 1e-9 * relative_to_scale(upper))
+        at_bound = (np.isfinite(lower) & (y <= lower + 1e-9 * relative_to_scale(lower))) | (
+            np.isfinite(upper) & (y >= upper - 1e-9 * relative_to_scale(upper))
         )
         solution = Solution(
             x=x,
@@ -353,8 +373,11 @@ class HierarchicalQP:
             D = np.hstack([X @ basis, np.vstack(slack_rows)])
             d_lower, d_upper = np.concatenate(row_lower), np.concatenate(row_upper)
             # Rows that z cannot change (and no slack) are constant, met at z = 0: drop.
+            # "Cannot change" relative to the row's own size in x (a feasibility row
+            # C_i x <= d_i means the same at any scale of C_i): a higher row of tiny
+            # entries that z still moves is kept.
             norms = np.linalg.norm(D, axis=1)
-            keep = norms > ZERO_ROW
+            keep = norms > ZERO_ROW * np.linalg.norm(X, axis=1)
             X, D, d_lower, d_upper, norms = X[keep], D[keep], d_lower[keep], d_upper[keep], norms[keep]
         else:
             X = np.zeros((0, x0.size))

@@ -34,7 +34,8 @@ import numpy as np
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status
 from vlink.solvers.solver import register_solver
-from vlink.solvers.pseudo_inverse import RCOND, pseudo_inverse_unchecked, weight_factor
+from vlink.solvers.pseudo_inverse import RCOND, check_rcond, pseudo_inverse_unchecked, weight_factor
+from vlink.solvers.scaling import equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
 from vlink.validation import as_float, as_matrix, as_vector
 
 
@@ -92,7 +93,7 @@ def paper_law(
     xi = np.zeros(n) if xi is None else as_vector("xi", xi, n)
     xi_2 = np.zeros(n) if xi_2 is None else as_vector("xi_2", xi_2, n)
     damping = as_float("damping", damping, nonnegative=True)
-    rcond = as_float("rcond", rcond, nonnegative=True)
+    rcond = check_rcond(rcond, damping)
     if damping_threshold is not None:
         damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
     return paper_law_unchecked(J_t, xdot_t, xi, xi_2, weight_factor(weights, n), damping, damping_threshold, rcond)
@@ -112,12 +113,24 @@ def paper_law_unchecked(
     shapes, ``L`` from :func:`weight_factor`): the per-step path of
     :class:`PaperSolver`, which builds them itself and keeps ``L``."""
     n = J_t.shape[1]
-    inverse = pseudo_inverse_unchecked(J_t, L, damping, damping_threshold, rcond, None)
-    J_t_pinv = inverse.matrix
-    exact = J_t_pinv if inverse.damping == 0.0 else pseudo_inverse_unchecked(J_t, L, 0.0, None, rcond, None).matrix
-    N = np.eye(n) - exact @ J_t  # eq. (4)
+    # The closure divided by s = 2^p, its largest entry's power of two (module
+    # vlink.solvers.scaling): (J_t/s)^# (xdot_t/s) = J_t^# xdot_t and (J_t/s)^# (J_t/s)
+    # = J_t^# J_t, so eqs. (4), (12) are unchanged, while the SVD sees entries near 1
+    # and J_t^# xdot_t is formed without J_t^# itself (which may exceed the doubles
+    # when J_t is near 1e-300 even where the answer does not). lambda and epsilon are
+    # in J_t's units: divided by s too. J_t in [1, 2) is left as it is, bit for bit.
+    power = exponent(largest(J_t))
+    J_s, xdot_s = scaled(J_t, -power), scaled(xdot_t, -power)
+    damping = scaled_number(damping, -power)
+    damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
+    inverse = pseudo_inverse_unchecked(J_s, L, damping, damping_threshold, rcond, None)
+    exact = inverse.matrix if inverse.damping == 0.0 else pseudo_inverse_unchecked(J_s, L, 0.0, None, rcond, None).matrix
+    N = np.eye(n) - exact @ J_s  # eq. (4)
     N_pinv = pseudo_inverse_unchecked(N, L, 0.0, None, rcond, None).matrix
-    particular = J_t_pinv @ xdot_t
+    particular = inverse.matrix @ xdot_s
+    with np.errstate(over="ignore"):
+        # Reported only (an entry beyond the doubles shows as inf; x never needs it).
+        J_t_pinv = scaled(inverse.matrix, -power)
     x_12 = particular + N @ N_pinv @ (xi - particular)  # eq. (12)
     # Eqs. (16)-(19): J_1 = N, so J_1^# is N^#, already computed (the same SVD of
     # the same matrix: bit for bit what a second call would give).
@@ -151,7 +164,7 @@ class PaperSolver:
         self.damping_threshold = (
             None if damping_threshold is None else as_float("damping_threshold", damping_threshold, positive=True)
         )
-        self.rcond = as_float("rcond", rcond, nonnegative=True)
+        self.rcond = check_rcond(rcond, self.damping)
         self._factor: tuple[int, np.ndarray] | None = None
         self.last: PaperResult | None = None
 
@@ -184,9 +197,9 @@ class PaperSolver:
         result = paper_law_unchecked(closure.A, closure.b, motion.b, xi_2, self._factor[1], self.damping,
                                      self.damping_threshold, self.rcond)
         self.last = result
-        x = result.x
+        x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = tuple(
-            LevelResult(level.name, level.equality_residual(x), 0.0, np.zeros(0, dtype=int)) for level in levels
+            LevelResult(level.name, equality_residual(level, x), 0.0, np.zeros(0, dtype=int)) for level in levels
         )
         return Solution(x=x, status=Status.OPTIMAL, method=self.method, levels=results,
                         solve_time=time.perf_counter() - start)

@@ -84,7 +84,8 @@ import numpy as np
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
 from vlink.solvers.solver import register_solver
-from vlink.solvers.pseudo_inverse import RCOND, inverted_singular_values, weight_factor
+from vlink.solvers.pseudo_inverse import RCOND, check_rcond, inverted_singular_values, weight_factor
+from vlink.solvers.scaling import equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
 from vlink.validation import as_float, as_matrix, as_vector
 
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
@@ -151,7 +152,7 @@ def recursive_priority(
         n = _as_rows("tasks[0].J", tasks[0][0]).shape[1]
     L = None if weights is None else weight_factor(weights, n)  # None: W = I
     damping = as_float("damping", damping, nonnegative=True)
-    rcond = as_float("rcond", rcond, nonnegative=True)
+    rcond = check_rcond(rcond, damping)
     if damping_threshold is not None:
         damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
     checked = []
@@ -222,9 +223,25 @@ def _plain_level(
     damping_threshold: float | None,
     rcond: float,
 ) -> tuple[np.ndarray, np.ndarray | None, int, float]:
-    """One level of the plain recursion: the new :math:`v_k`, :math:`N_k`, rank, damping."""
+    r"""One level of the plain recursion: the new :math:`v_k`, :math:`N_k`, rank, damping.
+
+    The level is first divided by :math:`s = 2^p`, the power of two of its largest
+    entry (:mod:`vlink.solvers.scaling`): :math:`(J/s, \dot x/s)` asks the same
+    :math:`v` (:math:`(J N / s)^\# = s (J N)^\#`) and the same :math:`N_k`, and every
+    number in the task's units scales alike (:math:`\lambda/s`, :math:`\epsilon/s`;
+    the damping returned is back in task units). The SVD then sees entries near 1,
+    never near the under- or overflow of their squares (a Gaussian-force level around
+    1e-200 is solved as one around 1), and ``J`` in [1, 2) is left as it is, bit for bit.
+    """
     if J.shape[0] == 0:  # no rows: v and N stay (what a zero-size inverse gives)
         return v, N, 0, 0.0
+    power = exponent(largest(J))
+    if power:
+        v, N, rank, lam = _plain_level(
+            scaled(J, -power), scaled(xdot, -power), v, N, n, L, scaled_number(damping, -power),
+            None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond,
+        )
+        return v, N, rank, scaled_number(lam, power)
     JN = J if N is None else J @ N
     JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
     U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
@@ -358,7 +375,7 @@ class PrioritySolver:
         self.damping_threshold = (
             None if damping_threshold is None else as_float("damping_threshold", damping_threshold, positive=True)
         )
-        self.rcond = as_float("rcond", rcond, nonnegative=True)
+        self.rcond = check_rcond(rcond, self.damping)
         self._factor: tuple[Any, np.ndarray] | None = None
 
     def reset(self) -> None:
@@ -432,9 +449,9 @@ class PrioritySolver:
             record=False,
             activations=None if all(level.fully_active for level in levels) else [level.activation for level in levels],
         )
-        x = result.x
+        x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = tuple(
-            LevelResult(level.name, level.equality_residual(x), 0.0, np.zeros(0, dtype=int)) for level in levels
+            LevelResult(level.name, equality_residual(level, x), 0.0, np.zeros(0, dtype=int)) for level in levels
         )
         return Solution(
             x=x,

@@ -27,6 +27,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from vlink.exceptions import InvalidInput
+from vlink.solvers.scaling import exponent, largest, scaled, scaled_number
 from vlink.validation import as_float, as_matrix, as_vector
 
 # Singular values below RCOND times the matrix's scale count as zero. Round-off of a
@@ -34,6 +35,40 @@ from vlink.validation import as_float, as_matrix, as_vector
 # higher levels, so 1e-9 leaves six decades of margin; a genuine singular value this
 # small would amplify round-off by 1e9 anyway.
 RCOND = 1e-9
+# The solvers' rcond must lie in [RCOND_MIN, RCOND_MAX) (or be 0 with damping > 0,
+# which bounds every inverted value by 1/(2 lambda)). Below ~1e-14 a threshold keeps
+# singular values made of round-off (eps * max(m, n) * sigma_max for n up to ~50) and
+# inverts them into huge, meaningless corrections; at 1 or more it drops every
+# singular value, and the law silently returns x = 0.
+RCOND_MIN = 1e-14
+RCOND_MAX = 1.0
+# Below this damping lambda^2 is formed as it is (bit for bit the textbook formula);
+# above it damped_inverse() avoids the overflow of lambda^2.
+_SAFE_DAMPING = 1e100
+
+
+def check_rcond(rcond: Any, damping: float = 0.0, *, name: str = "rcond", primitive: bool = False) -> float:
+    r"""``rcond`` as a float in its documented range, or an :class:`~vlink.InvalidInput` that names it.
+
+    For the solvers: :data:`RCOND_MIN` :math:`\le` ``rcond`` :math:`<` :data:`RCOND_MAX`, or 0
+    when ``damping`` :math:`> 0` (every inverted value is then at most
+    :math:`1 / (2\lambda)`, so no round-off blows up). With ``primitive`` (the plain
+    :func:`pseudo_inverse`, which also shows what an undamped ``rcond = 0`` does): any
+    ``0 <= rcond < 1``.
+    """
+    value = as_float(name, rcond, nonnegative=True)
+    if primitive:
+        if value >= RCOND_MAX:
+            raise InvalidInput(name, rcond, f"a relative rank threshold in [0, {RCOND_MAX:g})")
+        return value
+    if value == 0.0 and damping > 0.0:
+        return value
+    if not RCOND_MIN <= value < RCOND_MAX:
+        raise InvalidInput(
+            name, rcond, f"a relative rank threshold in [{RCOND_MIN:g}, {RCOND_MAX:g}), or 0 with damping > 0",
+            "below it round-off singular values are inverted; at 1 or more every one is dropped",
+        )
+    return value
 
 
 class PseudoInverse(NamedTuple):
@@ -156,7 +191,7 @@ def compute_pseudo_inverse(
     n = J.shape[1]
     L = factor if factor is not None else weight_factor(weights, n)
     damping = as_float("damping", damping, nonnegative=True)
-    rcond = as_float("rcond", rcond, nonnegative=True)
+    rcond = check_rcond(rcond, damping, primitive=True)
     if scale is not None:
         scale = as_float("scale", scale, nonnegative=True)
     if damping_threshold is not None:
@@ -173,12 +208,34 @@ def pseudo_inverse_unchecked(
     m, n = J.shape
     if m == 0 or n == 0:
         return PseudoInverse(np.zeros((n, m)), 0, np.zeros(0), 0.0)
+    # J / 2^p with its largest entry in [1, 2) (module scaling): every number in
+    # units of J (damping, threshold, scale) scales alike, and (J / s)^# = s J^#.
+    power = exponent(largest(J))
+    if power:
+        J = scaled(J, -power)
+        damping = scaled_number(damping, -power)
+        damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
+        scale = None if scale is None else scaled_number(scale, -power)
     JL = J @ L
     U, sigma, Vt = np.linalg.svd(JL, full_matrices=False)
     reference = float(sigma[0]) if scale is None else scale
     inverse, _, rank, lam = inverted_singular_values(sigma, reference, rcond, damping, damping_threshold)
     matrix = L @ (Vt.T * inverse) @ U.T
+    if power:
+        with np.errstate(over="ignore"):
+            matrix = scaled(matrix, -power)
+        if not np.all(np.isfinite(matrix)):
+            raise InvalidInput("J", f"a matrix of largest entry ~2^{power} with singular values down to "
+                               f"{scaled_number(float(sigma[keep_last(inverse)]), power):.3g}",
+                               "a matrix whose pseudo-inverse is representable (entries below 1.8e308)")
+        return PseudoInverse(matrix, rank, scaled(sigma, power), scaled_number(lam, power))
     return PseudoInverse(matrix, rank, sigma, lam)
+
+
+def keep_last(inverse: np.ndarray) -> int:
+    """Index of the last kept (non-zero) inverted singular value (0 if none)."""
+    kept = np.flatnonzero(inverse)
+    return int(kept[-1]) if kept.size else 0
 
 
 def inverted_singular_values(
@@ -204,8 +261,34 @@ def inverted_singular_values(
     if damping_threshold is not None:
         lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
     inverse = np.zeros_like(sigma)
-    inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
+    if lam <= _SAFE_DAMPING:
+        inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
+    else:
+        inverse[keep] = damped_inverse(sigma[keep], lam)
     return inverse, keep, rank, lam
+
+
+def damped_inverse(sigma: np.ndarray, lam: float) -> np.ndarray:
+    r""":math:`\sigma / (\sigma^2 + \lambda^2)` without forming :math:`\sigma^2` or :math:`\lambda^2`.
+
+    Both squares overflow past :math:`\approx 1.3 \cdot 10^{154}` (a Python float's
+    ``lam**2`` raises ``OverflowError`` there). With :math:`r = \min(\sigma, \lambda) /
+    \max(\sigma, \lambda) \le 1`:
+
+    .. math::
+
+        \frac{\sigma}{\sigma^2 + \lambda^2} = \begin{cases}
+        \dfrac{1}{\sigma (1 + r^2)} & \sigma \ge \lambda \\[1ex]
+        \dfrac{r / \lambda}{1 + r^2} & \sigma < \lambda \end{cases}
+
+    where nothing overflows (:math:`1 + r^2 \in [1, 2]`); :math:`r / \lambda` may
+    underflow to 0, which is then the nearest double of the answer.
+    """
+    big = sigma >= lam
+    ratio = np.where(big, lam / np.where(big, sigma, 1.0), sigma / lam)
+    denominator = 1.0 + ratio * ratio
+    with np.errstate(divide="ignore", over="ignore", under="ignore"):
+        return np.where(big, 1.0 / (np.where(big, sigma, 1.0) * denominator), (ratio / lam) / denominator)
 
 
 def pseudo_inverse(
@@ -289,7 +372,11 @@ def null_space_basis(A: Any, *, rcond: float = RCOND, scale: float | None = None
     m, n = A.shape
     if m == 0:
         return np.eye(n)
+    # A / 2^p with its largest entry in [1, 2): the same null space, an SVD that
+    # cannot underflow (LAPACK fails to converge on entries near 1e-154).
+    power = exponent(largest(A))
+    A = scaled(A, -power)
     _, sigma, Vt = np.linalg.svd(A, full_matrices=True)
-    reference = float(sigma[0]) if scale is None else float(scale)
+    reference = float(sigma[0]) if scale is None else scaled_number(float(scale), -power)
     rank = int(np.count_nonzero(sigma > rcond * reference)) if reference > 0.0 else 0
     return Vt[rank:].T.copy()

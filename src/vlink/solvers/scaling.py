@@ -1,0 +1,172 @@
+r"""Scale-free solving: each level normalized by its own size, the variables by theirs.
+
+Every tolerance of the solvers (rank thresholds, active-set and feasibility tests,
+the QP backend's stopping rule) is meant for numbers of order one. A level is a
+set of equations, so it can be rescaled without changing what it asks:
+
+.. math::
+
+    \arg\min_{x,w} \|A x - b\|^2 + \|w\|^2 \ \text{s.t.}\ C x \le d + w
+    \;=\; \arg\min_{x,w} \|\tfrac{A}{s} x - \tfrac{b}{s}\|^2 + \|w\|^2
+    \ \text{s.t.}\ \tfrac{C}{s} x \le \tfrac{d}{s} + w
+
+for any :math:`s > 0` (the objective is only multiplied by :math:`1/s^2`, the
+feasible set and the optimal slacks by nothing and :math:`1/s`), and so can the
+variables: with :math:`x = t y`, :math:`A x = b` is :math:`A y = b / t`, bounds
+become :math:`l / t \le y \le u / t` and :math:`x^T W^{-1} x = t^2\, y^T W^{-1} y`
+has the same minimizer. So the solvers work on
+
+.. math::
+
+    A' = A / s_k,\quad b' = b / (s_k t),\quad C' = C / s_k,\quad d' = d / (s_k t),
+    \quad y = x / t,
+
+with :math:`s_k` the largest entry of the level's matrices and :math:`t` the size the
+levels ask of :math:`x` (:func:`variable_exponent`); then :math:`x = t y`. Both
+factors are powers of two, so the scaling is exact in floating point (no rounding,
+only over- or underflow at the ends of the range), and a level whose largest entry
+is in [1, 2) is not touched at all. A Gaussian-force level of entries around 1e-200
+far from obstacles is thus solved as a level of entries around 1: nothing is
+refused for being small or large, and every test on normalized quantities is
+relative to the data's own scale.
+
+Only what cannot be represented is refused: an answer :math:`x = t y` beyond the
+largest double (:class:`~vlink.InvalidInput` naming the levels).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from vlink.exceptions import InvalidInput
+from vlink.solvers.levels import Level
+
+# Largest |exponent| of 2 a double can scale by and stay normal (2^1023 is the
+# largest power of two; 2^-1022 the smallest normal one).
+MAX_EXPONENT = 1023
+
+
+def exponent(value: float) -> int:
+    r"""The :math:`e` with :math:`2^e \le |value| < 2^{e+1}` (0 for 0, inf or NaN).
+
+    Dividing by :math:`2^e` brings ``value`` into [1, 2), exactly.
+    """
+    if value == 0.0 or not math.isfinite(value):
+        return 0
+    return math.frexp(value)[1] - 1
+
+
+def largest(array: np.ndarray) -> float:
+    """The largest absolute entry (0 for an empty array)."""
+    return float(np.max(np.abs(array))) if array.size else 0.0
+
+
+def scaled(array: np.ndarray, power: int) -> np.ndarray:
+    r"""``array`` times :math:`2^{power}`, exactly (no rounding); ``power = 0`` returns ``array`` itself."""
+    if power == 0:
+        return array
+    return np.ldexp(array, power)
+
+
+def scaled_number(value: float, power: int) -> float:
+    r"""``value`` times :math:`2^{power}` (``inf`` past the largest double, no ``OverflowError``)."""
+    if power == 0:
+        return value
+    with np.errstate(over="ignore", under="ignore"):
+        return float(np.ldexp(value, power))
+
+
+def level_exponent(level: Level) -> int:
+    r""":math:`e_k` with :math:`s_k = 2^{e_k}`: the exponent of the largest entry of ``A`` and ``C``.
+
+    The right-hand sides do not count: after division by :math:`s_k` they are in the
+    units of :math:`x` (:math:`b / s_k \approx A/s_k\, x`), and :func:`variable_exponent`
+    takes them from there. A level whose matrices are zero keeps :math:`e_k = 0`.
+    """
+    return exponent(max(largest(level.A), largest(level.C)))
+
+
+def variable_exponent(levels: Sequence[Level], exponents: Sequence[int], lower: np.ndarray,
+                      upper: np.ndarray) -> int:
+    r""":math:`e_x` with :math:`t = 2^{e_x}` of the size the stack asks of :math:`x`.
+
+    Each level with a non-zero matrix asks :math:`x` of about :math:`\|b\| / \|A\|` and
+    :math:`\|d\| / \|C\|` (largest entries); the largest of these is the scale of the
+    answer (a sum is as large as its largest part). Hard bounds cap it: when every
+    variable is bounded on both sides, :math:`|x_i| \le \max(|l_i|, |u_i|)`. A stack
+    that asks for nothing (every right-hand side zero) gets the bounds' own size if
+    they exclude 0, else :math:`t = 1`. Only the order of magnitude matters: it puts
+    the normalized problem's numbers near one, where its tolerances are meant.
+    """
+    asked = 0.0
+    found = False
+    for level, power in zip(levels, exponents):
+        for matrix, vector in ((level.A, level.b), (level.C, level.d)):
+            top = largest(matrix)
+            if top > 0.0 and vector.size:
+                size = largest(vector)
+                if size > 0.0:
+                    # |b| / |A| as a power of two, without forming a quotient that may overflow.
+                    candidate = exponent(size) - exponent(top)
+                    asked = candidate if not found else max(asked, candidate)
+                    found = True
+    if found and lower.size and (np.isfinite(lower) & np.isfinite(upper)).all():
+        reach = max(largest(lower), largest(upper))
+        if reach > 0.0:
+            asked = min(asked, exponent(reach))
+    if not found:
+        # Nothing asked: x is 0 unless the bounds keep it away from 0.
+        away = np.maximum(np.where(np.isfinite(lower), lower, 0.0), -np.where(np.isfinite(upper), upper, 0.0))
+        distance = float(np.max(away, initial=0.0))
+        return exponent(distance) if distance > 0.0 else 0
+    return int(np.clip(asked, -MAX_EXPONENT, MAX_EXPONENT))
+
+
+def normalized_level(level: Level, power: int, variable: int) -> Level:
+    r"""``level`` divided by :math:`s_k = 2^{power}`, its right-hand sides also by :math:`t = 2^{variable}`.
+
+    The same level (unchanged object) when both are 0, the common case at normal
+    scale. Names and activations are kept.
+    """
+    if power == 0 and variable == 0:
+        return level
+    rhs = -power - variable
+    A, b = scaled(level.A, -power), scaled(level.b, rhs)
+    if level.n_in:
+        return Level.from_trusted(A, b, scaled(level.C, -power), scaled(level.d, rhs), name=level.name,
+                                  activation=level.activation)
+    return Level.from_trusted(A, b, name=level.name, activation=level.activation)
+
+
+def unscaled_answer(y: np.ndarray, variable: int, what: str = "levels") -> np.ndarray:
+    r""":math:`x = 2^{variable}\, y`, or an :class:`~vlink.InvalidInput` when that overflows.
+
+    An answer beyond the largest double cannot be represented: the data asks for
+    it (e.g. :math:`A \approx 10^{-300}`, :math:`b \approx 10^{10}`), so the error names
+    the levels. Underflow is not an error: the nearest double of a tiny answer is it.
+    """
+    x = scaled(y, variable)
+    if not np.all(np.isfinite(x)):
+        raise InvalidInput(
+            what,
+            f"data whose answer has |x| of about 2^{variable + exponent(largest(y[np.isfinite(y)]))}",
+            "levels whose answer is representable: |x| below 1.8e308 (the largest double)",
+        )
+    return x
+
+
+def equality_residual(level: Level, x: np.ndarray) -> float:
+    r""":math:`\|A x - b\|_2` as :math:`s \|(A/s) x - b/s\|_2`: the product :math:`A x` never
+    overflows where the residual itself does not (the same number at normal scale)."""
+    power = exponent(largest(level.A))
+    return scaled_number(float(np.linalg.norm(scaled(level.A, -power) @ x - scaled(level.b, -power))), power)
+
+
+def inequality_violation(level: Level, x: np.ndarray) -> float:
+    r""":math:`\|\max(0, C x - d)\|_2`, computed on :math:`(C/s, d/s)` like :func:`equality_residual`."""
+    power = exponent(largest(level.C))
+    C, d = scaled(level.C, -power), scaled(level.d, -power)
+    return scaled_number(float(np.linalg.norm(np.maximum(C @ x - d, 0.0))), power)
