@@ -90,9 +90,13 @@ class HierarchicalQP:
             ``"level_infeasible"``, a :class:`~vlink.SolverError` for ``"max_iter"`` and
             ``"solver_failed"``. Default ``False``.
         rcond: Relative rank threshold of each level's equalities against its own
-            :math:`\|A_k\|` (default :data:`~vlink.solvers.pseudo_inverse.RCOND`).
-        tolerance: Inequality violation above which a level is infeasible, in the
-            rows' units (default :data:`FEASIBILITY_TOL`).
+            :math:`\|A_k\|` (default :data:`~vlink.solvers.pseudo_inverse.RCOND`), in
+            [1e-14, 1) (:func:`~vlink.solvers.pseudo_inverse.check_rcond`).
+        tolerance: Inequality violation above which a level is infeasible, relative
+            to the level's scale (default :data:`FEASIBILITY_TOL`): every level is
+            solved divided by the power of two of its largest matrix entry, and
+            :math:`x` by the size the stack asks of it (:mod:`vlink.solvers.scaling`),
+            and this, like every tolerance of the solve, applies there.
         backend_options: Options for the backend (see :func:`~vlink.solvers.backends.make_backend`),
             e.g. ``{"compute_timings": True}`` for ProxSuite's own run time in
             :attr:`vlink.Solution.backend_time`. Settable later (``hqp.backend_options

@@ -35,7 +35,7 @@ from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status
 from vlink.solvers.solver import register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, pseudo_inverse_unchecked, weight_factor
-from vlink.solvers.scaling import equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
+from vlink.solvers.scaling import beyond_the_doubles, equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
 from vlink.validation import as_float, as_matrix, as_vector
 
 
@@ -121,6 +121,9 @@ def paper_law_unchecked(
     # in J_t's units: divided by s too. J_t in [1, 2) is left as it is, bit for bit.
     power = exponent(largest(J_t))
     J_s, xdot_s = scaled(J_t, -power), scaled(xdot_t, -power)
+    if not np.isfinite(xdot_s).all():  # xdot_t / s ~ x beyond the doubles
+        raise beyond_the_doubles("levels", f"a closure of largest entry 2^{power} asking xdot_t/J_t of "
+                                 f"2^{exponent(largest(xdot_t)) - power}")
     damping = scaled_number(damping, -power)
     damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
     inverse = pseudo_inverse_unchecked(J_s, L, damping, damping_threshold, rcond, None)

@@ -85,7 +85,7 @@ from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
 from vlink.solvers.solver import register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, inverted_singular_values, weight_factor
-from vlink.solvers.scaling import equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
+from vlink.solvers.scaling import beyond_the_doubles, equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
 from vlink.validation import as_float, as_matrix, as_vector
 
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
@@ -237,8 +237,11 @@ def _plain_level(
         return v, N, 0, 0.0
     power = exponent(largest(J))
     if power:
+        target = scaled(xdot, -power)
+        if not np.isfinite(target).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
+            raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of 2^{exponent(largest(xdot)) - power}")
         v, N, rank, lam = _plain_level(
-            scaled(J, -power), scaled(xdot, -power), v, N, n, L, scaled_number(damping, -power),
+            scaled(J, -power), target, v, N, n, L, scaled_number(damping, -power),
             None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond,
         )
         return v, N, rank, scaled_number(lam, power)
@@ -357,7 +360,15 @@ class PrioritySolver:
         damping: :math:`\lambda \ge 0` (default 0: Moore-Penrose).
         damping_threshold: :math:`\epsilon` of singular-value-dependent damping
             (default ``None``: constant ``damping``).
-        rcond: Relative rank threshold (default :data:`~vlink.solvers.pseudo_inverse.RCOND`).
+        rcond: Relative rank threshold (default :data:`~vlink.solvers.pseudo_inverse.RCOND`),
+            in [1e-14, 1), or 0 with ``damping > 0``
+            (:func:`~vlink.solvers.pseudo_inverse.check_rcond`).
+
+    Each level is solved divided by the power of two of its largest entry (see
+    :func:`_plain_level`), so the law's answer does not depend on the levels' scale.
+
+    Raises:
+        InvalidInput: ``damping``, ``damping_threshold`` or ``rcond`` out of range.
     """
 
     method = "priority"
@@ -424,8 +435,10 @@ class PrioritySolver:
             A :class:`Solution` with status ``"optimal"``.
 
         Raises:
-            InvalidInput: a level with inequalities or bounds given (use ``"hqp"``), or
-                malformed levels.
+            InvalidInput: a level with inequalities or bounds given (use ``"hqp"``),
+                malformed levels, or levels whose answer exceeds the doubles (the
+                closed form is exact up to round-off at any scale, so "optimal" is
+                only ever given with a finite answer).
         """
         start = time.perf_counter()
         size = check_levels(levels, n)

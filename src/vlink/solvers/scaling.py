@@ -68,7 +68,8 @@ def scaled(array: np.ndarray, power: int) -> np.ndarray:
     r"""``array`` times :math:`2^{power}`, exactly (no rounding); ``power = 0`` returns ``array`` itself."""
     if power == 0:
         return array
-    return np.ldexp(array, power)
+    with np.errstate(over="ignore", under="ignore"):  # callers check what must be finite
+        return np.ldexp(array, power)
 
 
 def scaled_number(value: float, power: int) -> float:
@@ -141,6 +142,11 @@ def normalized_level(level: Level, power: int, variable: int) -> Level:
     return Level.from_trusted(A, b, name=level.name, activation=level.activation)
 
 
+def beyond_the_doubles(what: str, detail: str) -> InvalidInput:
+    """The typed error of data whose answer (or a right-hand side in the units of x) is no double."""
+    return InvalidInput(what, detail, "levels whose answer is representable: |x| below 1.8e308 (the largest double)")
+
+
 def unscaled_answer(y: np.ndarray, variable: int, what: str = "levels") -> np.ndarray:
     r""":math:`x = 2^{variable}\, y`, or an :class:`~vlink.InvalidInput` when that overflows.
 
@@ -150,11 +156,7 @@ def unscaled_answer(y: np.ndarray, variable: int, what: str = "levels") -> np.nd
     """
     x = scaled(y, variable)
     if not np.all(np.isfinite(x)):
-        raise InvalidInput(
-            what,
-            f"data whose answer has |x| of about 2^{variable + exponent(largest(y[np.isfinite(y)]))}",
-            "levels whose answer is representable: |x| below 1.8e308 (the largest double)",
-        )
+        raise beyond_the_doubles(what, f"data whose answer has |x| of about 2^{variable + exponent(largest(y[np.isfinite(y)]))}")
     return x
 
 

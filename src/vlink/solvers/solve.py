@@ -50,8 +50,11 @@ def solve_levels(
         weights: :math:`W` of eq. (5): ``None`` (identity), ``n`` positive numbers
             (diagonal) or an SPD matrix. Both methods then return the lexicographic
             optimum of least :math:`x^T W^{-1} x`.
-        damping: ``priority`` only: damped least squares :math:`\lambda \ge 0`
-            (default 0, Moore-Penrose); ignored by ``hqp``.
+        damping: ``priority`` only: damped least squares :math:`\lambda \ge 0`, in
+            the task's units (default 0, Moore-Penrose); ignored by ``hqp``. Any finite
+            :math:`\lambda \ge 0` is taken (:math:`\lambda^2` is never formed where it
+            would overflow: a :math:`\lambda` far above :math:`\|A_k\|` gives a
+            correction :math:`\approx A_k^T b_k / \lambda^2`, possibly 0).
         damping_threshold: ``priority`` only: :math:`\epsilon` of singular-value-
             dependent damping, ``damping`` being then the maximum (default ``None``).
         backend: ``hqp`` only: ``"proxsuite"`` (default) or a qpsolvers backend name.
@@ -59,8 +62,20 @@ def solve_levels(
             :class:`~vlink.SolverError`) instead of returning a degraded status.
         n: Number of variables, needed only for an empty stack, which gives
             ``zeros(n)`` (``priority``) or the least-norm point of the bounds (``hqp``).
-        rcond: Relative rank threshold, against each level's own :math:`\|A_k\|`.
-        tolerance: ``hqp`` only: inequality violation that makes a level infeasible.
+        rcond: Relative rank threshold, against each level's own :math:`\|A_k\|`:
+            in [1e-14, 1) (:data:`~vlink.solvers.pseudo_inverse.RCOND_MIN`,
+            :data:`~vlink.solvers.pseudo_inverse.RCOND_MAX`), or 0 with ``damping > 0``.
+        tolerance: ``hqp`` only: inequality violation that makes a level infeasible,
+            relative to the level's scale: :math:`\|\max(0, C x - d)\| / (s_k t)` with
+            :math:`s_k` the level's largest matrix entry and :math:`t` the size of
+            :math:`x` the stack asks (:mod:`vlink.solvers.scaling`).
+
+    Scale: every tolerance is relative to each level's own scale, so the same stack
+    with its levels times any :math:`s` gives the same ``x``, and with its right-hand
+    sides and bounds times :math:`s` it gives :math:`s x` (tests/test_solver_scale.py:
+    to 1e-6 relative, with the same statuses, for :math:`s` = 1e-150 ... 1e150, and for
+    the levels alone 1e-300 ... 1e300). Nothing is refused for being small or large;
+    only an answer beyond the largest double is an :class:`~vlink.InvalidInput`.
 
     Returns:
         ``(x, solution)`` with ``solution.x is x``; see :class:`Solution` for the
@@ -68,7 +83,9 @@ def solve_levels(
 
     Raises:
         InvalidInput: unknown method, malformed levels/bounds/weights, NaN/inf, an
-            inequality level or bounds given to ``"priority"``.
+            inequality level or bounds given to ``"priority"``, ``rcond``, ``damping``
+            or ``tolerance`` out of range (the error names it and says what is
+            allowed), or levels whose answer exceeds the doubles.
         BackendNotFound: unknown or missing backend.
         InfeasibleProblem: strict mode only.
     """
