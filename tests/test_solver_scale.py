@@ -104,6 +104,25 @@ def test_levels_scale_over_the_whole_double_range(method, seed):
         assert_scaled(reference, solve(scaled_levels(levels, s, "levels"), method), s, "levels", (seed, decade))
 
 
+@pytest.mark.parametrize("method", ["priority", "hqp"])
+@pytest.mark.parametrize("seed", range(2))
+def test_answers_scale_over_the_whole_double_range(method, seed):
+    """x itself near 1e-300 or 1e300 (right-hand sides and bounds scaled): hqp solves
+    for x / t with t the size the stack asks, so its tolerances still hold; residuals
+    are formed without the squares that overflow past 1e154."""
+    rng = rng_for(600 + seed)
+    if method == "hqp":
+        levels = random_mixed_stack(rng, n=10, independent=True)
+        bounds = random_bounds(rng, 10, width=20.0)
+    else:
+        levels, bounds = random_equality_stack(rng, n=10), None
+    reference = solve(levels, method, bounds)
+    for decade in WIDE_DECADES:
+        s = 10.0**decade
+        solution = solve(scaled_levels(levels, s, "answer"), method, scaled_bounds(bounds, s, "answer"))
+        assert_scaled(reference, solution, s, "answer", (seed, decade))
+
+
 @pytest.mark.parametrize("mode", ["levels", "answer"])
 def test_damped_priority_scales_with_damping_in_task_units(mode):
     """lambda and epsilon are in the task's units: with the levels scaled by s they
@@ -316,3 +335,27 @@ def test_a_gaussian_force_level_far_from_obstacles_still_acts():
         x, info = vlink.solve_levels([top, tiny], method=method)
         assert np.allclose(x, x1, rtol=SCALE_TOL, atol=0.0) and info.status == info1.status, method
         assert info.levels[1].equality_residual == pytest.approx(1e-200 * info1.levels[1].equality_residual, rel=1e-6)
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**32 - 1), method=st.sampled_from(["priority", "hqp"]), data=st.data())
+def test_each_level_at_its_own_scale(seed, method, data):
+    """Levels of one stack at unrelated scales (a Gaussian-force level near 1e-200 under
+    a closure near 1): each is its own set of equations, so x is unchanged, and so are
+    the statuses, with every level anywhere in 1e-300 ... 1e300."""
+    rng = rng_for(seed)
+    n = int(rng.integers(5, 13))
+    if method == "hqp":
+        levels = random_mixed_stack(rng, n=n)
+        bounds = random_bounds(rng, n)
+    else:
+        levels, bounds = random_equality_stack(rng, n=n), None
+    decades = data.draw(st.lists(st.integers(-300, 300), min_size=len(levels), max_size=len(levels)))
+    reference = solve(levels, method, bounds)
+    rescaled = [scaled_levels([level], 10.0**decade, "levels")[0] for level, decade in zip(levels, decades)]
+    solution = solve(rescaled, method, bounds)
+    assert np.all(np.isfinite(solution.x))
+    error = np.linalg.norm(solution.x - reference.x)
+    assert error <= SCALE_TOL * max(np.linalg.norm(reference.x), 1e-12), (seed, decades)
+    assert solution.status == reference.status, (seed, decades)
+    assert [r.status for r in solution.levels] == [r.status for r in reference.levels], (seed, decades)

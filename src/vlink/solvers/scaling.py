@@ -160,15 +160,26 @@ def unscaled_answer(y: np.ndarray, variable: int, what: str = "levels") -> np.nd
     return x
 
 
+def norm(vector: np.ndarray) -> float:
+    r""":math:`\|v\|_2` that neither over- nor underflows where the norm itself does not.
+
+    ``numpy.linalg.norm`` of a vector is :math:`\sqrt{v \cdot v}`: inf past entries of
+    ~1e154, 0 below ~1e-162. Divided first by the power of two of its largest entry
+    (exact), the sum of squares is near 1; unchanged for entries in [1, 2).
+    """
+    power = exponent(largest(vector))
+    return scaled_number(float(np.linalg.norm(scaled(vector, -power))), power)
+
+
 def equality_residual(level: Level, x: np.ndarray) -> float:
     r""":math:`\|A x - b\|_2` as :math:`s \|(A/s) x - b/s\|_2`: the product :math:`A x` never
     overflows where the residual itself does not (the same number at normal scale)."""
     power = exponent(largest(level.A))
-    return scaled_number(float(np.linalg.norm(scaled(level.A, -power) @ x - scaled(level.b, -power))), power)
+    return scaled_number(norm(scaled(level.A, -power) @ x - scaled(level.b, -power)), power)
 
 
 def inequality_violation(level: Level, x: np.ndarray) -> float:
     r""":math:`\|\max(0, C x - d)\|_2`, computed on :math:`(C/s, d/s)` like :func:`equality_residual`."""
     power = exponent(largest(level.C))
     C, d = scaled(level.C, -power), scaled(level.d, -power)
-    return scaled_number(float(np.linalg.norm(np.maximum(C @ x - d, 0.0))), power)
+    return scaled_number(norm(np.maximum(C @ x - d, 0.0)), power)
