@@ -84,7 +84,8 @@ import numpy as np
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
 from vlink.solvers.solver import fixed_variables_level, register_solver
-from vlink.solvers.pseudo_inverse import RCOND, inverted_singular_values, weight_factor
+from vlink.solvers.pseudo_inverse import RCOND, check_rcond, inverted_singular_values, weight_factor
+from vlink.solvers.scaling import beyond_the_doubles, equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
 from vlink.validation import as_float, as_matrix, as_vector
 
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
@@ -151,7 +152,7 @@ def recursive_priority(
         n = _as_rows("tasks[0].J", tasks[0][0]).shape[1]
     L = None if weights is None else weight_factor(weights, n)  # None: W = I
     damping = as_float("damping", damping, nonnegative=True)
-    rcond = as_float("rcond", rcond, nonnegative=True)
+    rcond = check_rcond(rcond, damping)
     if damping_threshold is not None:
         damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
     checked = []
@@ -222,9 +223,28 @@ def _plain_level(
     damping_threshold: float | None,
     rcond: float,
 ) -> tuple[np.ndarray, np.ndarray | None, int, float]:
-    """One level of the plain recursion: the new :math:`v_k`, :math:`N_k`, rank, damping."""
+    r"""One level of the plain recursion: the new :math:`v_k`, :math:`N_k`, rank, damping.
+
+    The level is first divided by :math:`s = 2^p`, the power of two of its largest
+    entry (:mod:`vlink.solvers.scaling`): :math:`(J/s, \dot x/s)` asks the same
+    :math:`v` (:math:`(J N / s)^\# = s (J N)^\#`) and the same :math:`N_k`, and every
+    number in the task's units scales alike (:math:`\lambda/s`, :math:`\epsilon/s`;
+    the damping returned is back in task units). The SVD then sees entries near 1,
+    never near the under- or overflow of their squares (a Gaussian-force level around
+    1e-200 is solved as one around 1), and ``J`` in [1, 2) is left as it is, bit for bit.
+    """
     if J.shape[0] == 0:  # no rows: v and N stay (what a zero-size inverse gives)
         return v, N, 0, 0.0
+    power = exponent(largest(J))
+    if power:
+        target = scaled(xdot, -power)
+        if not np.isfinite(target).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
+            raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of 2^{exponent(largest(xdot)) - power}")
+        v, N, rank, lam = _plain_level(
+            scaled(J, -power), target, v, N, n, L, scaled_number(damping, -power),
+            None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond,
+        )
+        return v, N, rank, scaled_number(lam, power)
     JN = J if N is None else J @ N
     JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
     U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
@@ -340,7 +360,15 @@ class PrioritySolver:
         damping: :math:`\lambda \ge 0` (default 0: Moore-Penrose).
         damping_threshold: :math:`\epsilon` of singular-value-dependent damping
             (default ``None``: constant ``damping``).
-        rcond: Relative rank threshold (default :data:`~vlink.solvers.pseudo_inverse.RCOND`).
+        rcond: Relative rank threshold (default :data:`~vlink.solvers.pseudo_inverse.RCOND`),
+            in [1e-14, 1), or 0 with ``damping > 0``
+            (:func:`~vlink.solvers.pseudo_inverse.check_rcond`).
+
+    Each level is solved divided by the power of two of its largest entry (see
+    :func:`_plain_level`), so the law's answer does not depend on the levels' scale.
+
+    Raises:
+        InvalidInput: ``damping``, ``damping_threshold`` or ``rcond`` out of range.
     """
 
     method = "priority"
@@ -359,7 +387,7 @@ class PrioritySolver:
         self.damping_threshold = (
             None if damping_threshold is None else as_float("damping_threshold", damping_threshold, positive=True)
         )
-        self.rcond = as_float("rcond", rcond, nonnegative=True)
+        self.rcond = check_rcond(rcond, self.damping)
         self._factor: tuple[Any, np.ndarray] | None = None
 
     def reset(self) -> None:
@@ -413,8 +441,10 @@ class PrioritySolver:
             A :class:`Solution` with status ``"optimal"``.
 
         Raises:
-            InvalidInput: a level with inequalities or bounds given (use ``"hqp"``), or
-                malformed levels.
+            InvalidInput: a level with inequalities or bounds given (use ``"hqp"``),
+                malformed levels, or levels whose answer exceeds the doubles (the
+                closed form is exact up to round-off at any scale, so "optimal" is
+                only ever given with a finite answer).
         """
         start = time.perf_counter()
         size = check_levels(levels, n)
@@ -438,9 +468,9 @@ class PrioritySolver:
             record=False,
             activations=None if all(level.fully_active for level in levels) else [level.activation for level in levels],
         )
-        x = result.x
+        x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = tuple(
-            LevelResult(level.name, level.equality_residual(x), 0.0, np.zeros(0, dtype=int)) for level in levels
+            LevelResult(level.name, equality_residual(level, x), 0.0, np.zeros(0, dtype=int)) for level in levels
         )
         return Solution(
             x=x,
