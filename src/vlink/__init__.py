@@ -22,7 +22,7 @@ from vlink.exceptions import (
 )
 # Everything but the exceptions loads on first use (PEP 562), so `vlink` the command
 # starts without Pinocchio, Coal and ProxSuite and can handle Ctrl-C from its first
-# moment (issue 16); `import vlink` then `vlink.load_robot(...)` works as before.
+# moment; `import vlink` then `vlink.load_robot(...)` works as before.
 _LAZY: dict[str, str] = {
     "Robot": "vlink.model.robot",
     "bundled_robot_names": "vlink.model.robot",

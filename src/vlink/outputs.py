@@ -354,7 +354,7 @@ def read_chunks(chunks: str | Path) -> dict[str, np.ndarray]:
 def confined_folder(value: Any, root: str | Path | None = None, length: int = 200) -> Path:
     """A relative folder path that stays under ``root`` (default: the working directory).
 
-    The rule for a scenario file's ``output.folder`` (issue 16): a scenario must not
+    The rule for a scenario file's ``output.folder``: a scenario must not
     make vlink write anywhere but under the directory it is run from, so the path is
     relative, has no ``..``, and its resolved form (every symlink followed) is still
     under ``root``; only the command line's ``--out`` may point elsewhere.

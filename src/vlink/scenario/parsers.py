@@ -32,7 +32,7 @@ MAX_STEPS = 1_000_000
 # million planar steps: a run past this is a mistake, not an experiment).
 MAX_STEPS_LIMIT = 100_000_000
 
-# Ranges of the physical keys (issue 16): a value past them is not a scene a camera on
+# Ranges of the physical keys: a value past them is not a scene a camera on
 # a robot could be in, and finite absurd values (1e300) overflow the geometry or make
 # every QP ill-conditioned. docs/scenarios.md lists each key's range.
 POSITION_LIMIT = 1_000.0      # [m] |coordinate| of a position, offset, centre

@@ -130,7 +130,7 @@ class SimulatedCamera:
                 return Measurement(None, "occluded", true_values)
         noisy = true_values + self.noise_std * self._rng.standard_normal(link.dim)
         # A camera reports nothing outside its field of view or depth range, so neither
-        # can its noise: a reading past a limit is clipped to it (issue 16: a range of
+        # can its noise: a reading past a limit is clipped to it (a range of
         # 2.3e10 m was once reported as a measurement).
         noisy = np.clip(noisy, link.lower, link.upper)
         return Measurement(noisy, "ok", true_values)

@@ -157,7 +157,7 @@ atexit.register(_close_all)
 def on_signal(signum: int, frame: Any) -> None:
     # Read the handler to chain to first: closing the last viewer restores (and so
     # forgets) the saved handlers, and reading after it made SIGTERM kill vlink
-    # before the CLI's handler could write the log (issue 16).
+    # before the CLI's handler could write the log.
     previous = _PREVIOUS_HANDLERS.get(signum, signal.SIG_DFL)
     _close_all()
     if callable(previous):
