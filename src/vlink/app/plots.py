@@ -411,7 +411,7 @@ def plot_run(log: Mapping[str, Any], scenario: Scenario | None, folder: str | Pa
     if scenario is not None:
         goal = next((task.params["range_goal"] for task in scenario.tasks if task.type == "tracking"), None)
         robot = cached_robot(scenario.robot.model, scenario.robot.mobile_base)
-        joint_names = _coordinate_labels(robot.model)
+        joint_names = robot.coordinate_names
         limits = (np.asarray(robot.model.lowerPositionLimit), np.asarray(robot.model.upperPositionLimit))
         units = _coordinate_units(robot.model)
     return [
@@ -421,16 +421,6 @@ def plot_run(log: Mapping[str, Any], scenario: Scenario | None, folder: str | Pa
                     units=units),
         plot_topdown(log, scenario, folder / "topdown.png", title=name),
     ]
-
-
-def _coordinate_labels(model: Any) -> list[str]:
-    """One label per configuration coordinate (joints with nq > 1 get an index)."""
-    labels: list[str] = []
-    for joint_id in range(1, model.njoints):
-        nq = model.joints[joint_id].nq
-        name = model.names[joint_id]
-        labels += [name] if nq == 1 else [f"{name}[{i}]" for i in range(nq)]
-    return labels
 
 
 def _coordinate_units(model: Any) -> list[str]:

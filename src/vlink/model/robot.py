@@ -86,6 +86,16 @@ class Robot:
         object.__setattr__(self, "_frame_ids", ids)
 
     @property
+    def coordinate_names(self) -> list[str]:
+        """One name per coordinate of ``q``, in order (a joint of nq > 1, e.g. a continuous
+        joint's cos/sin pair, gets an index: ``wheel[0]``, ``wheel[1]``)."""
+        names: list[str] = []
+        for joint_id in range(1, self.model.njoints):
+            nq, name = self.model.joints[joint_id].nq, str(self.model.names[joint_id])
+            names += [name] if nq == 1 else [f"{name}[{i}]" for i in range(nq)]
+        return names
+
+    @property
     def frames(self) -> dict[str, int]:
         """Frame names mapped to their indices in ``model.frames`` (a copy)."""
         return dict(self._frame_ids)

@@ -174,7 +174,12 @@ class Chain:
         return as_vector("q", q, int(self.model.nq))
 
     def check_q_robot(self, q_robot: Any) -> np.ndarray:
-        """Return ``q_robot`` as a finite robot configuration, or raise :class:`InvalidInput`."""
+        """Return ``q_robot`` as a finite robot configuration, or raise :class:`InvalidInput`
+        (a wrong length lists the robot's coordinates in order)."""
+        if np.ndim(q_robot) == 1 and np.shape(q_robot)[0] != self.robot_nq:
+            raise InvalidInput("q_robot", list(np.asarray(q_robot).tolist()),
+                               f"a vector of length {self.robot_nq} (got length {np.shape(q_robot)[0]}), in the "
+                               "order: " + ", ".join(self.robot.coordinate_names))
         return as_vector("q_robot", q_robot, self.robot_nq)
 
     def split(self, q: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -361,7 +361,11 @@ def parse_line_of_sight_exclude(value: Any, ctx: dict) -> tuple[str, ...]:
 
 def parse_configuration(value: Any, ctx: dict) -> tuple[float, ...]:
     robot = robot_of(ctx)
-    q = parse_vector(robot.nq, what="joint values [rad or m]", limit=POSITION_LIMIT)(value, ctx)
+    try:
+        q = parse_vector(robot.nq, what="joint values [rad or m]", limit=POSITION_LIMIT)(value, ctx)
+    except BadValue as bad:  # say which joints, in order, so a q0 can be written against them
+        raise BadValue(f"{bad.allowed}, in the order of {robot.name!r}'s coordinates: "
+                       + ", ".join(robot.coordinate_names)) from None
     lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
     for i, (low, x, high) in enumerate(zip(lower, q, upper)):
         if x < low - LIMIT_TOLERANCE or x > high + LIMIT_TOLERANCE:
@@ -416,3 +420,4 @@ def cached_robot(model: str, mobile_base: str, locked_joints: tuple[tuple[str, f
     if locked_joints:
         return lock_joints(cached_robot(model, mobile_base), dict(locked_joints))
     return load_robot(model, mobile_base=mobile_base)
+
