@@ -48,8 +48,9 @@ def test_hqp_equals_priority_on_the_samm_scenario_stack():
 @pytest.mark.parametrize("edge", ["lower", "upper"])
 def test_fov_bound_keeps_the_target_in_the_image(samm_chain, edge):
     """Target at the edge of the field of view and moving out of it; a posture task wants
-    the robot still. The priority law lets the virtual joint leave its limit within a
-    step; hqp's hard bound makes the robot turn instead."""
+    the robot still. The bare priority law lets the virtual joint leave its limit within a
+    step; hqp's hard bound makes the robot turn instead, and so does the controller's
+    saturation of the pseudo-joints under priority (its default, joint_limits=True)."""
     link = samm_chain.links[0]
     q_robot = np.array([0.0, 0.15005, 0.0, 0.0, 1.221730, -3.368485, 0.0, 0.575959, -1.570796])
     pan = link.lower[0] + 1e-3 if edge == "lower" else link.upper[0] - 1e-3
@@ -60,7 +61,8 @@ def test_fov_bound_keeps_the_target_in_the_image(samm_chain, edge):
     J_t = samm_chain.target_jacobian(q)
     velocity = J_t[:, link.v_indices[0]] * (-0.5 if edge == "lower" else 0.5)
     stack = TaskStack([TargetClosure(samm_chain, target_velocity=velocity), Posture(samm_chain, q_ref=q_robot, gain=1.0)])
-    priority = Controller(samm_chain, stack, method="priority", dt=dt).step(q)
+    priority = Controller(samm_chain, stack, method="priority", dt=dt, joint_limits=False).step(q)
+    saturated = Controller(samm_chain, stack, method="priority", dt=dt).step(q)
     hqp_controller = Controller(samm_chain, stack, method="hqp", dt=dt)
     hqp = hqp_controller.step(q)
 
@@ -70,9 +72,13 @@ def test_fov_bound_keeps_the_target_in_the_image(samm_chain, edge):
     if edge == "lower":
         assert next_pan(priority) < link.lower[0] - 1e-3
         assert next_pan(hqp) >= link.lower[0] - BOUND_TOL
+        assert next_pan(saturated) >= link.lower[0] - BOUND_TOL
     else:
         assert next_pan(priority) > link.upper[0] + 1e-3
         assert next_pan(hqp) <= link.upper[0] + BOUND_TOL
+        assert next_pan(saturated) <= link.upper[0] + BOUND_TOL
+    assert "+saturated" in saturated.status
+    assert np.allclose(J_t @ saturated.phi_dot, velocity, atol=1e-6)  # the closure holds under saturation too
     lower, upper = hqp_controller.bounds(q)
     assert np.all(hqp.phi_dot >= lower - BOUND_TOL) and np.all(hqp.phi_dot <= upper + BOUND_TOL)
     # the closure still holds: the robot moved to keep the target where it is
