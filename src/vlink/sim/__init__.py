@@ -2,39 +2,13 @@
 
 from __future__ import annotations
 
-from .camera import (
-    STATUSES,
-    DROPOUT,
-    OcclusionTest,
-    Measurement,
-    SimulatedCamera,
-)
-from .faults import (
-    SENSOR_FAULTS,
-    WORLD_EVENTS,
-    FAULT_KINDS,
-    SensorFaults,
-)
+from .camera import DROPOUT, STATUSES, Measurement, OcclusionTest, SimulatedCamera
 from .estimator import TargetEstimator
-from .loop import (
-    NO_OBSTACLE_CLEARANCE,
-    MISSING_VALUES,
-    SimulationLog,
-    Simulation,
-)
-from .plant import (
-    Plant,
-    KinematicPlant,
-)
-from .sensor import (
-    Sensor,
-    GeometricSensor,
-)
-from .target import (
-    TargetTrajectory,
-    TargetMotion,
-    target_trajectory,
-)
+from .faults import FAULT_KINDS, SensorFaults
+from .loop import Simulation, SimulationLog
+from .plant import KinematicPlant, Plant
+from .sensor import GeometricSensor, Sensor
+from .target import TargetMotion, TargetTrajectory, target_trajectory
 
 __all__ = [
     "DROPOUT",
@@ -42,12 +16,9 @@ __all__ = [
     "GeometricSensor",
     "KinematicPlant",
     "Measurement",
-    "MISSING_VALUES",
-    "NO_OBSTACLE_CLEARANCE",
     "OcclusionTest",
     "Plant",
     "Sensor",
-    "SENSOR_FAULTS",
     "SensorFaults",
     "SimulatedCamera",
     "Simulation",
@@ -57,5 +28,4 @@ __all__ = [
     "TargetEstimator",
     "TargetMotion",
     "TargetTrajectory",
-    "WORLD_EVENTS",
 ]

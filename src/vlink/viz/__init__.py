@@ -37,84 +37,20 @@ port is bound to that host too.
 
 from __future__ import annotations
 
-from .animation import (
-    write_animation,
-)
-from .live import (
-    LiveViewer,
-)
-from .recording import (
-    RecordingWindow,
-)
-from .scene import (
-    Scene,
-)
-from .serve import (
-    main,
-)
-from .server import (
-    ServerWindow,
-    ServerProcess,
-    OPEN_VIEWERS,
-    VIEWERS_LOCK,
-    on_signal,
-    install_signal_handlers,
-    restore_signal_handlers,
-)
-from .style import (
-    LOOPBACK,
-    VISIBLE_COLOR,
-    BLOCKED_COLOR,
-    TARGET_COLOR,
-    FRUSTUM_COLOR,
-    SEGMENT_COLOR,
-    OBSTACLE_COLORS,
-    OBSTACLE_OPACITY,
-    OBSTACLE_KINDS,
-    DEFAULT_FPS,
-    SERVER_START_TIMEOUT,
-    SERVER_STOP_TIMEOUT,
-    REQUEST_TIMEOUT,
-    PARENT_POLL_PERIOD,
-    Y_UP_TO_Z_UP,
-    COLOR_SWITCH_TIME,
-    ViewerError,
-    hex_color,
-    phong_material,
-    los_color,
-)
+from .animation import write_animation
+from .live import LiveViewer
+from .recording import RecordingWindow
+from .scene import Scene
+from .style import BLOCKED_COLOR, LOOPBACK, VISIBLE_COLOR, ViewerError, los_color
 
 __all__ = [
     "BLOCKED_COLOR",
-    "COLOR_SWITCH_TIME",
-    "DEFAULT_FPS",
-    "FRUSTUM_COLOR",
-    "hex_color",
-    "install_signal_handlers",
     "LiveViewer",
     "LOOPBACK",
     "los_color",
-    "main",
-    "OBSTACLE_COLORS",
-    "OBSTACLE_KINDS",
-    "OBSTACLE_OPACITY",
-    "on_signal",
-    "OPEN_VIEWERS",
-    "PARENT_POLL_PERIOD",
-    "phong_material",
     "RecordingWindow",
-    "REQUEST_TIMEOUT",
-    "restore_signal_handlers",
     "Scene",
-    "SEGMENT_COLOR",
-    "SERVER_START_TIMEOUT",
-    "SERVER_STOP_TIMEOUT",
-    "ServerProcess",
-    "ServerWindow",
-    "TARGET_COLOR",
     "ViewerError",
-    "VIEWERS_LOCK",
     "VISIBLE_COLOR",
     "write_animation",
-    "Y_UP_TO_Z_UP",
 ]
