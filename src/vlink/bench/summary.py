@@ -38,8 +38,26 @@ def summarize(rows: Sequence[Mapping[str, Any]], metrics: Sequence[str] = DEFAUL
     return "\n".join(lines)
 
 
+# What each summarised metric is, with its unit, for the box plots' titles and axes.
+METRIC_LABELS: dict[str, tuple[str, str]] = {
+    "visible_fraction": ("share of steps with the target measured", ""),
+    "min_los_clearance": ("least line-of-sight clearance", "m"),
+    "min_robot_clearance": ("least robot clearance", "m"),
+    "range_rms_error": ("RMS range error", "m"),
+    "bearing_rms": ("RMS bearing", "rad"),
+    "max_joint_limit_violation": ("largest joint-limit violation", "rad or m"),
+    "command_roughness": ("command roughness (RMS command change)", "rad/s^2"),
+    "step_time_us_median": ("median time per step", "us"),
+    "step_time_us_p95": ("95th percentile of the time per step", "us"),
+    "collisions": ("steps with a collision", "steps"),
+    "final_range": ("range at the end", "m"),
+    "occluded_steps": ("steps with the line of sight blocked", "steps"),
+}
+
+
 def plot_summary(rows: Sequence[Mapping[str, Any]], metrics: Sequence[str], folder: Path) -> list[Path]:
-    """One box plot per metric: a box per (scenario, params, method) over the seeds."""
+    """One box plot per metric: a box per (scenario, params, method) over the seeds, with
+    the metric's name and unit on the axis and the seed count in the title."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -53,18 +71,22 @@ def plot_summary(rows: Sequence[Mapping[str, Any]], metrics: Sequence[str], fold
             values = [float(row[metric]) for row in group if row.get(metric) is not None
                       and math.isfinite(float(row[metric]))]
             if values:
-                labels.append(f"{scenario}\n{method}" + ("" if params == "{}" else f"\n{params}"))
+                labels.append(f"{method}\n{scenario}" + ("" if params == "{}" else f"\n{params}"))
                 data.append(values)
         if not data:
             continue
-        figure, axes = plt.subplots(figsize=(max(4.0, 1.1 * len(data) + 1.5), 3.6))
+        name, unit = METRIC_LABELS.get(metric, (metric.replace("_", " "), ""))
+        figure, axes = plt.subplots(figsize=(max(4.5, 1.3 * len(data) + 1.8), 4.0))
         axes.boxplot(data)
-        axes.set_xticks(range(1, len(labels) + 1), labels, fontsize=6)
-        axes.set_ylabel(metric)
+        axes.set_xticks(range(1, len(labels) + 1), labels, fontsize=7, rotation=20, ha="right")
+        axes.set_ylabel(f"{metric} [{unit}]" if unit else metric)
+        seeds = sorted({len(values) for values in data})
+        counts = f"{seeds[0]}" if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+        axes.set_title(f"{name}: {counts} runs a box", fontsize=9)
         axes.grid(True, axis="y", alpha=0.3)
         figure.tight_layout()
         path = Path(folder) / f"{metric}.png"
-        figure.savefig(path, dpi=100)
+        figure.savefig(path, dpi=110)
         plt.close(figure)
         files.append(path)
     return files
