@@ -9,12 +9,12 @@ same run must give them to 1e-10.
 
 To store it again (only on purpose, when the math is meant to change)::
 
-    VLINK_WRITE_STEP_REFERENCE=1 python -m pytest tests/test_step_reference.py
+    python tests/test_step_reference.py --write
 """
 
 from __future__ import annotations
 
-import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -35,9 +35,8 @@ def _run(method: str) -> dict[str, np.ndarray]:
     return {"command": np.asarray(log["command"], dtype=float), "phi_dot": np.asarray(log["phi_dot"], dtype=float)}
 
 
-def test_write_reference_when_asked() -> None:
-    if not os.environ.get("VLINK_WRITE_STEP_REFERENCE"):
-        pytest.skip("set VLINK_WRITE_STEP_REFERENCE=1 to store the reference again")
+def write_reference() -> None:
+    """Store the reference again from the code as it is (not a test: run this file with --write)."""
     arrays = {f"{method}_{key}": value for method in METHODS for key, value in _run(method).items()}
     REFERENCE.parent.mkdir(exist_ok=True)
     np.savez_compressed(REFERENCE, **arrays)
@@ -45,11 +44,15 @@ def test_write_reference_when_asked() -> None:
 
 @pytest.mark.parametrize("method", METHODS)
 def test_commands_match_the_stored_reference(method: str) -> None:
-    if os.environ.get("VLINK_WRITE_STEP_REFERENCE"):
-        pytest.skip("writing the reference")
     stored = np.load(REFERENCE)
     run = _run(method)
     for key in ("command", "phi_dot"):
         reference = stored[f"{method}_{key}"]
         assert run[key].shape == reference.shape
         np.testing.assert_allclose(run[key], reference, rtol=0.0, atol=TOLERANCE, err_msg=f"{method} {key}")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        sys.exit(f"usage: python {sys.argv[0]} --write   (stores {REFERENCE.name} again, on purpose)")
+    write_reference()
