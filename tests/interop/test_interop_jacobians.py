@@ -41,10 +41,23 @@ def setup(spec, base, frame):
 
 
 def random_case(chain, rng):
-    """A robot q within its limits, a target in front of the camera, obstacles beside the line of sight."""
+    """A robot q within its limits, a target in front of the camera, obstacles beside the line of
+    sight and clear of it (a segment inside an obstacle has only Coal's penetration depth, whose
+    gradient is accurate to ~1e-4: not what these tests check)."""
+    for _ in range(200):
+        q, target, world = _candidate_case(chain, rng)
+        clearances = [vlink.line_of_sight_clearance(chain, vlink.World([obstacle]), chain.configuration(q, target))
+                      for obstacle in world]
+        if min(clearances) > 0.01:  # [m]
+            return q, target, world
+    raise AssertionError("no case with the line of sight clear of every obstacle in 200 draws")
+
+
+def _candidate_case(chain, rng):
     model = chain.robot.model
     lower = np.maximum(model.lowerPositionLimit, -2.5)
     upper = np.minimum(model.upperPositionLimit, 2.5)
+    pin.seed(int(rng.integers(2**31)))  # Pinocchio's own generator, seeded from the test's
     q = pin.randomConfiguration(model, lower, upper)
     camera = chain.camera_pose(q)
     local = np.r_[rng.uniform(-0.3, 0.3, 2), rng.uniform(1.2, 2.0)]
@@ -164,6 +177,7 @@ def test_mujoco_model_has_pinocchios_kinematics(spec, base, frame):
     body = model.body(frame).id
     rng = np.random.default_rng(0)
     for _ in range(5):
+        pin.seed(int(rng.integers(2**31)))  # Pinocchio's own generator, seeded from the test's
         q = pin.randomConfiguration(robot.model, np.maximum(robot.model.lowerPositionLimit, -3),
                                     np.minimum(robot.model.upperPositionLimit, 3))
         data.qpos[:] = joint_map.full_qpos(q)

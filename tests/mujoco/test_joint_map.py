@@ -27,6 +27,7 @@ def robot_and_model(name: str):
 
 def random_q(robot, rng):
     model = robot.model
+    pin.seed(int(rng.integers(2**31)))  # Pinocchio's own generator, seeded from the test's
     return pin.randomConfiguration(model, np.maximum(model.lowerPositionLimit, -3.0),
                                    np.minimum(model.upperPositionLimit, 3.0))
 
