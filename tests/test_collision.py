@@ -294,6 +294,7 @@ def test_batched_point_jacobians_equal_the_per_pair_ones(robot_name, planar_chai
     ])
     query = DistanceQuery(chain, world, line_of_sight_radius=0.02, influence=math.inf)
     kinds = set()
+    pin.seed(SEED)  # Pinocchio's own generator (randomConfiguration)
     for _ in range(5):
         q_robot = pin.randomConfiguration(chain.robot.model) if robot_name == "planar3" else (
             Q_LOOK_FORWARD + np.r_[rng.uniform(-0.2, 0.2, 3), rng.uniform(-0.3, 0.3, 6)]

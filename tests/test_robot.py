@@ -67,6 +67,7 @@ def test_omni_base_makes_a_mobile_manipulator(name):
     # The base moves every frame of the arm rigidly: frame poses equal base pose * arm pose.
     rng = np.random.default_rng(3)
     data_arm, data_mobile = arm.model.createData(), model.createData()
+    pin.seed(3)  # Pinocchio's own generator (randomConfiguration)
     q_arm = pin.randomConfiguration(arm.model)
     x, y, yaw = rng.uniform(-1, 1, 3)
     pin.framesForwardKinematics(arm.model, data_arm, q_arm)

@@ -95,6 +95,7 @@ def test_search_jacobian_matches_finite_differences(robot, kind):
     task = vlink.Search(chain)
     rng = np.random.default_rng(3)
     for _ in range(5):
+        pin.seed(int(rng.integers(2**31)))  # Pinocchio's own generator, seeded from the test's
         q = pin.randomConfiguration(chain.model)
         q[chain.virtual_q_indices] = 0.1
         direction = rng.normal(size=3)
