@@ -25,7 +25,7 @@ from vlink.exceptions import InvalidInput
 from vlink.geometry.proximity import Proximity
 from vlink.tasks.task import Equality, Inequality
 from vlink.validation import as_float, one_of
-from vlink.vocabulary import FORCE_PROFILES, PROXIMITY_FORMS
+from vlink.vocabulary import FORCE_PROFILES
 
 
 class ProximityForm:
@@ -132,18 +132,11 @@ class DamperForm(ProximityForm):
         return Inequality(C, d)
 
 
-def make_form(form: str, *, influence: float, safety: float, G: float, profile: str, f_max: float,
-              sigma: float | None, blend: float | None) -> ProximityForm:
-    """The form object of a proximity task's arguments (each form takes its own)."""
-    name = one_of("form", form, PROXIMITY_FORMS)
+def blend_width(influence: float, safety: float, blend: float | None) -> float:
+    r"""The checked :math:`\beta` [m] of :class:`DistanceForm`: in :math:`[0, L_i - L_s]`,
+    default half of it (rows fully active half-way to the safety distance)."""
     room = influence - safety
-    # Every argument is checked whatever the form, so a bad value is refused where it is written.
-    force = ForceForm(G, profile, f_max, influence / 2.0 if sigma is None else sigma)
     width = room / 2.0 if blend is None else as_float("blend", blend, nonnegative=True)
     if width > room:
         raise InvalidInput("blend", blend, f"a width in [0, {room:g}] m (influence - safety)")
-    if name == "force":
-        return force
-    if name == "distance":
-        return DistanceForm(influence, width)
-    return DamperForm()
+    return width

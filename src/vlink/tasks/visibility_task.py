@@ -45,7 +45,8 @@ from vlink.validation import as_float, one_of
 from vlink.exceptions import InvalidInput
 from vlink.model.state import State
 from vlink.model.virtual_link import Chain
-from vlink.tasks.proximity_forms import DistanceForm, ForceForm, ProximityForm, make_form
+from vlink.tasks.proximity_forms import DamperForm, DistanceForm, ForceForm, ProximityForm, blend_width
+from vlink.vocabulary import PROXIMITY_FORMS
 from vlink.tasks.task import Equality, Inequality, Task
 
 
@@ -109,15 +110,16 @@ class ProximityTask(Task):
         if not self.safety < self.influence:
             raise InvalidInput("safety", safety, f"a distance below the influence distance {self.influence} m")
         self.gain = as_float("gain", gain, nonnegative=True)
-        self.form_model: ProximityForm = make_form(form, influence=self.influence, safety=self.safety, G=G,
-                                                   profile=profile, f_max=f_max, sigma=sigma, blend=blend)
-        # The force form's parameters, whatever the form: a task rebuilt with another form
-        # (a benchmark, a method switch) keeps them.
+        form = one_of("form", form, PROXIMITY_FORMS)
+        # Every form's arguments are checked whatever the form, so a bad value is refused
+        # where it is written; the forms not chosen keep theirs (a task rebuilt with another
+        # form, a benchmark, a method switch).
         self.force_form = ForceForm(G, profile, f_max, self.influence / 2.0 if sigma is None else sigma)
-        self.form = self.form_model.name
-        room = self.influence - self.safety
-        self.blend = self.form_model.blend if isinstance(self.form_model, DistanceForm) else (
-            room / 2.0 if blend is None else float(blend))
+        self.distance_form = DistanceForm(self.influence, blend_width(self.influence, self.safety, blend))
+        self.blend = self.distance_form.blend
+        self.form_model: ProximityForm = {"force": self.force_form, "distance": self.distance_form,
+                                          "damper": DamperForm()}[form]
+        self.form = form
 
     @property
     def profile(self) -> str:
@@ -162,7 +164,7 @@ class ProximityTask(Task):
     def activation(self, distance: Any) -> np.ndarray:
         r"""Activation :math:`h(L) \in [0, 1]` of ``"distance"`` rows at ``distance`` [m]
         (:meth:`~vlink.tasks.proximity_forms.DistanceForm.activation`)."""
-        return DistanceForm(self.influence, self.blend).activation(distance)
+        return self.distance_form.activation(distance)
 
     def compute_equality(self, state: State) -> Equality | None:
         self.check_state(state)
