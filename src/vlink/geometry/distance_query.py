@@ -16,8 +16,8 @@ from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, branch_and_bound,
 from vlink.geometry.obstacles import World, as_world
 from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo, describe_shape, robot_geometry
+from vlink.vocabulary import COLLISION_MODES
 from vlink.geometry.tolerances import (
-    COLLISION_MODES,
     CULL_MARGIN,
     DEFAULT_INFLUENCE,
     KINDS,

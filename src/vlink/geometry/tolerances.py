@@ -1,11 +1,9 @@
-r"""Modes, distances and tolerances shared by the narrow phase and the distance engine."""
+r"""Distances and tolerances shared by the narrow phase and the distance engine."""
 
 from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-
-from vlink.vocabulary import COLLISION_MODES  # noqa: F401 - the modes the distance engine offers
 
 KINDS = ("robot", "line_of_sight")
 DEFAULT_INFLUENCE = 0.5  # [m]

@@ -1,19 +1,15 @@
-"""Scenario files: schema, parsing, loading, dumping, building the objects, the reference page."""
+"""Scenario files: schema, parsing, loading, dumping, building the objects, the reference page.
+
+The names here are a scenario's user's: the validated tree, loading and dumping, the
+schema that drives the validator and the reference page. The parsers, the validation
+and the builder stay in their modules (``vlink.scenario.build`` builds the objects).
+"""
 
 from __future__ import annotations
 
-from vlink.sim.target import (
-    target_trajectory,  # the motion a scenario's [target] describes
-)
+from vlink.sim.target import target_trajectory  # the motion a scenario's [target] describes
+from vlink.vocabulary import TASK_TYPES
 
-from .build import (
-    FAULT_SEED_OFFSET,
-    Built,
-    build,
-    build_stack,
-    build_task,
-    influence_of,
-)
 from .config import (
     EstimatorConfig,
     FaultsConfig,
@@ -21,17 +17,13 @@ from .config import (
     RobotConfig,
     Scenario,
     SensorConfig,
+    SimulatorConfig,
     SolverConfig,
     TargetConfig,
     TaskConfig,
     VirtualLinkConfig,
 )
-from .dump import (
-    dumps_scenario,
-    plain_value,
-    scenario_to_dict,
-    toml_value,
-)
+from .dump import dumps_scenario
 from .load import (
     build_chain,
     build_robot,
@@ -41,152 +33,43 @@ from .load import (
     load_scenario,
     loads_scenario,
 )
-from .parsers import (
-    COORDINATES,
-    FORM_FOR_METHOD,
-    FORMS,
-    KINDS,
-    LIMIT_TOLERANCE,
-    MAX_STEPS,
-    METHODS,
-    MISSING,
-    MOBILE_BASES,
-    NAME_PATTERN,
-    PACKAGE_DIR,
-    PROFILES,
-    REQUIRED,
-    SCENARIO_DIR,
-    SHAPES,
-    TASK_TYPES,
-    TRAJECTORIES,
-    BadValue,
-    Derived,
-    cached_robot,
-    dimension_of,
-    noise_length,
-    parse_axis,
-    parse_boolean,
-    parse_choice,
-    parse_configuration,
-    parse_fov,
-    parse_frame,
-    parse_interval,
-    parse_name,
-    parse_number,
-    parse_output_folder,
-    parse_points,
-    parse_position,
-    parse_position3,
-    parse_robot_model,
-    parse_select,
-    parse_text,
-    parse_times,
-    parse_vector,
-    parse_weights,
-    robot_of,
-)
-from .reference import (
-    BEGIN_MARK,
-    END_MARK,
-    reference_markdown,
-    update_reference_page,
-)
-from .schema import (
-    SCHEMA,
-    SECTIONS,
-    SUBTABLES,
-    TOP_TABLES,
-    Key,
-    keys_of,
-)
-from .validate import (
-    base_dir_of,
-    set_dotted,
-    validate_document,
-)
+from .parsers import PACKAGE_DIR, REQUIRED, SCENARIO_DIR, Derived, cached_robot
+from .reference import BEGIN_MARK, END_MARK, reference_markdown, update_reference_page
+from .schema import SCHEMA, SECTIONS, Key, keys_of
 
 __all__ = [
-    "BadValue",
-    "base_dir_of",
     "BEGIN_MARK",
-    "build",
     "build_chain",
     "build_robot",
-    "build_stack",
-    "build_task",
     "build_world",
-    "Built",
     "bundled_scenario",
     "bundled_scenarios",
     "cached_robot",
-    "COORDINATES",
     "Derived",
-    "dimension_of",
     "dumps_scenario",
     "END_MARK",
     "EstimatorConfig",
-    "FAULT_SEED_OFFSET",
     "FaultsConfig",
-    "FORM_FOR_METHOD",
-    "FORMS",
-    "influence_of",
     "Key",
     "keys_of",
-    "KINDS",
-    "LIMIT_TOLERANCE",
     "load_scenario",
     "loads_scenario",
-    "MAX_STEPS",
-    "METHODS",
-    "MISSING",
-    "MOBILE_BASES",
-    "NAME_PATTERN",
-    "noise_length",
     "OutputConfig",
     "PACKAGE_DIR",
-    "parse_axis",
-    "parse_boolean",
-    "parse_choice",
-    "parse_configuration",
-    "parse_fov",
-    "parse_frame",
-    "parse_interval",
-    "parse_name",
-    "parse_number",
-    "parse_output_folder",
-    "parse_points",
-    "parse_position",
-    "parse_position3",
-    "parse_robot_model",
-    "parse_select",
-    "parse_text",
-    "parse_times",
-    "parse_vector",
-    "parse_weights",
-    "plain_value",
-    "PROFILES",
     "reference_markdown",
     "REQUIRED",
-    "robot_of",
     "RobotConfig",
     "Scenario",
     "SCENARIO_DIR",
-    "scenario_to_dict",
     "SCHEMA",
     "SECTIONS",
     "SensorConfig",
-    "set_dotted",
-    "SHAPES",
+    "SimulatorConfig",
     "SolverConfig",
-    "SUBTABLES",
-    "TargetConfig",
     "target_trajectory",
+    "TargetConfig",
     "TASK_TYPES",
     "TaskConfig",
-    "toml_value",
-    "TOP_TABLES",
-    "TRAJECTORIES",
     "update_reference_page",
-    "validate_document",
     "VirtualLinkConfig",
 ]

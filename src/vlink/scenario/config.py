@@ -9,7 +9,8 @@ from typing import Any
 
 from vlink.vocabulary import COORDINATES
 from vlink.exceptions import ScenarioError
-from vlink.scenario.parsers import FORM_FOR_METHOD, MAX_STEPS
+from vlink.scenario.parsers import MAX_STEPS
+from vlink.vocabulary import FORM_FOR_METHOD
 
 # -- the tree of dataclasses -------------------------------------------------------------
 

@@ -12,11 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from vlink.vocabulary import CHAIN_KINDS as KINDS
-from vlink.vocabulary import COLLISION_MODES, COORDINATES, FORM_FOR_METHOD, METHODS, MOBILE_BASES, PROXIMITY_FORMS, TASK_TYPES
-from vlink.vocabulary import FORCE_PROFILES as PROFILES
-from vlink.vocabulary import SCENARIO_SHAPE_KINDS as SHAPES
-from vlink.vocabulary import TRAJECTORY_KINDS as TRAJECTORIES
+from vlink.vocabulary import COORDINATES, PROXIMITY_FORMS
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the vlink package: scenarios/ and urdf/ ship there
 SCENARIO_DIR = PACKAGE_DIR / "scenarios"

@@ -8,21 +8,16 @@ from dataclasses import dataclass
 from typing import Any
 
 from vlink.validation import MAX_IMAGE_SIZE
-from vlink.vocabulary import COLLISION_MODES, ENGINES
+from vlink.vocabulary import CHAIN_KINDS as KINDS
+from vlink.vocabulary import COLLISION_MODES, COORDINATES, ENGINES, METHODS, MOBILE_BASES, TASK_TYPES
+from vlink.vocabulary import FORCE_PROFILES as PROFILES
+from vlink.vocabulary import SCENARIO_SHAPE_KINDS as SHAPES
+from vlink.vocabulary import TRAJECTORY_KINDS as TRAJECTORIES
 from vlink.scenario.parsers import (
-    COORDINATES,
     FORMS,
-    KINDS,
-    METHODS,
-    MOBILE_BASES,
-    PROFILES,
     REQUIRED,
-    SHAPES,
-    TASK_TYPES,
-    TRAJECTORIES,
     Derived,
     dimension_of,
-    noise_length,
     parse_axis,
     parse_boolean,
     parse_colour,

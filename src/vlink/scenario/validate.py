@@ -14,12 +14,12 @@ from vlink.scenario.parsers import (
     MAX_STEPS_LIMIT,
     MISSING,
     REQUIRED,
-    TASK_TYPES,
     BadValue,
     Derived,
     cached_robot,
     parse_choice,
 )
+from vlink.vocabulary import TASK_TYPES
 from vlink.scenario.schema import SUBTABLES, TOP_TABLES, Key, keys_of
 
 # -- validation ---------------------------------------------------------------------------

@@ -23,12 +23,12 @@ with warnings.catch_warnings():
 from vlink.exceptions import InvalidInput
 from vlink.model.virtual_link import Chain, VirtualLink
 from vlink.viz.recording import RecordingWindow
+from vlink.vocabulary import SHAPE_KINDS
 from vlink.viz.style import (
     COLOR_SWITCH_TIME,
     DEFAULT_FPS,
     FRUSTUM_COLOR,
     OBSTACLE_COLORS,
-    OBSTACLE_KINDS,
     OBSTACLE_OPACITY,
     SEGMENT_COLOR,
     TARGET_COLOR,
@@ -89,7 +89,7 @@ def _obstacle_parts(obstacle: Any) -> list[tuple[str, Any, np.ndarray]]:
         # The obstacle is the convex hull of its vertices (its faces, if any, lie on the hull).
         vertices, faces = _convex_hull(np.asarray(obstacle.vertices, dtype=float))
         return [("shape", mg.TriangularMeshGeometry(vertices, faces), np.eye(4))]
-    raise InvalidInput("obstacle.kind", kind, " | ".join(repr(k) for k in OBSTACLE_KINDS))
+    raise InvalidInput("obstacle.kind", kind, " | ".join(repr(k) for k in SHAPE_KINDS))
 
 
 def _los_transform(camera: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:

@@ -13,7 +13,6 @@ with warnings.catch_warnings():
     warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
     import meshcat.geometry as mg
 
-from vlink.vocabulary import SHAPE_KINDS as OBSTACLE_KINDS
 from vlink.exceptions import VlinkError
 
 LOOPBACK = "127.0.0.1"
