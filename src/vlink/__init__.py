@@ -117,83 +117,19 @@ if TYPE_CHECKING:
 
 from vlink.version import __version__
 
-__all__ = [
-    "AppearingDistances",
-    "attach_virtual_link",
-    "BackendNotFound",
-    "Box",
-    "build",
-    "Built",
-    "bundled_robot_names",
-    "bundled_scenarios",
-    "Capsule",
-    "Chain",
-    "CollisionError",
-    "Command",
-    "compute_metrics",
-    "Controller",
-    "ConvexMesh",
-    "Cylinder",
-    "DistanceQuery",
-    "FrameNotFound",
-    "HierarchicalQP",
-    "InfeasibleProblem",
-    "InvalidInput",
-    "is_occluded",
-    "JointLimits",
-    "Level",
-    "line_of_sight_clearance",
-    "LiveViewer",
-    "load_robot",
-    "load_scenario",
-    "loads_scenario",
-    "make_task",
-    "Manipulability",
-    "Measurement",
-    "ModelFileError",
-    "ModelMismatch",
-    "NameNotFound",
-    "ObstacleAvoidance",
-    "OcclusionTest",
-    "OutputError",
-    "OutputExists",
-    "Posture",
-    "PrioritySolver",
-    "Proximity",
-    "RelativePose",
-    "Robot",
-    "RobotNotFound",
-    "run_scenario",
-    "RunResult",
-    "Scenario",
-    "ScenarioError",
-    "Scene",
-    "SensorFaults",
-    "Search",
-    "SimulatedCamera",
-    "Simulation",
-    "SingularConfiguration",
-    "Solution",
-    "solve_levels",
-    "SolverError",
-    "Sphere",
-    "State",
-    "target_trajectory",
-    "TargetClosure",
-    "TaskStack",
-    "Tracking",
-    "VirtualLink",
-    "Visibility",
-    "VlinkError",
-    "World",
-    "write_animation",
-    "__version__",
-]
 
 
 # The viewers (vlink.viz) import MeshCat, which the core never needs: they load on
 # first use of one of these names, never on `import vlink`.
 _VIZ_NAMES = ("LiveViewer", "Scene", "write_animation")
+
+# The public names: the exceptions imported above, every lazy name and the viewers' (one list
+# each, so a name added to _LAZY is public, and documented by the docs test, at once).
+__all__ = sorted(
+    [name for name, value in dict(globals()).items() if isinstance(value, type) and issubclass(value, VlinkError)]
+    + [*_LAZY, *_VIZ_NAMES, "__version__"],
+    key=str.lower,
+)
 
 
 def __getattr__(name: str) -> Any:
