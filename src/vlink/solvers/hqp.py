@@ -229,7 +229,7 @@ class HierarchicalQP:
         # included, is on the normalized stack; x, residuals and violations are given
         # back in the caller's units.
         powers = [level_exponent(level) for level in levels]
-        variable = variable_exponent(levels, powers, lower, upper)
+        variable = variable_exponent(levels, lower, upper)
         normalized = [normalized_level(level, power, variable) for level, power in zip(levels, powers)]
         lower, upper = scaled(lower, -variable), scaled(upper, -variable)
         stack = normalized + [minimum_norm]

@@ -90,8 +90,7 @@ def level_exponent(level: Level) -> int:
     return exponent(max(largest(level.A), largest(level.C)))
 
 
-def variable_exponent(levels: Sequence[Level], exponents: Sequence[int], lower: np.ndarray,
-                      upper: np.ndarray) -> int:
+def variable_exponent(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarray) -> int:
     r""":math:`e_x` with :math:`t = 2^{e_x}` of the size the stack asks of :math:`x`.
 
     Each level with a non-zero matrix asks :math:`x` of about :math:`\|b\| / \|A\|` and
@@ -104,7 +103,7 @@ def variable_exponent(levels: Sequence[Level], exponents: Sequence[int], lower: 
     """
     asked = 0.0
     found = False
-    for level, power in zip(levels, exponents):
+    for level in levels:
         for matrix, vector in ((level.A, level.b), (level.C, level.d)):
             top = largest(matrix)
             if top > 0.0 and vector.size:
