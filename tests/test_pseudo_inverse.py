@@ -169,3 +169,37 @@ def test_bad_matrix_and_damping_are_typed_errors():
         pseudo_inverse(np.ones((1, 2)), damping=-0.1)
     with pytest.raises(vlink.InvalidInput, match="damping_threshold"):
         pseudo_inverse(np.ones((1, 2)), damping=0.1, damping_threshold=0.0)
+
+
+# -- the batched rank decision and inversion (the priority law's blended branches) ----------
+@pytest.mark.parametrize("damping, threshold", [(0.0, None), (0.1, None), (0.3, 0.5), (1e120, None), (2e101, 1e102)])
+def test_batched_inversion_equals_the_scalar_one_row_by_row(damping, threshold):
+    from vlink.solvers.pseudo_inverse import batched_inverted_singular_values, inverted_singular_values
+
+    rng = np.random.default_rng(7)
+    sigma = -np.sort(-rng.uniform(0.0, 2.0, size=(9, 5)), axis=1)
+    sigma[2, 3:] = 0.0  # rank deficient
+    sigma[4] = 0.0  # a zero matrix: reference 0, nothing kept
+    sigma[5, 1:] = 1e-12  # below the rank threshold
+    reference = sigma[:, 0].copy()
+    reference[6] = 3.0  # a reference other than the largest value (a level's own scale)
+    inverse, keep, rank, lam = batched_inverted_singular_values(sigma, reference, 1e-9, damping, threshold)
+    for row in range(sigma.shape[0]):
+        expected = inverted_singular_values(sigma[row].copy(), float(reference[row]), 1e-9, damping, threshold)
+        assert np.array_equal(inverse[row], expected[0])
+        assert np.array_equal(keep[row], expected[1])
+        assert rank[row] == expected[2] and lam[row] == expected[3]
+
+
+def test_a_deferred_level_result_computes_its_residual_once_and_keeps_its_x():
+    from vlink.solvers.levels import LevelResult
+
+    level = vlink.Level(A=np.array([[1.0, 2.0], [0.0, 1.0]]), b=np.array([1.0, 1.0]))
+    x = np.array([0.5, 0.25])
+    result = LevelResult.deferred(level, x)
+    x[:] = 100.0  # the caller's array changes afterwards: the result is of the x it was given
+    assert result.equality_residual == pytest.approx(np.linalg.norm(level.A @ [0.5, 0.25] - level.b), rel=1e-15)
+    assert result.residual == result.equality_residual and result.inequality_violation == 0.0
+    assert result.status == "optimal" and result.active_set.size == 0
+    with pytest.raises(AttributeError, match="read-only"):
+        result.status = "max_iter"  # type: ignore[misc]

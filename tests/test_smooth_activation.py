@@ -165,6 +165,36 @@ def test_command_is_affine_in_each_activation(seed):
     assert np.allclose(x_mid, 0.7 * x0 + 0.3 * x1, atol=PROPERTY_TOL * max(1.0, np.abs(x_mid).max()))
 
 
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("options", [{}, {"damping": 0.05}, {"damping": 0.2, "damping_threshold": 0.5},
+                                     {"weights": "diagonal"}], ids=["exact", "damped", "adaptive", "weighted"])
+def test_blend_is_the_weighted_sum_of_the_plain_law_on_every_active_set(seed, options):
+    """The definition, term by term (module docstring of vlink.solvers.priority): the
+    blended command is sum_P w_P v(P), each v(P) the plain law on the rows of P alone.
+    The law solves every branch of a level in one batched SVD, with the rows a branch
+    leaves out as zero rows; this compares it with each active set solved on its own."""
+    rng = rng_for(seed)
+    levels = blended(rng, random_equality_stack(rng))
+    options = dict(options)
+    if options.get("weights") == "diagonal":
+        options["weights"] = rng.uniform(0.5, 2.0, size=levels[0].n)
+    rows = [(k, i) for k, level in enumerate(levels) for i in np.flatnonzero(level.activation < 1.0)]
+    expected = np.zeros(levels[0].n)
+    for code in range(2 ** len(rows)):
+        on = [bool(code >> j & 1) for j in range(len(rows))]
+        weight = float(np.prod([levels[k].activation[i] if o else 1.0 - levels[k].activation[i]
+                                for (k, i), o in zip(rows, on)]))
+        kept = [level.activation == 1.0 for level in levels]
+        for (k, i), o in zip(rows, on):
+            kept[k][i] = o
+        subset = [vlink.Level(A=level.A[keep], b=level.b[keep], name=level.name) if keep.any()
+                  else vlink.Level(A=np.zeros((0, level.n)), b=np.zeros(0), name=level.name)
+                  for level, keep in zip(levels, kept)]
+        expected += weight * solve(subset, **options)
+    x = solve(levels, **options)
+    assert np.allclose(x, expected, rtol=0.0, atol=PROPERTY_TOL * max(1.0, np.abs(expected).max()))
+
+
 # -- priority and projectors --------------------------------------------------------------
 @pytest.mark.parametrize("seed", SEEDS)
 def test_lower_levels_never_change_what_a_higher_level_obtains(seed):

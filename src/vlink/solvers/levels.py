@@ -209,6 +209,8 @@ class Level:
 
 _FLOAT = np.dtype(float)
 _EMPTY_VECTOR = _read_only(np.zeros(0))
+# The (empty) active set of a level without inequalities, shared by every such result.
+_NO_ROWS = _read_only(np.zeros(0, dtype=int))
 
 
 def _checked_activation(label: str, activation: Any, rows: int, named: bool = True) -> np.ndarray:
@@ -262,7 +264,6 @@ def _is_numeric(value: Any) -> bool:
     return True
 
 
-@dataclass(frozen=True)
 class LevelResult:
     r"""How one level ended up at the returned command.
 
@@ -273,14 +274,56 @@ class LevelResult:
         active_set: Indices of the inequality rows at or past their bound.
         status: This level's own :class:`Status`.
         iterations: Backend iterations spent on it (0 in closed form).
+
+    The closed-form laws (``paper``, ``priority``) give :meth:`deferred` results: the
+    residual is computed from the level and the command the first time it is read,
+    so a control step whose caller reads only the command does not pay for it
+    (issue 15: no per-step diagnostics the caller did not ask for). Read-only.
     """
 
+    __slots__ = ("name", "_equality_residual", "inequality_violation", "active_set", "status", "iterations",
+                 "_deferred")
     name: str
-    equality_residual: float
     inequality_violation: float
     active_set: np.ndarray
-    status: Status = Status.OPTIMAL
-    iterations: int = 0
+    status: Status
+    iterations: int
+    _equality_residual: float
+    _deferred: tuple[Level, np.ndarray] | None
+
+    def __init__(self, name: str, equality_residual: float, inequality_violation: float, active_set: np.ndarray,
+                 status: Status = Status.OPTIMAL, iterations: int = 0) -> None:
+        for key, value in (("name", name), ("_equality_residual", equality_residual),
+                           ("inequality_violation", inequality_violation), ("active_set", active_set),
+                           ("status", status), ("iterations", iterations), ("_deferred", None)):
+            object.__setattr__(self, key, value)
+
+    @classmethod
+    def deferred(cls, level: Level, x: np.ndarray) -> LevelResult:
+        """An equality level's result at ``x`` (optimal, no inequality), its residual computed when first read."""
+        result = cls(level.name, math.nan, 0.0, _NO_ROWS)
+        object.__setattr__(result, "_deferred", (level, np.array(x, dtype=float)))  # a copy: x may change later
+        return result
+
+    @property
+    def equality_residual(self) -> float:
+        r""":math:`\|A x - b\|_2` (computed on first read for a :meth:`deferred` result)."""
+        deferred = self._deferred
+        if deferred is not None:
+            # Imported here: vlink.solvers.scaling imports this module.
+            from vlink.solvers.scaling import equality_residual
+
+            object.__setattr__(self, "_equality_residual", equality_residual(*deferred))
+            object.__setattr__(self, "_deferred", None)
+        return float(self._equality_residual)
+
+    def __setattr__(self, key: str, value: Any) -> None:
+        raise AttributeError(f"LevelResult is read-only (cannot set {key!r})")
+
+    def __repr__(self) -> str:
+        return (f"LevelResult(name={self.name!r}, equality_residual={self.equality_residual!r}, "
+                f"inequality_violation={self.inequality_violation!r}, active_set={self.active_set!r}, "
+                f"status={self.status!r}, iterations={self.iterations!r})")
 
     @property
     def residual(self) -> float:

@@ -35,7 +35,7 @@ from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, pseudo_inverse_unchecked, weight_factor
-from vlink.solvers.scaling import beyond_the_doubles, equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
+from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled, scaled_number, unscaled_answer
 from vlink.validation import as_float, as_matrix, as_vector
 
 
@@ -96,7 +96,8 @@ def paper_law(
     rcond = check_rcond(rcond, damping)
     if damping_threshold is not None:
         damping_threshold = as_float("damping_threshold", damping_threshold, positive=True)
-    return paper_law_unchecked(J_t, xdot_t, xi, xi_2, weight_factor(weights, n), damping, damping_threshold, rcond)
+    return paper_law_unchecked(J_t, xdot_t, xi, xi_2, weight_factor(weights, n), damping, damping_threshold, rcond,
+                               unweighted=weights is None)
 
 
 def paper_law_unchecked(
@@ -108,10 +109,12 @@ def paper_law_unchecked(
     damping: float,
     damping_threshold: float | None,
     rcond: float,
+    unweighted: bool = False,
 ) -> PaperResult:
     """:func:`paper_law` on arguments the caller has checked (finite arrays of agreeing
     shapes, ``L`` from :func:`weight_factor`): the per-step path of
-    :class:`PaperSolver`, which builds them itself and keeps ``L``."""
+    :class:`PaperSolver`, which builds them itself and keeps ``L``. ``unweighted``:
+    ``L`` is the identity (``W = I``, no weights given)."""
     n = J_t.shape[1]
     # The closure divided by s = 2^p, its largest entry's power of two (module
     # vlink.solvers.scaling): (J_t/s)^# (xdot_t/s) = J_t^# xdot_t and (J_t/s)^# (J_t/s)
@@ -129,7 +132,13 @@ def paper_law_unchecked(
     inverse = pseudo_inverse_unchecked(J_s, L, damping, damping_threshold, rcond, None)
     exact = inverse.matrix if inverse.damping == 0.0 else pseudo_inverse_unchecked(J_s, L, 0.0, None, rcond, None).matrix
     N = np.eye(n) - exact @ J_s  # eq. (4)
-    N_pinv = pseudo_inverse_unchecked(N, L, 0.0, None, rcond, None).matrix
+    if unweighted:
+        # W = I: N = I - J^+ J is the orthogonal projector onto J's null space, so
+        # N^+ = N (symmetric, idempotent). Its SVD would give N back to round-off; the
+        # weighted N is an oblique projector, whose W-inverse is not N.
+        N_pinv = N
+    else:
+        N_pinv = pseudo_inverse_unchecked(N, L, 0.0, None, rcond, None).matrix
     particular = inverse.matrix @ xdot_s
     with np.errstate(over="ignore"):
         # Reported only (an entry beyond the doubles shows as inf; x never needs it).
@@ -210,11 +219,11 @@ class PaperSolver:
         if self._factor is None or self._factor[0] != size:
             self._factor = (size, weight_factor(self.weights, size))
         result = paper_law_unchecked(closure.A, closure.b, motion.b, xi_2, self._factor[1], self.damping,
-                                     self.damping_threshold, self.rcond)
+                                     self.damping_threshold, self.rcond, unweighted=self.weights is None)
         self.last = result
         x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = tuple(
-            LevelResult(level.name, equality_residual(level, x), 0.0, np.zeros(0, dtype=int)) for level in levels
+            LevelResult.deferred(level, x) for level in levels
         )
         return Solution(x=x, status=Status.OPTIMAL, method=self.method, levels=results,
                         solve_time=time.perf_counter() - start)

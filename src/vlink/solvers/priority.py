@@ -84,8 +84,14 @@ import numpy as np
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
 from vlink.solvers.solver import fixed_variables_level, register_solver
-from vlink.solvers.pseudo_inverse import RCOND, check_rcond, inverted_singular_values, weight_factor
-from vlink.solvers.scaling import beyond_the_doubles, equality_residual, exponent, largest, scaled, scaled_number, unscaled_answer
+from vlink.solvers.pseudo_inverse import (
+    RCOND,
+    batched_inverted_singular_values,
+    check_rcond,
+    inverted_singular_values,
+    weight_factor,
+)
+from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled, scaled_number, unscaled_answer
 from vlink.validation import as_float, as_matrix, as_vector
 
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
@@ -94,6 +100,8 @@ from vlink.validation import as_float, as_matrix, as_vector
 # blending rows are rounded, a documented degradation rather than a failure (the
 # command is continuous while at most 4 rows blend at once).
 MAX_BLENDING_ROWS = 4
+# No blending rows (a level whose activations are all ones).
+_NONE = np.zeros(0, dtype=int)
 
 
 class PriorityResult(NamedTuple):
@@ -277,46 +285,120 @@ def _blended_recursion(
     A tree over the levels: each branch is one active set so far, with its weight
     :math:`w_P`, its :math:`v` and its projector (an exact one, the plain law on its
     rows); a level with :math:`t` blending rows splits every branch in :math:`2^t`.
+    Levels above the first blending row have one branch, so they are solved once and
+    shared. All the branches of a level are solved together (:func:`_branched_level`:
+    one batched SVD), so a blend multiplies the arithmetic, not the number of calls.
     The command and the recorded :math:`v_k`, :math:`N_k` are the weighted sums over
     the branches; ranks are those of the branch with every row of :math:`h > 0`
     active, dampings the largest of any branch.
     """
     activations = _capped(activations, [J.shape[0] for J, _ in tasks])
-    # (weight, v, N, every blending row so far active)
-    branches: list[tuple[float, np.ndarray, np.ndarray | None, bool]] = [(1.0, np.zeros(n), None, True)]
+    # Every branch at once: weights (B,), commands (B, n), projectors (B, n, n) (None:
+    # every one is I), and which branch has every blending row so far active.
+    weights = np.ones(1)
+    V = np.zeros((1, n))
+    N: np.ndarray | None = None
+    full = np.ones(1, dtype=bool)
     steps, projectors, ranks, dampings = [], [], [], []
     for index, (J, xdot) in enumerate(tasks):
-        given = activations[index]
-        h = np.ones(J.shape[0]) if given is None else given
-        on = h > 0.0  # h = 0: the row is not there at all
-        J, xdot, h = J[on], xdot[on], h[on]
-        blending = np.flatnonzero(h < 1.0)
-        subsets = []
-        for code in range(2**blending.size):
-            chosen = ((code >> np.arange(blending.size)) & 1).astype(bool)
-            rows = h == 1.0
-            rows[blending[chosen]] = True
-            weight = float(np.prod(np.where(chosen, h[blending], 1.0 - h[blending])))
-            subsets.append((rows, weight, bool(chosen.all())))
-        grown = []
+        h = activations[index]
+        if h is None:
+            blending = _NONE
+        else:
+            on = h > 0.0  # h = 0: the row is not there at all
+            if not on.all():
+                J, xdot, h = J[on], xdot[on], h[on]
+            blending = np.flatnonzero(h < 1.0)
         rank, lam_max = 0, 0.0
-        for weight, v, N, full in branches:
-            for rows, w_subset, all_in in subsets:
-                v_new, N_new, rank_new, lam = _plain_level(
-                    J[rows], xdot[rows], v, N, n, L, damping, damping_threshold, rcond
-                )
-                grown.append((weight * w_subset, v_new, N_new, full and all_in))
-                lam_max = max(lam_max, lam)
-                if full and all_in:
-                    rank = rank_new
-        branches = grown
+        if J.shape[0] and not blending.size and weights.size == 1:
+            # Above the first blending row: one branch, the plain level (shared by all below).
+            v, N_1, rank, lam_max = _plain_level(J, xdot, V[0], None if N is None else N[0], n, L, damping,
+                                                 damping_threshold, rcond)
+            V, N = v[None, :], None if N_1 is None else N_1[None]
+        elif J.shape[0]:  # a level without rows leaves every branch as it is
+            masks = None
+            if blending.size and h is not None:
+                chosen = ((np.arange(2**blending.size)[:, None] >> np.arange(blending.size)) & 1).astype(bool)
+                masks = np.repeat(np.asarray(h == 1.0)[None, :], chosen.shape[0], axis=0)
+                masks[:, blending] = chosen
+                subset_weights = np.prod(np.where(chosen, h[blending], 1.0 - h[blending]), axis=1)
+                weights = (weights[:, None] * subset_weights[None, :]).ravel()
+                full = (full[:, None] & np.asarray(chosen.all(axis=1))[None, :]).ravel()
+            V, N, branch_ranks, lams = _branched_level(J, xdot, masks, V, N, n, L, damping, damping_threshold, rcond)
+            rank, lam_max = int(branch_ranks[full][0]), float(lams.max())
         if record:
-            steps.append(np.asarray(sum(w * v for w, v, _, _ in branches), dtype=float))
-            projectors.append(np.asarray(sum(w * (np.eye(n) if N is None else N) for w, _, N, _ in branches), dtype=float))
+            steps.append(weights @ V)
+            projectors.append(np.eye(n) if N is None else np.tensordot(weights, N, axes=1))
             ranks.append(rank)
             dampings.append(lam_max)
-    x = sum(w * v for w, v, _, _ in branches) if branches else np.zeros(n)
-    return PriorityResult(np.asarray(x, dtype=float), tuple(steps), tuple(projectors), tuple(ranks), tuple(dampings))
+    return PriorityResult(weights @ V, tuple(steps), tuple(projectors), tuple(ranks), tuple(dampings))
+
+
+def _branched_level(
+    J: np.ndarray,
+    xdot: np.ndarray,
+    masks: np.ndarray | None,
+    V: np.ndarray,
+    N: np.ndarray | None,
+    n: int,
+    L: np.ndarray | None,
+    damping: float,
+    damping_threshold: float | None,
+    rcond: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r""":func:`_plain_level` for every branch (``V``: ``(B, n)``, ``N``: ``(B, n, n)`` or
+    ``None`` for all :math:`I`) and every row subset (``masks``: ``(S, m)``; ``None``
+    for the one subset of every row) at once.
+
+    Each subset's level is ``J`` with the rows it leaves out set to zero: a zero row
+    adds a zero singular value (dropped by the rank decision, whose reference
+    :math:`\|J_P L\|` it does not change) and a zero column to the inverse, and its
+    right-hand side is zero too, so the answer is that of the subset's own rows, up
+    to round-off. The level is scaled once by the power of two of its largest entry
+    (exact: the same numbers as scaling each subset by its own). One SVD call takes
+    every subset's :math:`J_P L` (its scale) and every branch's :math:`J_P N L`.
+    Returns ``(V, N, ranks, dampings)`` of the ``B * S`` new branches, branch-major.
+    """
+    power = exponent(largest(J))
+    if power:
+        given = xdot
+        J, xdot = scaled(J, -power), scaled(xdot, -power)
+        if not np.isfinite(xdot).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
+            raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of "
+                                     f"2^{exponent(largest(given)) - power}")
+        damping = scaled_number(damping, -power)
+        damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
+    m = J.shape[0]
+    if masks is None:
+        rows, targets = J[None], xdot[None]  # (1, m, n), (1, m)
+    else:
+        rows, targets = J[None, :, :] * masks[:, :, None], xdot[None, :] * masks  # (S, m, n), (S, m)
+    subsets, branches = rows.shape[0], V.shape[0]
+    count = branches * subsets
+    # (B * S, m, n), branch-major: branch b's subsets s at b * S + s.
+    JN = np.broadcast_to(rows, (count, m, n)) if N is None else np.matmul(rows[None], N[:, None]).reshape(count, m, n)
+    JL = rows if L is None else rows @ L
+    JNL = JN if L is None else JN @ L
+    U, sigma, Vt = np.linalg.svd(np.concatenate((JL, JNL)), full_matrices=False)
+    scale = sigma[:subsets, 0] if branches == 1 else np.tile(sigma[:subsets, 0], branches)  # ||J_P L||, per branch
+    U, sigma, Vt = U[subsets:], sigma[subsets:], Vt[subsets:]
+    inverse, keep, ranks, lams = batched_inverted_singular_values(sigma, scale, rcond, damping, damping_threshold)
+    VtT, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
+    if L is not None:
+        VtT = L @ VtT
+    # v + L V Sigma^# U^T (xdot_P - J_P v), each branch and subset at once.
+    residual = ((targets if branches == 1 else np.tile(targets, (branches, 1)))
+                - np.einsum("smn,bn->bsm", rows, V).reshape(count, m))
+    V_new = np.repeat(V, subsets, axis=0) + np.einsum("cnr,cr->cn", VtT, inverse * np.einsum("crm,cm->cr", Ut, residual))
+    if (lams > 0.0).any():  # the projector always takes the undamped inverse
+        inverse = np.zeros_like(sigma)
+        np.divide(sigma, sigma**2, out=inverse, where=keep)
+    N_old = np.eye(n)[None] if N is None else np.repeat(N, subsets, axis=0)
+    N_new = N_old - (VtT * inverse[:, None, :]) @ (Ut @ JN)
+    if power:
+        with np.errstate(over="ignore", under="ignore"):
+            lams = np.ldexp(lams, power)  # back in task units, as scaled_number does one by one
+    return V_new, N_new, ranks, lams
 
 
 def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> list[np.ndarray | None]:
@@ -470,7 +552,7 @@ class PrioritySolver:
         )
         x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = tuple(
-            LevelResult(level.name, equality_residual(level, x), 0.0, np.zeros(0, dtype=int)) for level in levels
+            LevelResult.deferred(level, x) for level in levels
         )
         return Solution(
             x=x,

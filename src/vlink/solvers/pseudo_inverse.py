@@ -268,6 +268,42 @@ def inverted_singular_values(
     return inverse, keep, rank, lam
 
 
+def batched_inverted_singular_values(
+    sigma: np.ndarray, reference: np.ndarray, rcond: float, damping: float, damping_threshold: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r""":func:`inverted_singular_values` of a stack of matrices at once.
+
+    ``sigma`` is ``(K, k)`` (each row one matrix's singular values, largest first),
+    ``reference`` ``(K,)``. Each row gets what :func:`inverted_singular_values` gives
+    it, with the same formulas element by element (so the same numbers); the
+    ``priority`` law's blended branches invert all their levels' values in one call.
+
+    Returns:
+        ``(inverse, keep, rank, lam)``, each with a leading axis ``K``.
+    """
+    reference = np.asarray(reference, dtype=float)
+    keep = (sigma > rcond * reference[:, None]) & (reference[:, None] != 0.0)
+    rank = np.count_nonzero(keep, axis=1)
+    if damping_threshold is None:
+        lam = np.full(sigma.shape[0], float(damping))
+    else:
+        # The smallest kept value of each row (0 where none is kept), then adaptive_damping's formula.
+        last = np.maximum(rank - 1, 0)
+        smallest = np.where(rank > 0, sigma[np.arange(sigma.shape[0]), last], 0.0)
+        ratio = np.minimum(smallest / damping_threshold, 1.0)
+        lam = np.where(smallest >= damping_threshold, 0.0, damping * np.sqrt(1.0 - ratio**2))
+    inverse = np.zeros_like(sigma)
+    safe = lam <= _SAFE_DAMPING
+    if safe.all():
+        np.divide(sigma, sigma**2 + (lam**2)[:, None], out=inverse, where=keep)
+    else:
+        for row in range(sigma.shape[0]):  # damping past 1e100: the overflow-free form, row by row
+            kept = keep[row]
+            inverse[row, kept] = (sigma[row, kept] / (sigma[row, kept] ** 2 + lam[row] ** 2) if safe[row]
+                                  else damped_inverse(sigma[row, kept], float(lam[row])))
+    return inverse, keep, rank, lam
+
+
 def damped_inverse(sigma: np.ndarray, lam: float) -> np.ndarray:
     r""":math:`\sigma / (\sigma^2 + \lambda^2)` without forming :math:`\sigma^2` or :math:`\lambda^2`.
 
