@@ -346,3 +346,83 @@ def test_tracking_only_loses_the_target_behind_the_obstacle(robot):
     assert metrics["occluded_steps"] > 0 and metrics["self_occluded_steps"] == 0
     assert metrics["min_los_clearance"] < 0.0
     assert metrics["collisions"] == 0
+
+
+# -- many close pairs pushing against each other (issue 17, item 6c) ---------------------------
+# A UR5 on a fixed base, camera at tool0, between two pillars: up to 9 robot pairs and 3
+# line-of-sight pairs inside their influence distance at once, in one level of the priority
+# law, with singular values down to ~1e-3 of the level's own scale.
+PILLARS = """name = "ur5-between-pillars"
+dt = 0.02
+duration = 3.0
+
+[robot]
+model = "ur5"
+mobile_base = "none"
+camera = "tool0"
+q0 = [0.0, -1.2, 1.6, -0.4, 1.5708, 0.0]
+
+[virtual_link]
+fov = [60.0, 45.0]
+depth_range = [0.3, 3.0]
+
+[target]
+trajectory = "linear"
+start = [1.7, -0.4, 0.6]
+velocity = [0.0, 0.2, 0.0]
+
+[[obstacles]]
+name = "left"
+shape = "cylinder"
+radius = 0.06
+length = 1.2
+position = [0.45, 0.28, 0.6]
+
+[[obstacles]]
+name = "right"
+shape = "cylinder"
+radius = 0.06
+length = 1.2
+position = [0.45, -0.28, 0.6]
+
+[[tasks]]
+type = "closure"
+[[tasks]]
+type = "visibility"
+influence = 0.3
+safety = 0.05
+[[tasks]]
+type = "obstacle_avoidance"
+level = 1
+influence = 0.3
+safety = 0.05
+[[tasks]]
+type = "tracking"
+range_goal = 1.3
+
+[output]
+plots = false
+"""
+
+
+def pillars_run(**solver: float) -> tuple[dict, np.ndarray, list[str]]:
+    scenario = loads_scenario(PILLARS).with_overrides({f"solver.{key}": value for key, value in solver.items()})
+    built = build(scenario, "priority")
+    log = built.simulation.run()
+    raw = np.abs(np.asarray(log["phi_dot"], dtype=float)[:, :6]).max(axis=1)  # before the uniform scaling
+    return compute_metrics(log, built.scenario.name, "priority"), raw, [str(s) for s in log["status"]]
+
+
+def test_a_run_damps_an_ill_conditioned_level_instead_of_scaling_the_robot_to_a_crawl():
+    """The scenario default (singular-value-dependent damping, 0.2 / 0.2) keeps the commands
+    within the velocity limits on its own; the exact law asks tens of rad/s of the same scene,
+    and every one of its commands is scaled down to a few percent."""
+    metrics, raw, status = pillars_run()
+    assert not any("+scaled" in s for s in status)
+    assert np.median(raw) < 1.0  # [rad/s]
+    assert metrics["visible_fraction"] == 1.0 and metrics["collisions"] == 0
+    assert metrics["min_robot_clearance"] > 0.05 - 1e-3  # the obstacle avoidance's safety distance
+
+    exact, raw_exact, status_exact = pillars_run(damping=0.0)
+    assert np.median(raw_exact) > 10.0  # the scene is what the test says: ill-conditioned
+    assert sum("+scaled" in s for s in status_exact) > 0.9 * len(status_exact)

@@ -29,8 +29,14 @@ DURATION = 1.0  # [s]: 100 steps, the line of sight inside its influence distanc
 TOLERANCE = 1e-10
 
 
+# The run's damping as it was when the reference was stored (constant 1e-3): the scenario
+# default became singular-value dependent later (issue 17, item 6c), a change of the law's
+# inputs, not of how it computes; pinned here, the stored commands keep guarding the latter.
+REFERENCE_SOLVER = {"solver.damping": 1e-3, "solver.damping_threshold": 0.0}
+
+
 def _run(method: str) -> dict[str, np.ndarray]:
-    scenario = bundled_scenario("samm-visibility").with_overrides(duration=DURATION)
+    scenario = bundled_scenario("samm-visibility").with_overrides(REFERENCE_SOLVER, duration=DURATION)
     log = build(scenario, method).simulation.run()
     return {"command": np.asarray(log["command"], dtype=float), "phi_dot": np.asarray(log["phi_dot"], dtype=float)}
 

@@ -223,6 +223,7 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         distances=distances,
         weights=weights,
         damping=scenario.solver.damping if method != "hqp" else 0.0,
+        damping_threshold=(scenario.solver.damping_threshold or None) if method != "hqp" else None,
         backend=scenario.solver.backend,
         strict=scenario.solver.strict,
     )

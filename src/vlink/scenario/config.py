@@ -161,6 +161,7 @@ class SolverConfig:
     method: str
     backend: str
     damping: float
+    damping_threshold: float  # 0: constant damping
     weights: tuple[float, ...] | None
     strict: bool
 

@@ -42,6 +42,13 @@ RANGE_NOISE_LIMIT = 10.0      # [m] std of the range noise and outliers
 ANGLE_NOISE_LIMIT = math.pi   # [rad] std of the angle noise and outliers
 SIGMA_RANGE = (1e-3, SIZE_LIMIT)  # [m] sigma of eq. (8): below 1 mm exp(-L^2/2 sigma^2) underflows
 DAMPING_LIMIT = 1_000.0       # lambda of damped least squares
+# A run's damping of the closed forms (paper, priority): singular-value dependent, 0 while a
+# level's smallest kept singular value is >= the threshold, up to the damping at a singularity.
+# Measured (issue 17, item 6c): a UR5 between two pillars, priority, 9 close pairs with singular
+# values down to 1e-3 asked ~40 rad/s undamped (commands scaled to ~4 %); with 0.2 / 0.2 it asks
+# ~0.3 rad/s, unscaled, the target in view throughout; the bundled scenarios' metrics are unchanged.
+DEFAULT_DAMPING = 0.2
+DEFAULT_DAMPING_THRESHOLD = 0.2
 WEIGHT_RANGE = (1e-6, 1e6)    # joint weights W
 NAME_LENGTH = 64              # characters of a name (it names a folder and files)
 FOLDER_LENGTH = 200           # characters of output.folder

@@ -48,6 +48,8 @@ from vlink.scenario.parsers import (
     ANGLE_LIMIT,
     ANGULAR_SPEED_LIMIT,
     DAMPING_LIMIT,
+    DEFAULT_DAMPING,
+    DEFAULT_DAMPING_THRESHOLD,
     GAIN_LIMIT,
     MAX_STEPS,
     MAX_STEPS_LIMIT,
@@ -457,10 +459,19 @@ def _schema() -> tuple[Key, ...]:
            parse_choice(METHODS), "hqp"),
         _k("solver", "backend", "string", "", "proxsuite", "an installed QP backend name",
            "QP backend of hqp (ProxSuite, or any qpsolvers name).", parse_name, "proxsuite"),
-        _k("solver", "damping", "float", "", 1e-3, f"number in [0, {DAMPING_LIMIT:g}]",
-           "Damping lambda of the pseudo-inverses (J W J^T + lambda^2 I); 0: none. A run defaults to a "
-           "little damping near singularities; vlink.Controller's default is 0, the exact law.",
-           parse_bounded(0.0, DAMPING_LIMIT), 1e-3),
+        _k("solver", "damping", "float", "", DEFAULT_DAMPING, f"number in [0, {DAMPING_LIMIT:g}]",
+           "Largest damping lambda of the pseudo-inverses (J W J^T + lambda^2 I) of paper and priority; 0: "
+           "none. With damping_threshold (the default) it is singular-value dependent: 0 while every kept "
+           "singular value of a level is >= damping_threshold, rising to damping at a singularity, so a "
+           "well-conditioned level is solved exactly and an ill-conditioned one (many close pairs pushing "
+           "against each other) does not ask for huge joint rates. vlink.Controller's default is 0, the "
+           "exact law.",
+           parse_bounded(0.0, DAMPING_LIMIT), 0.05),
+        _k("solver", "damping_threshold", "float", "", DEFAULT_DAMPING_THRESHOLD,
+           f"number in [0, {DAMPING_LIMIT:g}]",
+           "Singular value epsilon below which damping starts (Chiaverini 1997; in the level's units, "
+           "e.g. m/s per rad/s), lambda^2 = damping^2 (1 - (sigma_min/epsilon)^2); 0: damping is constant.",
+           parse_bounded(0.0, DAMPING_LIMIT), 0.1),
         _k("solver", "weights", "list of floats", "", None,
            "robot.nv or robot.nv + 2|3 numbers in [1e-06, 1e+06]; omitted: all 1",
            "Joint weights W of eq. (5) (large: the joint moves more); given for the robot's joints only, "

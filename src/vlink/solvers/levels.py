@@ -223,7 +223,10 @@ def _checked_activation(label: str, activation: Any, rows: int, named: bool = Tr
     if not named:
         label = f"Level {label!r}" if label else "Level"
     if activation is None:
-        return _read_only(np.ones(rows))
+        ones = _ONES.get(rows)
+        if ones is None:  # one read-only vector per row count, shared (it cannot be changed)
+            ones = _ONES[rows] = _read_only(np.ones(rows))
+        return ones
     if type(activation) is np.ndarray and activation.dtype == _FLOAT and activation.shape == (rows,):
         # The common case (a task stack's own float vector), checked with two
         # reductions instead of three passes: a NaN makes min/max NaN, failing both
@@ -254,6 +257,7 @@ def _empty_like_rows(A: np.ndarray) -> np.ndarray:
 
 
 _EMPTY_ROWS: dict[int, np.ndarray] = {}
+_ONES: dict[int, np.ndarray] = {}
 
 
 def _is_numeric(value: Any) -> bool:

@@ -101,13 +101,15 @@ class TaskStack:
                 if equality is not None:
                     A_rows.append(equality.J)
                     b_rows.append(equality.xdot)
-                    h_rows.append(np.ones(equality.J.shape[0]) if equality.activation is None else equality.activation)
+                    h_rows.append(equality.activation)  # None: every row at 1
                 if inequality is not None:
                     C_rows.append(inequality.C)
                     d_rows.append(inequality.d)
             A = np.vstack(A_rows) if A_rows else np.zeros((0, state.nv))
             b = np.concatenate(b_rows) if b_rows else np.zeros(0)
-            h = np.concatenate(h_rows) if h_rows else np.zeros(0)
+            h = None  # all ones, the common case: Level shares one read-only vector of ones
+            if any(given is not None for given in h_rows):
+                h = np.concatenate([np.ones(J.shape[0]) if given is None else given for J, given in zip(A_rows, h_rows)])
             # Fresh arrays built here: the trusted path skips the copies (it still
             # sends anything malformed or non-finite to the checked constructor).
             if C_rows:
