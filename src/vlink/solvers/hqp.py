@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -59,6 +59,37 @@ from vlink.solvers.scaling import (
     variable_exponent,
 )
 from vlink.validation import as_float
+
+# The backend name of DAQP's native hierarchical solver (vlink.solvers.daqp_hierarchy),
+# not a per-level QP backend: make_solver("hqp", backend="daqp") builds that solver.
+# (HierarchicalQP("daqp") would be the cascade on qpsolvers' DAQP, level by level.)
+DAQP_HIERARCHY = "daqp"
+
+
+class PreparedStack(NamedTuple):
+    """A stack checked and scale-normalized for ``hqp`` (:meth:`HierarchicalQP.prepare`).
+
+    Attributes:
+        size: Number of variables.
+        levels: The caller's levels.
+        normalized: The levels divided by their scales (:mod:`vlink.solvers.scaling`).
+        stack: ``normalized`` and the minimum-norm level last.
+        lower: Lower bounds of ``y = x / 2^variable`` (crossed bounds at their midpoints).
+        upper: Upper bounds of ``y``.
+        variable: The exponent of the size of ``x``: ``x = 2^variable y``.
+        status: ``"bounds_infeasible"`` when bounds were crossed, else ``"optimal"``.
+        bounds: The caller's bounds, as given.
+    """
+
+    size: int
+    levels: list[Level]
+    normalized: list[Level]
+    stack: list[Level]
+    lower: np.ndarray
+    upper: np.ndarray
+    variable: int
+    status: Status
+    bounds: Any
 
 
 class _LevelOutcome:
@@ -213,27 +244,8 @@ class HierarchicalQP:
             SolverError: in strict mode, when a backend failed or hit its limit.
         """
         start = time.perf_counter()
-        size = check_levels(levels, n)
-        minimum_norm = self._minimum_norm_level(self.weights if weights is None else weights, size)
-        lower, upper = check_bounds(bounds, size)
-        status = Status.OPTIMAL
-        crossed = lower > upper
-        if crossed.any():
-            # Least violation of crossed bounds, in the max and the 2-norm: the midpoint.
-            middle = 0.5 * (lower[crossed] + upper[crossed])
-            lower, upper = lower.copy(), upper.copy()
-            lower[crossed] = upper[crossed] = middle
-            status = Status.BOUNDS_INFEASIBLE
-        # Scale-free (vlink.solvers.scaling): level k divided by 2^e_k (its largest
-        # matrix entry), x = 2^e_x y. Everything below, tolerances and status tests
-        # included, is on the normalized stack; x, residuals and violations are given
-        # back in the caller's units.
-        powers = [level_exponent(level) for level in levels]
-        variable = variable_exponent(levels, lower, upper)
-        normalized = [normalized_level(level, power, variable) for level, power in zip(levels, powers)]
-        lower, upper = scaled(lower, -variable), scaled(upper, -variable)
-        stack = normalized + [minimum_norm]
-
+        prepared = self.prepare(levels, bounds=bounds, weights=weights, n=n)
+        size, lower, upper = prepared.size, prepared.lower, prepared.upper
         x = np.clip(np.zeros(size), lower, upper)
         Z = np.eye(size)
         kept_C: list[np.ndarray] = []
@@ -242,7 +254,7 @@ class HierarchicalQP:
         iterations = qp_solves = 0
         backend_time: float | None = 0.0
         stopped = False
-        for k, level in enumerate(stack):
+        for k, level in enumerate(prepared.stack):
             if stopped:
                 level_status.append(Status.SOLVER_FAILED)
                 continue
@@ -263,11 +275,62 @@ class HierarchicalQP:
                 kept_C.append(level.C)
                 kept_d.append(level.d + np.maximum(level.C @ x - level.d, 0.0))
             level_status.append(outcome.status)
+        solution = self.finish(prepared, x, level_status, backend=self.backend, start=start, iterations=iterations,
+                               qp_solves=qp_solves, backend_time=backend_time)
+        if self.strict if strict is None else strict:
+            raise_for_status(solution)
+        return solution
 
-        # Round-off may leave x a hair (<= solver tolerance) outside: never return that.
-        y = np.clip(x, lower, upper)
+    def prepare(self, levels: Sequence[Level], *, bounds: Any = None, weights: Any = None,
+                n: int | None = None) -> PreparedStack:
+        """The checked, scale-normalized stack every backend of ``hqp`` solves (see :meth:`solve`).
+
+        Crossed bounds are replaced by their midpoints (status ``"bounds_infeasible"``);
+        each level is divided by the power of two of its largest matrix entry and
+        :math:`x` by the size the stack asks (:mod:`vlink.solvers.scaling`), and the
+        minimum-norm level of ``weights`` (the constructor's if ``None``) is appended.
+
+        Raises:
+            InvalidInput: malformed levels, bounds or weights.
+        """
+        size = check_levels(levels, n)
+        minimum_norm = self._minimum_norm_level(self.weights if weights is None else weights, size)
+        lower, upper = check_bounds(bounds, size)
+        status = Status.OPTIMAL
+        crossed = lower > upper
+        if crossed.any():
+            # Least violation of crossed bounds, in the max and the 2-norm: the midpoint.
+            middle = 0.5 * (lower[crossed] + upper[crossed])
+            lower, upper = lower.copy(), upper.copy()
+            lower[crossed] = upper[crossed] = middle
+            status = Status.BOUNDS_INFEASIBLE
+        # Scale-free (vlink.solvers.scaling): level k divided by 2^e_k (its largest
+        # matrix entry), x = 2^e_x y. Everything below, tolerances and status tests
+        # included, is on the normalized stack; x, residuals and violations are given
+        # back in the caller's units.
+        powers = [level_exponent(level) for level in levels]
+        variable = variable_exponent(levels, lower, upper)
+        normalized = [normalized_level(level, power, variable) for level, power in zip(levels, powers)]
+        lower, upper = scaled(lower, -variable), scaled(upper, -variable)
+        return PreparedStack(size, list(levels), normalized, normalized + [minimum_norm], lower, upper, variable,
+                             status, bounds)
+
+    def finish(self, prepared: PreparedStack, y: np.ndarray, level_status: Sequence[Status], *, backend: str,
+               start: float, iterations: int = 0, qp_solves: int = 0,
+               backend_time: float | None = 0.0) -> Solution:
+        """The :class:`Solution` of the normalized answer ``y`` of ``prepared`` (not strict: no raise).
+
+        ``level_status`` is each solved level's own status (the user's levels, then the
+        minimum norm): ``"optimal"`` unless its backend failed or hit its limit. Every
+        status test is made here, on the normalized stack, so that every backend of
+        ``hqp`` reports the same statuses for the same answer.
+        """
+        levels, normalized, size = prepared.levels, prepared.normalized, prepared.size
+        lower, upper, variable, status = prepared.lower, prepared.upper, prepared.variable, prepared.status
+        # Round-off may leave y a hair (<= solver tolerance) outside: never return that.
+        y = np.clip(y, lower, upper)
         x = unscaled_answer(y, variable)
-        original_lower, original_upper = check_bounds(bounds, size)
+        original_lower, original_upper = check_bounds(prepared.bounds, size)
         if status != Status.BOUNDS_INFEASIBLE:
             x = np.clip(x, original_lower, original_upper)  # the unscaled bounds, exactly
         bounds_violation = 0.0
@@ -289,22 +352,19 @@ class HierarchicalQP:
         at_bound = (np.isfinite(lower) & (y <= lower + 1e-9 * relative_to_scale(lower))) | (
             np.isfinite(upper) & (y >= upper - 1e-9 * relative_to_scale(upper))
         )
-        solution = Solution(
+        return Solution(
             x=x,
             status=status,
             method=self.method,
             levels=tuple(results),
             solve_time=time.perf_counter() - start,
             iterations=iterations,
-            backend=self.backend,
+            backend=backend,
             qp_solves=qp_solves,
             backend_time=backend_time,
             bounds_violation=bounds_violation,
             active_bounds=np.flatnonzero(at_bound),
         )
-        if self.strict if strict is None else strict:
-            _raise_for(solution)
-        return solution
 
     def _solve_level(
         self,
@@ -479,7 +539,7 @@ def _meets_hard_rows(
     return True
 
 
-def _raise_for(solution: Solution) -> None:
+def raise_for_status(solution: Solution) -> None:
     """Strict mode: turn a degraded status into the typed error."""
     if solution.status == Status.BOUNDS_INFEASIBLE:
         raise InfeasibleProblem(None, solution.bounds_violation, solution)
@@ -494,8 +554,23 @@ def _raise_for(solution: Solution) -> None:
 
 
 def _make_hqp(backend: str = DEFAULT_BACKEND, weights: Any = None, strict: bool = False, rcond: float = RCOND,
-              backend_options: dict[str, Any] | None = None, **unused: Any) -> HierarchicalQP:
-    return HierarchicalQP(backend, weights=weights, strict=strict, rcond=rcond, backend_options=backend_options)
+              backend_options: dict[str, Any] | None = None, tolerance: float = FEASIBILITY_TOL,
+              **unused: Any) -> Any:
+    """The ``hqp`` solver of ``backend``: ``"daqp"`` is DAQP's native hierarchy
+    (:mod:`vlink.solvers.daqp_hierarchy`), any other name the cascade with that per-level QP backend."""
+    if backend == DAQP_HIERARCHY:
+        # Imported here: that module builds on this one.
+        from vlink.solvers.daqp_hierarchy import DaqpHierarchicalQP
+
+        return DaqpHierarchicalQP(weights=weights, strict=strict, rcond=rcond, tolerance=tolerance,
+                                  backend_options=backend_options)
+    return HierarchicalQP(backend, weights=weights, strict=strict, rcond=rcond, tolerance=tolerance,
+                          backend_options=backend_options)
+
+
+def make_hqp(backend: str = DEFAULT_BACKEND, **options: Any) -> Any:
+    """``make_solver("hqp", backend=backend, **options)``: the hqp solver of a backend name."""
+    return _make_hqp(backend, **options)
 
 
 register_solver("hqp", _make_hqp)

@@ -9,7 +9,7 @@ import numpy as np
 
 from vlink.solvers.backends import DEFAULT_BACKEND
 from vlink.solvers.bounds import FEASIBILITY_TOL
-from vlink.solvers.hqp import HierarchicalQP
+from vlink.solvers.hqp import make_hqp
 from vlink.solvers.levels import Level, Solution
 from vlink.solvers.priority import PrioritySolver
 from vlink.solvers.pseudo_inverse import RCOND
@@ -57,7 +57,10 @@ def solve_levels(
             correction :math:`\approx A_k^T b_k / \lambda^2`, possibly 0).
         damping_threshold: ``priority`` only: :math:`\epsilon` of singular-value-
             dependent damping, ``damping`` being then the maximum (default ``None``).
-        backend: ``hqp`` only: ``"proxsuite"`` (default) or a qpsolvers backend name.
+        backend: ``hqp`` only: ``"proxsuite"`` (default: the cascade of QPs on ProxSuite),
+            ``"daqp"`` (DAQP's native hierarchy, certified, the cascade as its fallback:
+            :mod:`vlink.solvers.daqp_hierarchy`) or a qpsolvers backend name (the cascade
+            on that per-level QP backend).
         strict: ``hqp`` only: raise :class:`~vlink.InfeasibleProblem` (or
             :class:`~vlink.SolverError`) instead of returning a degraded status.
         n: Number of variables, needed only for an empty stack, which gives
@@ -95,6 +98,6 @@ def solve_levels(
             weights=weights, damping=damping, damping_threshold=damping_threshold, rcond=rcond
         ).solve(levels, n=n, bounds=bounds)
     else:
-        solver = HierarchicalQP(backend, weights=weights, strict=strict, rcond=rcond, tolerance=tolerance)
+        solver = make_hqp(backend, weights=weights, strict=strict, rcond=rcond, tolerance=tolerance)
         solution = solver.solve(levels, bounds=bounds, n=n)
     return solution.x, solution

@@ -1,0 +1,223 @@
+"""hqp backend "daqp" (DAQP's native hierarchy, certified, the cascade as fallback) equals the cascade.
+
+The cascade of docs/design.md section 3 (``HierarchicalQP`` on ProxSuite) is the
+reference: on the stacks of tests/test_hqp.py, the scale range of
+tests/test_solver_scale.py and the recorded samm-visibility loop, backend "daqp"
+gives the same answer (to the tolerances tests/test_hqp.py holds ProxSuite to), the
+same statuses and the same strict errors. Which path ran is in ``Solution.backend``:
+``"daqp"`` (DAQP's answer, certified) or ``"daqp->proxsuite"`` (the cascade's).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from factories import random_bounds, random_equality_stack, random_mixed_stack, rng_for
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import vlink
+from vlink.solvers.daqp_hierarchy import DaqpHierarchicalQP
+from vlink.solvers.solver import make_solver
+
+# The tolerances of tests/test_hqp.py: hqp against its references, the bounds.
+EQUIVALENCE_TOL = 1e-6
+BOUND_TOL = 1e-9
+# Closed-loop commands of the two backends on samm-visibility agree to this.
+LOOP_TOL = 1e-8
+FAST, FALLBACK = "daqp", "daqp->proxsuite"
+
+
+def _relative_error(x, reference):
+    return float(np.abs(x - reference).max() / (1.0 + np.abs(reference).max()))
+
+
+def _both(levels, bounds=None, **options):
+    _, cascade = vlink.solve_levels(levels, bounds=bounds, backend="proxsuite", **options)
+    _, daqp = vlink.solve_levels(levels, bounds=bounds, backend="daqp", **options)
+    return cascade, daqp
+
+
+def assert_same(cascade, daqp, context, bounds=None):
+    assert daqp.backend in (FAST, FALLBACK), context
+    assert np.all(np.isfinite(daqp.x)), context
+    assert daqp.status == cascade.status, (context, daqp.status, cascade.status, daqp.backend)
+    assert [r.status for r in daqp.levels] == [r.status for r in cascade.levels], (context, daqp.backend)
+    assert _relative_error(daqp.x, cascade.x) <= EQUIVALENCE_TOL, (context, daqp.backend)
+    scale = 1.0 + cascade.residuals.max(initial=0.0)
+    assert np.abs(daqp.residuals - cascade.residuals).max(initial=0.0) <= EQUIVALENCE_TOL * scale, context
+    if bounds is not None and daqp.status != "bounds_infeasible":
+        assert np.all(daqp.x >= bounds[0] - BOUND_TOL) and np.all(daqp.x <= bounds[1] + BOUND_TOL), context
+
+
+@pytest.mark.parametrize("chunk", range(2))
+def test_equality_stacks(chunk):
+    """The equality stacks of test_hqp (degenerate kinds included), free and with wide bounds."""
+    paths = {FAST: 0, FALLBACK: 0}
+    for seed in range(chunk * 60, (chunk + 1) * 60):
+        levels = random_equality_stack(rng_for(seed))
+        n = levels[0].n
+        for bounds in (None, (np.full(n, -1e4), np.full(n, 1e4))):
+            cascade, daqp = _both(levels, bounds)
+            assert_same(cascade, daqp, seed)
+            paths[daqp.backend] += 1
+    assert paths[FAST] > 0  # the fast path is certified on some of them, not always refused
+
+
+@pytest.mark.parametrize("independent", [True, False])
+def test_mixed_stacks_with_bounds(independent):
+    """The mixed stacks of test_hqp: inequalities, bounds, conflicting and dependent rows."""
+    paths = {FAST: 0, FALLBACK: 0}
+    for seed in range(120):
+        rng = rng_for(20_000 + seed)
+        levels = random_mixed_stack(rng, independent=independent)
+        bounds = random_bounds(rng, levels[0].n, width=float(rng.uniform(0.01, 2.0)))
+        cascade, daqp = _both(levels, bounds)
+        assert_same(cascade, daqp, seed, bounds)
+        paths[daqp.backend] += 1
+    assert paths[FAST] > 0
+
+
+def test_duplicate_and_rank_deficient_rows():
+    rng = rng_for(5)
+    n = 8
+    A1, b1 = rng.normal(size=(3, n)), rng.normal(size=3)
+    cases = {
+        "duplicate, same target": [vlink.Level(A=A1, b=b1), vlink.Level(A=A1, b=b1), vlink.Level(A=rng.normal(size=(2, n)), b=rng.normal(size=2))],
+        "duplicate, other target": [vlink.Level(A=A1, b=b1), vlink.Level(A=A1[:2], b=rng.normal(size=2))],
+        "rank deficient": [vlink.Level(A=rng.normal(size=(4, 2)) @ rng.normal(size=(2, n)), b=rng.normal(size=4))],
+        "in the span": [vlink.Level(A=A1, b=b1), vlink.Level(A=rng.normal(size=(2, 3)) @ A1, b=rng.normal(size=2))],
+        "repeated row in a level": [vlink.Level(A=np.vstack([A1, A1[:1]]), b=np.concatenate([b1, [b1[0] + 1.0]]))],
+    }
+    bounds = (np.full(n, -0.5), np.full(n, 0.5))
+    for name, levels in cases.items():
+        for b in (None, bounds):
+            cascade, daqp = _both(levels, b)
+            assert_same(cascade, daqp, name, b)
+
+
+def test_infeasible_bounds_status_and_strict():
+    rng = rng_for(1)
+    levels = random_equality_stack(rng, n=6, n_levels=3)
+    lower, upper = -np.ones(6), np.ones(6)
+    lower[2], upper[2] = 2.0, 1.0  # crossed
+    cascade, daqp = _both(levels, (lower, upper))
+    assert daqp.status == "bounds_infeasible" and daqp.x[2] == pytest.approx(1.5)
+    assert daqp.bounds_violation == pytest.approx(cascade.bounds_violation)
+    assert_same(cascade, daqp, "crossed")
+    with pytest.raises(vlink.InfeasibleProblem) as error:
+        vlink.solve_levels(levels, bounds=(lower, upper), backend="daqp", strict=True)
+    assert error.value.level is None and error.value.violation == pytest.approx(0.5)
+
+
+def test_infeasible_level_status_and_strict():
+    # x1 <= -1 and x1 >= 1 cannot both hold: the least violation is x1 = 0 (unit rows: the fast path).
+    C = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    levels = [vlink.Level(C=C, d=[-1.0, -1.0], name="crossed"), vlink.Level(A=np.eye(3), b=[5.0, 2.0, -1.0])]
+    bounds = (np.full(3, -3.0), np.full(3, 3.0))
+    cascade, daqp = _both(levels, bounds)
+    assert daqp.backend == FAST
+    assert daqp.status == "level_infeasible" and daqp.levels[0].status == "level_infeasible"
+    assert np.allclose(daqp.x, [0.0, 2.0, -1.0], atol=1e-9)
+    assert list(daqp.active_sets[0]) == [0, 1]
+    assert_same(cascade, daqp, "crossed level")
+    with pytest.raises(vlink.InfeasibleProblem) as error:
+        vlink.solve_levels(levels, backend="daqp", strict=True)
+    assert error.value.level == 0 and error.value.solution is not None
+    solver = make_solver("hqp", backend="daqp", strict=True)
+    with pytest.raises(vlink.InfeasibleProblem):
+        solver.solve(levels, bounds=bounds)
+    assert solver.solve(levels, bounds=bounds, strict=False).status == "level_infeasible"
+
+
+def test_a_conflicting_level_of_unequal_row_norms_falls_back():
+    """DAQP weighs a soft row by 1/|row|^2: a conflicting level of unequal norms is not
+    its least-squares answer; the certificate sees it and the cascade answers. With
+    equal norms the metric is the same and DAQP's answer is certified."""
+    A = np.array([[1.0, 0.0], [10.0, 0.0]])
+    unequal = [vlink.Level(A=A, b=[1.0, 0.0])]
+    cascade, daqp = _both(unequal)
+    assert daqp.backend == FALLBACK
+    assert_same(cascade, daqp, "unequal")
+    assert cascade.x[0] == pytest.approx(1.0 / 101.0)  # the unweighted least squares
+    equal = [vlink.Level(A=np.array([[1.0, 0.0], [1.0, 0.0]]), b=[1.0, 0.0])]
+    cascade, daqp = _both(equal)
+    assert daqp.backend == FAST and daqp.x[0] == pytest.approx(0.5, abs=1e-12)
+    assert_same(cascade, daqp, "equal")
+
+
+def test_weights_and_empty_stacks_go_to_the_cascade_or_match_it():
+    rng = rng_for(3)
+    levels = random_equality_stack(rng, n=10)
+    weights = rng.uniform(0.2, 5.0, size=10)
+    cascade, daqp = _both(levels, weights=weights)
+    assert daqp.backend == FALLBACK  # the fast path is for W = I
+    assert_same(cascade, daqp, "weights")
+    bounds = ([1.0, -2.0, -1.0], [2.0, -1.0, 1.0])
+    x, info = vlink.solve_levels([], n=3, bounds=bounds, backend="daqp")
+    assert np.allclose(x, [1.0, -1.0, 0.0]) and info.status == "optimal" and info.backend == FAST
+
+
+@pytest.mark.parametrize("mode", ["levels", "answer"])
+def test_the_scale_range_of_the_solver_scale_tests(mode):
+    """Levels (or right-hand sides and bounds) times 10^-150 ... 10^150: the same answer as the cascade."""
+    rng = rng_for(600)
+    levels = random_mixed_stack(rng, n=10, independent=True)
+    bounds = random_bounds(rng, 10, width=20.0)
+    for decade in range(-150, 151, 30):
+        s = 10.0**decade
+        matrix = s if mode == "levels" else 1.0
+        scaled = []
+        for level in levels:
+            parts = {}
+            if level.n_eq:
+                parts.update(A=level.A * matrix, b=level.b * s)
+            if level.n_in:
+                parts.update(C=level.C * matrix, d=level.d * s)
+            scaled.append(vlink.Level(name=level.name, **parts))
+        b = bounds if mode == "levels" else (bounds[0] * s, bounds[1] * s)
+        cascade, daqp = _both(scaled, b)
+        factor = 1.0 if mode == "levels" else s
+        assert daqp.status == cascade.status, decade
+        assert np.linalg.norm(daqp.x / factor - cascade.x / factor) <= EQUIVALENCE_TOL * (1.0 + np.linalg.norm(cascade.x / factor)), decade
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 14), levels=st.integers(1, 4),
+       width=st.floats(0.01, 5.0), bounded=st.booleans())
+def test_property_daqp_equals_the_cascade(seed, n, levels, width, bounded):
+    rng = rng_for(seed)
+    stack = random_mixed_stack(rng, n=n, n_levels=levels)
+    bounds = random_bounds(rng, n, width=width) if bounded else None
+    cascade, daqp = _both(stack, bounds)
+    assert_same(cascade, daqp, seed, bounds)
+
+
+def test_samm_visibility_loop_matches_the_cascade_on_the_fast_path():
+    """60 closed-loop steps of samm-visibility: the two backends' commands agree, and
+    DAQP's own answer is the one used (the certificate does not send every step to the cascade)."""
+    from vlink.scenario import bundled_scenario
+    from vlink.scenario.build import build
+
+    steps = 60
+    scenario = bundled_scenario("samm-visibility").with_overrides(duration=0.01 * (steps + 2))
+    runs = {}
+    for backend in ("proxsuite", "daqp"):
+        built = build(scenario.with_overrides(backend=backend), "hqp")
+        commands, paths = [], []
+        for k in range(steps):
+            built.simulation.step(k)
+            command = built.controller.last_command
+            commands.append(command.phi_dot.copy())
+            paths.append(command.solution.backend)
+        runs[backend] = (np.array(commands), paths)
+    assert set(runs["proxsuite"][1]) == {"proxsuite"}
+    np.testing.assert_allclose(runs["daqp"][0], runs["proxsuite"][0], rtol=0.0, atol=LOOP_TOL)
+    fast = sum(path == FAST for path in runs["daqp"][1])
+    assert fast == steps, runs["daqp"][1]
+
+
+def test_selection_by_name():
+    solver = make_solver("hqp", backend="daqp")
+    assert isinstance(solver, DaqpHierarchicalQP) and solver.backend == "daqp"
+    assert isinstance(make_solver("hqp", backend="proxsuite"), vlink.HierarchicalQP)
