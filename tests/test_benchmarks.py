@@ -50,6 +50,15 @@ def test_step_cost_short(tmp_path: Path) -> None:
     assert (tmp_path / "step_cost.json").exists()
 
 
+def test_hqp_backends_short(tmp_path: Path) -> None:
+    _script("hqp_backends.py", tmp_path)
+    section = _section(tmp_path / "README.md", "## hqp backends: the ProxSuite cascade and DAQP's hierarchy")
+    for backend in ("proxsuite", "daqp"):
+        assert f"| {backend} |" in section
+    assert "fallbacks to the cascade" in section and "nan" not in section.lower()
+    assert (tmp_path / "hqp_backends.json").exists()
+
+
 def test_scripts_rewrite_only_their_own_section(tmp_path: Path) -> None:
     readme = tmp_path / "README.md"
     readme.write_text("# Benchmarks\n\n## Distance queries against the number of obstacles\n\nkept table\n")
