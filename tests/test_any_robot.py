@@ -426,3 +426,22 @@ def test_a_run_damps_an_ill_conditioned_level_instead_of_scaling_the_robot_to_a_
     exact, raw_exact, status_exact = pillars_run(damping=0.0)
     assert np.median(raw_exact) > 10.0  # the scene is what the test says: ill-conditioned
     assert sum("+scaled" in s for s in status_exact) > 0.9 * len(status_exact)
+
+
+# -- a robot that starts inside an obstacle (issue 17, item 6b) -----------------------------------
+def test_a_link_inside_an_obstacle_at_the_start_is_a_warning_that_says_it_cannot_leave():
+    from vlink.geometry.contacts import ContactAtStartWarning
+
+    text = PILLARS.replace('position = [0.45, 0.28, 0.6]', 'position = [0.0, 0.0, 0.05]').replace(
+        'shape = "cylinder"\nradius = 0.06\nlength = 1.2\nposition = [0.0, 0.0, 0.05]',
+        'shape = "sphere"\nradius = 0.15\nposition = [0.0, 0.0, 0.05]')
+    assert 'radius = 0.15' in text
+    with pytest.warns(ContactAtStartWarning) as caught:
+        build(loads_scenario(text), "hqp")
+    message = str(caught[0].message)
+    assert "'left'" in message and "base_link" in message and "no joint moves it" in message
+    assert "cannot be met" in message
+    # The scene of the other tests starts clear: no warning.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ContactAtStartWarning)
+        build(loads_scenario(PILLARS), "hqp")

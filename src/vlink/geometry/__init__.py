@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from .appearing import AppearingDistances
 from .camera_body import SelfOcclusionWarning, warn_if_self_occluded
+from .contacts import ContactAtStartWarning, warn_if_in_contact
 from .distance_query import DistanceQuery
 from .engine import DistanceEngine
 from .line_of_sight import is_occluded, line_of_sight_clearance
@@ -21,6 +22,7 @@ __all__ = [
     "as_world",
     "Box",
     "Capsule",
+    "ContactAtStartWarning",
     "ConvexMesh",
     "Cylinder",
     "DistanceEngine",
@@ -33,6 +35,7 @@ __all__ = [
     "Proximity",
     "SelfOcclusionWarning",
     "Sphere",
+    "warn_if_in_contact",
     "warn_if_self_occluded",
     "World",
 ]

@@ -16,6 +16,7 @@ import numpy as np
 from vlink.control.controller import Controller
 from vlink.exceptions import NameNotFound, VlinkError
 from vlink.geometry.camera_body import warn_if_self_occluded
+from vlink.geometry.contacts import warn_if_in_contact
 from vlink.geometry.distance_query import DistanceQuery
 from vlink.geometry.tolerances import DEFAULT_INFLUENCE
 from vlink.geometry.obstacles import World
@@ -254,13 +255,16 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
         sensor=sensor,
         search=estimator.search,
     )
-    if truth is not None and scenario.sensor.occlusion:
+    if truth is not None:
         try:
             q_start = chain.configuration(scenario.robot.q0, trajectory.position(0.0))
         except VlinkError:  # a target at the camera: the simulation says so at its first step
             q_start = None
         if q_start is not None:
-            warn_if_self_occluded(truth, q_start, 0.0)
+            if scenario.sensor.occlusion:
+                warn_if_self_occluded(truth, q_start, 0.0)
+            if len(world):
+                warn_if_in_contact(truth, q_start, 0.0)
     return Built(scenario, robot, chain, world, stack, controller, simulation, excluded)
 
 
