@@ -40,6 +40,7 @@ _LAZY: dict[str, str] = {
     "Sphere": "vlink.geometry.obstacles",
     "World": "vlink.geometry.obstacles",
     "DistanceQuery": "vlink.geometry.distance_query",
+    "GeometryModelQuery": "vlink.geometry.geometry_model_engine",
     "Proximity": "vlink.geometry.proximity",
     "is_occluded": "vlink.geometry.line_of_sight",
     "line_of_sight_clearance": "vlink.geometry.line_of_sight",
@@ -86,6 +87,7 @@ if TYPE_CHECKING:
     from vlink.model.virtual_link import Chain, VirtualLink, attach_virtual_link
     from vlink.geometry.obstacles import Box, Capsule, ConvexMesh, Cylinder, Sphere, World
     from vlink.geometry.distance_query import DistanceQuery
+    from vlink.geometry.geometry_model_engine import GeometryModelQuery
     from vlink.geometry.proximity import Proximity
     from vlink.geometry.line_of_sight import is_occluded, line_of_sight_clearance
     from vlink.model.state import State

@@ -10,6 +10,7 @@ from .appearing import AppearingDistances
 from .camera_body import SelfOcclusionWarning, warn_if_self_occluded
 from .distance_query import DistanceQuery
 from .engine import DistanceEngine
+from .geometry_model_engine import GeometryModelQuery
 from .line_of_sight import is_occluded, line_of_sight_clearance
 from .narrow_phase import NarrowPair
 from .obstacles import Box, Capsule, ConvexMesh, Cylinder, Obstacle, Sphere, World, as_world
@@ -26,6 +27,7 @@ __all__ = [
     "DistanceEngine",
     "DistanceQuery",
     "fit_capsule",
+    "GeometryModelQuery",
     "is_occluded",
     "line_of_sight_clearance",
     "NarrowPair",

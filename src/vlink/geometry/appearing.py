@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.geometry_model_engine import GeometryModelQuery
 from vlink.geometry.obstacles import World, as_world
 from vlink.geometry.proximity import Proximity
 from vlink.model.virtual_link import Chain
@@ -36,13 +37,16 @@ class AppearingDistances:
         world: Every obstacle (:class:`vlink.World` or a sequence).
         appear_times: One time [s] per obstacle, or ``None`` for "present from the
             start".
-        **options: Passed to each :class:`vlink.DistanceQuery`.
+        engine: The class of each query: :class:`vlink.GeometryModelQuery` (``None``, the
+            default: the compiled engine) or :class:`vlink.DistanceQuery` (the reference).
+        **options: Passed to each query.
 
     Raises:
         InvalidInput: ``appear_times`` of the wrong length, negative or NaN.
     """
 
-    def __init__(self, chain: Chain, world: Any, appear_times: Sequence[float | None], **options: Any) -> None:
+    def __init__(self, chain: Chain, world: Any, appear_times: Sequence[float | None],
+                 engine: type[DistanceQuery] | None = None, **options: Any) -> None:
         self.world = as_world(world)
         times = list(appear_times)
         if len(times) != len(self.world):
@@ -56,7 +60,7 @@ class AppearingDistances:
         self._queries = []
         for start in starts:
             present = [o for o, time in zip(self.world, self.appear_times) if time is None or time <= start]
-            self._queries.append(DistanceQuery(chain, World(present) if present else None, **options))
+            self._queries.append((engine or GeometryModelQuery)(chain, World(present) if present else None, **options))
         self._active = self._queries[0]
 
     def query_at(self, t: float) -> DistanceQuery:

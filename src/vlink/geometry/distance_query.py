@@ -14,7 +14,7 @@ from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch, NameNo
 from vlink.geometry.camera_body import camera_body, excluded_names
 from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, branch_and_bound, bounding_radius, pair_distance, skew
 from vlink.geometry.obstacles import World, as_world
-from vlink.geometry.proximity import Proximity
+from vlink.geometry.proximity import PointJacobians, Proximity
 from vlink.geometry.shapes import ShapeInfo, describe_shape, robot_geometry
 from vlink.vocabulary import COLLISION_MODES
 from vlink.geometry.tolerances import (
@@ -116,9 +116,7 @@ class DistanceQuery:
         self._bodies: list[_Body] = []
         for geometry_object in chain.collision_model.geometryObjects:
             geometry, extra = robot_geometry(geometry_object.geometry, self.collision)
-            frame = self.model.frames[geometry_object.parentFrame] if geometry_object.parentFrame < len(
-                self.model.frames
-            ) else None
+            frame = self.model.frames[geometry_object.parentFrame] if geometry_object.parentFrame < len(self.model.frames) else None
             link = frame.name if frame is not None else self.model.names[geometry_object.parentJoint]
             self._bodies.append(
                 _Body(
@@ -313,11 +311,16 @@ class DistanceQuery:
         # World obstacles at time t, and the AABB lower bounds of every pair.
         self._obstacle_centers = self._obstacle_centers0 + self._obstacle_velocities * self.t
         self._obstacle_positions_t = self._obstacle_positions + self._obstacle_velocities * self.t
-        self._gap_robot = aabb_gaps(body_centers, body_halves, self._obstacle_centers, self._obstacle_halves)
-        self._gap_los = aabb_gaps(los_centers, los_halves, self._obstacle_centers, self._obstacle_halves)
+        self._gap_robot, self._gap_los = self._world_gaps(np.vstack([body_centers, los_centers]),
+                                                          np.vstack([body_halves, los_halves]))
         self._gap_self = aabb_gaps(los_centers, los_halves, body_centers, body_halves)
         self._gap_self[~self._los_mask] = np.inf
         self._placed = True
+
+    def _world_gaps(self, centers: np.ndarray, halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """AABB gaps of the robot's shapes, then the lines of sight (stacked), to every obstacle."""
+        gaps = aabb_gaps(centers, halves, self._obstacle_centers, self._obstacle_halves)
+        return gaps[: len(self._bodies)], gaps[len(self._bodies):]
 
     def update(self, q: Any, t: float = 0.0, data: pin.Data | None = None) -> tuple[Proximity, ...]:
         """Every pair closer than the influence distance, at ``q`` and time ``t`` [s].
@@ -426,7 +429,8 @@ class DistanceQuery:
             proximities.append(
                 Proximity(
                     "robot" if k is None else "line_of_sight", body, obstacle, k, distance, point_body,
-                    point_obstacle, normal, jacobians[n], jacobians_obstacle[n], rate_rows[n], rate, robot, fraction,
+                    point_obstacle, normal, rate_rows[n], rate, robot, fraction,
+                    PointJacobians(jacobians[n], jacobians_obstacle[n]),
                 )
             )
         return proximities
@@ -445,19 +449,22 @@ class DistanceQuery:
         change ``L`` to first order). ``lambda`` is that of the segment's point under ``H``
         (``H - radius v``: on a cap, ``H`` itself projects inside the segment).
         """
-        r = self._los_ranges[k]
-        axis = self._los_axes[k]
-        start = self._los_starts[k]
-        along = float((point - start) @ axis)
+        coefficient, fraction = self._los_range_terms(k, point, normal)
+        jacobian[:, self._los_range_v[k]] += coefficient * self._los_axes[k]
+        return fraction
+
+    def _los_range_terms(self, k: int, point: np.ndarray, normal: np.ndarray) -> tuple[float, float]:
+        """``(c, fraction)`` of :meth:`_los_range_column`: ``dH/dr = c u`` and the fraction along the segment."""
+        r, axis, start = self._los_ranges[k], self._los_axes[k], self._los_starts[k]
         if r <= 0.0:
-            return 0.0
+            return 0.0, 0.0
+        along = float((point - start) @ axis)
         radius = self.line_of_sight_radius
         near = min(radius, 0.5 * r)
         on_segment = float((point - radius * normal - start) @ axis)
         parameter = min(max((on_segment - near) / (r - near), 0.0), 1.0) if r > near else 1.0
         d_near = 0.5 if radius > 0.5 * r else 0.0
-        jacobian[:, self._los_range_v[k]] += ((1.0 - parameter) * d_near + parameter) * axis
-        return min(max(along / r, 0.0), 1.0)
+        return (1.0 - parameter) * d_near + parameter, min(max(along / r, 0.0), 1.0)
 
     def _los_candidates(
         self, gap: np.ndarray, centers: np.ndarray, radii: np.ndarray, limit: float
@@ -586,9 +593,7 @@ class DistanceQuery:
         return jacobian[:3] - skew(offset) @ jacobian[3:]
 
     def __repr__(self) -> str:
-        return (
-            f"DistanceQuery({self.chain.robot.name!r}, {len(self._bodies)} robot shapes, "
-            f"{len(self.chain.links)} lines of sight, {len(self.world)} obstacles, collision={self.collision!r}, "
-            f"influence={self.influence})"
-        )
+        return (f"{type(self).__name__}({self.chain.robot.name!r}, {len(self._bodies)} robot shapes, "
+                f"{len(self.chain.links)} lines of sight, {len(self.world)} obstacles, collision={self.collision!r}, "
+                f"influence={self.influence})")
 

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.geometry_model_engine import GeometryModelQuery
 from vlink.geometry.obstacles import World
 from vlink.model.virtual_link import Chain
 from vlink.validation import as_float
@@ -21,12 +22,12 @@ _QUERIES: weakref.WeakKeyDictionary[World, list[tuple[Chain, float, DistanceQuer
 def _cached_query(chain: Chain, world: Any, radius: float) -> DistanceQuery:
     """A query for (chain, world, radius), reused across calls when ``world`` is a World."""
     if not isinstance(world, World):
-        return DistanceQuery(chain, world, line_of_sight_radius=radius, robot_pairs=False)
+        return GeometryModelQuery(chain, world, line_of_sight_radius=radius, robot_pairs=False)
     cache = _QUERIES.setdefault(world, [])
     for entry in cache:
         if entry[0] is chain and entry[1] == radius:
             return entry[2]
-    query = DistanceQuery(chain, world, line_of_sight_radius=radius, robot_pairs=False)
+    query: DistanceQuery = GeometryModelQuery(chain, world, line_of_sight_radius=radius, robot_pairs=False)
     cache.append((chain, radius, query))
     del cache[:-_CACHE_SIZE]
     return query

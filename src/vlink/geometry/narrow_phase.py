@@ -3,6 +3,7 @@ r"""The narrow phase: Coal distances with checked witness points, and closed-for
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from typing import Any
 from dataclasses import dataclass
@@ -27,14 +28,33 @@ def _requests() -> list[coal.DistanceRequest]:
     requests = []
     for tolerance, criterion, variant in settings:
         request = coal.DistanceRequest()
-        request.enable_signed_distance = True
-        request.gjk_tolerance = tolerance
-        request.gjk_convergence_criterion = criterion
-        request.gjk_variant = variant
-        request.gjk_max_iterations = 256
-        request.epa_max_iterations = 256
+        configure(request, tolerance, criterion, variant)
         requests.append(request)
     return requests
+
+
+def configure(
+    request: coal.DistanceRequest, tolerance: float = GJK_TOLERANCE, criterion: Any = coal.Default,
+    variant: Any = coal.DefaultGJK,
+) -> None:
+    """Set a Coal distance request as the narrow phase's first setting (signed, GJK to ``tolerance``).
+
+    The compiled engine sets every pair of its ``pin.GeometryData`` so, which makes its
+    ``pin.computeDistance`` the same call as this module's first attempt.
+    """
+    request.enable_signed_distance = True
+    # No warm start: pin.GeometryData's requests start GJK from the last result's
+    # direction (the deprecated flag below, which pinocchio sets), which moves where GJK
+    # stops: witness points then differ from a cold start by up to 1e-4 m.
+    request.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        request.enable_cached_gjk_guess = False
+    request.gjk_tolerance = tolerance
+    request.gjk_convergence_criterion = criterion
+    request.gjk_variant = variant
+    request.gjk_max_iterations = 256
+    request.epa_max_iterations = 256
 
 
 _REQUESTS = _requests()
@@ -50,36 +70,50 @@ def _coal_distance(
             distance = coal.distance(a.geometry, pose_a, b.geometry, pose_b, request, result)
         except Exception:  # noqa: BLE001 - Coal raises its own types; try looser settings
             continue
-        point_a = result.getNearestPoint1()
-        point_b = result.getNearestPoint2()
-        # Scalar checks (a few numpy calls on 3-vectors cost more than the Coal call).
-        ax, ay, az = point_a.tolist()
-        gx, gy, gz = (point_b - point_a).tolist()
-        nx, ny, nz = result.normal.tolist()
-        length = math.sqrt(gx * gx + gy * gy + gz * gz)
-        if not (
-            math.isfinite(distance)
-            and abs(distance) < 1e299
-            and math.isfinite(ax + ay + az + gx + gy + gz + nx + ny + nz)
-            and abs(length - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
-        ):
-            continue
-        if distance > 0.0 and (a.kind, b.kind) not in _CLOSED_FORMS and (
-            _gap_to_solid(a, pose_a, point_a) > WITNESS_TOLERANCE or _gap_to_solid(b, pose_b, point_b) > WITNESS_TOLERANCE
-        ):
-            # GJK can stop on a wrong simplex and report points that are not on the
-            # shapes (seen: box vs cylinder, 3 mm instead of 133 mm); try the next setting.
-            continue
-        if length > 1e-12:
-            sign = 1.0 if distance >= 0.0 else -1.0
-            normal = np.array([sign * gx / length, sign * gy / length, sign * gz / length])
-        else:
-            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
-            if norm < 1e-12:
-                continue
-            normal = np.array([nx / norm, ny / norm, nz / norm])
-        return float(distance), point_a, point_b, normal
+        found = checked(a, pose_a.getRotation(), pose_a.getTranslation(), b, pose_b.getRotation(),
+                        pose_b.getTranslation(), distance, result)
+        if found is not None:
+            return found
     raise CollisionError(a.name, b.name, "Coal's GJK/EPA did not converge with any setting")
+
+
+def checked(
+    a: ShapeInfo, rotation_a: np.ndarray, translation_a: np.ndarray, b: ShapeInfo, rotation_b: np.ndarray,
+    translation_b: np.ndarray, distance: float, result: coal.DistanceResult,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
+    """A Coal result as (distance, point on a, point on b, unit normal from a to b), or None
+    when it fails the checks (not finite, witness points off their shapes, no normal): the
+    caller then tries another setting (:func:`pair_distance` does)."""
+    point_a = result.getNearestPoint1()
+    point_b = result.getNearestPoint2()
+    # Scalar checks (a few numpy calls on 3-vectors cost more than the Coal call).
+    ax, ay, az = point_a.tolist()
+    gx, gy, gz = (point_b - point_a).tolist()
+    nx, ny, nz = result.normal.tolist()
+    length = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if not (
+        math.isfinite(distance)
+        and abs(distance) < 1e299
+        and math.isfinite(ax + ay + az + gx + gy + gz + nx + ny + nz)
+        and abs(length - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
+    ):
+        return None
+    if distance > 0.0 and (a.kind, b.kind) not in _CLOSED_FORMS and (
+        _gap_to_solid(a, rotation_a, translation_a, point_a) > WITNESS_TOLERANCE
+        or _gap_to_solid(b, rotation_b, translation_b, point_b) > WITNESS_TOLERANCE
+    ):
+        # GJK can stop on a wrong simplex and report points that are not on the
+        # shapes (seen: box vs cylinder, 3 mm instead of 133 mm); try the next setting.
+        return None
+    if length > 1e-12:
+        sign = 1.0 if distance >= 0.0 else -1.0
+        normal = np.array([sign * gx / length, sign * gy / length, sign * gz / length])
+    else:
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if norm < 1e-12:
+            return None
+        normal = np.array([nx / norm, ny / norm, nz / norm])
+    return float(distance), point_a, point_b, normal
 
 
 # Pairs Coal solves in closed form (no GJK): their witness points need no check.
@@ -91,12 +125,12 @@ _CLOSED_FORMS = frozenset(
 WITNESS_TOLERANCE = 1e-6
 
 
-def _gap_to_solid(shape: ShapeInfo, pose: coal.Transform3s, point: np.ndarray) -> float:
-    """Distance [m] from ``point`` (world) to the solid ``shape`` at ``pose``; 0 inside or on it.
+def _gap_to_solid(shape: ShapeInfo, rotation: np.ndarray, translation: np.ndarray, point: np.ndarray) -> float:
+    """Distance [m] from ``point`` (world) to the solid ``shape`` at ``(rotation, translation)``; 0 inside or on it.
 
     Only primitives can be checked this way; other shapes return 0.
     """
-    x, y, z = ((point - pose.getTranslation()) @ pose.getRotation()).tolist()  # R^T (p - t)
+    x, y, z = ((point - translation) @ rotation).tolist()  # R^T (p - t)
     if shape.kind == "sphere":
         return max(math.sqrt(x * x + y * y + z * z) - shape.params[0], 0.0)
     if shape.kind == "capsule":

@@ -2,9 +2,61 @@ r"""One close pair of the distance engine: nearest points, distance, direction a
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+
+
+class PointJacobians:
+    r""":math:`J_H` and :math:`J_P` (3 x nv each) of one pair, given or computed on first use.
+
+    The compiled engine forms a pair's rate row straight from the joint Jacobian,
+    :math:`v^T J_H = [v; r \times v]^T J_{joint}` (eq. 7 with :math:`J_H = J_{lin} - [r]_\times J_{ang}`,
+    :math:`r = H - p_{joint}`), and keeps what the full point Jacobians are made of for
+    the few consumers that read them (the force form of eq. 6, tests): they are built
+    here the first time they are asked for.
+
+    Args:
+        body: :math:`J_H`, or ``None`` to build it from ``joint_body`` (6 x nv, LOCAL_WORLD_ALIGNED;
+            ``None`` for the universe) and ``offset_body`` (:math:`r`), plus ``range_column``
+            (``(index, dH/dr)``: the line of sight's range column, eq. 7's extra term).
+        obstacle: :math:`J_P`, or ``None`` to build it likewise (zeros when ``joint_obstacle`` is None).
+    """
+
+    __slots__ = ("_body", "_obstacle", "_parts")
+
+    def __init__(self, body: np.ndarray | None = None, obstacle: np.ndarray | None = None, nv: int = 0,
+                 joint_body: np.ndarray | None = None, offset_body: np.ndarray | None = None,
+                 range_column: tuple[int, np.ndarray] | None = None, joint_obstacle: np.ndarray | None = None,
+                 offset_obstacle: np.ndarray | None = None) -> None:
+        self._body, self._obstacle = body, obstacle
+        self._parts: tuple[Any, ...] = (nv, joint_body, offset_body, range_column, joint_obstacle, offset_obstacle)
+
+    @staticmethod
+    def _point(nv: int, joint: np.ndarray | None, offset: np.ndarray | None) -> np.ndarray:
+        if joint is None or offset is None:
+            return np.zeros((3, nv))
+        # J_lin - [r]_x J_ang (eq. 7).
+        x, y, z = offset.tolist()
+        return joint[:3] - np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]) @ joint[3:]
+
+    @property
+    def body(self) -> np.ndarray:
+        if self._body is None:
+            nv, joint, offset, column, _, _ = self._parts
+            jacobian = self._point(nv, joint, offset)
+            if column is not None:
+                jacobian[:, column[0]] += column[1]
+            self._body = jacobian
+        return self._body
+
+    @property
+    def obstacle(self) -> np.ndarray:
+        if self._obstacle is None:
+            nv, _, _, _, joint, offset = self._parts
+            self._obstacle = self._point(nv, joint, offset)
+        return self._obstacle
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -32,6 +84,8 @@ class Proximity:
             :math:`dL/dr = v^T u`; inside the segment :math:`v \perp u`).
         jacobian_obstacle: :math:`J_P`, 3 x nv, of the material point :math:`P` when
             the obstacle is a robot link; zeros for world obstacles.
+        (Both are properties over ``point_jacobians``, a :class:`PointJacobians`: the
+        compiled engine builds them only when read.)
         distance_rate_row: :math:`v^T (J_H - J_P)`, shape (nv,).
         obstacle_rate: :math:`-v^T \dot P` [m/s] from the obstacle's own velocity;
             :math:`\dot L = ` ``distance_rate_row @ Phi_dot + obstacle_rate``.
@@ -48,12 +102,21 @@ class Proximity:
     point_body: np.ndarray
     point_obstacle: np.ndarray
     normal: np.ndarray
-    jacobian: np.ndarray
-    jacobian_obstacle: np.ndarray
     distance_rate_row: np.ndarray
     obstacle_rate: float
     obstacle_on_robot: bool = False
     fraction: float | None = None
+    point_jacobians: PointJacobians = field(default_factory=PointJacobians, repr=False)
+
+    @property
+    def jacobian(self) -> np.ndarray:
+        r""":math:`J_H` (3 x nv; built on first access by the compiled engine)."""
+        return self.point_jacobians.body
+
+    @property
+    def jacobian_obstacle(self) -> np.ndarray:
+        r""":math:`J_P` (3 x nv; zeros for world obstacles)."""
+        return self.point_jacobians.obstacle
 
 
 # -- shapes -------------------------------------------------------------------------

@@ -17,6 +17,7 @@ from vlink.control.controller import Controller
 from vlink.exceptions import NameNotFound, VlinkError
 from vlink.geometry.camera_body import warn_if_self_occluded
 from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.geometry_model_engine import GeometryModelQuery
 from vlink.geometry.tolerances import DEFAULT_INFLUENCE
 from vlink.geometry.obstacles import World
 from vlink.model.robot import Robot
@@ -173,13 +174,16 @@ def influence_of(stack: TaskStack) -> float:
     return max(values) if values else math.inf
 
 
-def build(scenario: Scenario, method: str | None = None) -> Built:
+def build(scenario: Scenario, method: str | None = None, engine: type[DistanceQuery] | None = None) -> Built:
     """Build a scenario's robot, chain, world, stack, controller and simulation.
 
     Args:
         scenario: A validated scenario.
         method: ``"paper"``, ``"priority"`` or ``"hqp"``; default the scenario's.
+        engine: The distance engine's class: :class:`vlink.GeometryModelQuery` (``None``,
+            the default: compiled) or :class:`vlink.DistanceQuery` (the reference it is tested against).
     """
+    engine_class = GeometryModelQuery if engine is None else engine
     if method is not None and method != scenario.solver.method:
         scenario = scenario.with_overrides(method=method)
     method = scenario.solver.method
@@ -195,14 +199,14 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
     options: dict[str, Any] = dict(line_of_sight_radius=radius, collision=scenario.robot.collision,
                    exclude=scenario.robot.line_of_sight_exclude)
 
-    def engine(influence: float) -> DistanceQuery | AppearingDistances:
+    def make_engine(influence: float) -> DistanceQuery | AppearingDistances:
         if appearing:  # an obstacle absent before its appear_time, for the controller too
-            return AppearingDistances(chain, world, appear_times, influence=influence, **options)
-        return DistanceQuery(chain, world, influence=influence, **options)
+            return AppearingDistances(chain, world, appear_times, engine=engine_class, influence=influence, **options)
+        return engine_class(chain, world, influence=influence, **options)
 
     distances: DistanceQuery | AppearingDistances | None = None
     if any(isinstance(task, ProximityTask) for task in stack.tasks):
-        distances = engine(influence_of(stack))
+        distances = make_engine(influence_of(stack))
     # The controller's distance engine is of the same world (the same chain, geometry,
     # exclusions, obstacles, appear times and line-of-sight radius; its influence distance
     # only limits what update() reports), so it serves as the truth too: the camera's
@@ -211,8 +215,8 @@ def build(scenario: Scenario, method: str | None = None) -> Built:
     # hide the target in an empty world too.
     truth = distances
     if truth is None and (len(world) or scenario.sensor.occlusion):
-        truth = engine(DEFAULT_INFLUENCE)
-    reporter = truth if truth is not None else DistanceQuery(chain, None, **options)
+        truth = make_engine(DEFAULT_INFLUENCE)
+    reporter = truth if truth is not None else engine_class(chain, None, **options)
     excluded = {link.name: list(reporter.line_of_sight_excluded(link.name)) for link in chain.links}
     weights = None if scenario.solver.weights is None else np.asarray(scenario.solver.weights, dtype=float)
     controller = Controller(

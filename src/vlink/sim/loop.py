@@ -210,9 +210,9 @@ class Simulation:
 
                 truth = AppearingDistances(chain, world, self.appear_times, line_of_sight_radius=line_of_sight_radius)
             else:
-                from vlink.geometry.distance_query import DistanceQuery
+                from vlink.geometry.geometry_model_engine import GeometryModelQuery
 
-                truth = DistanceQuery(chain, world, line_of_sight_radius=line_of_sight_radius)
+                truth = GeometryModelQuery(chain, world, line_of_sight_radius=line_of_sight_radius)
         self.truth = truth
         if faults is not None and not callable(faults):
             raise InvalidInput("faults", faults, "a callable faults(k, t, link_index, measurement) -> measurement, or None")

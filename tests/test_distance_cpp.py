@@ -1,0 +1,216 @@
+"""The compiled distance engine (GeometryModelQuery) against the reference (DistanceQuery).
+
+Seeded samm and planar3 states: the same close pairs in the same order (names, kinds,
+link, on-robot flag), distances to 1e-9, rate rows to 1e-8, the same fraction along the
+line of sight, the same clearances and occlusion answers; with line-of-sight radius 0
+and > 0, moving obstacles, self-occlusion pairs. Then the rate rows against finite
+differences over the extended q (the range column included), and whole bundled runs
+giving the same logs. No test here asserts a time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import vlink
+from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.geometry_model_engine import GeometryModelQuery
+from vlink.scenario import bundled_scenario
+from vlink.scenario.build import build
+
+DISTANCE_TOL = 1e-9
+ROW_TOL = 1e-8
+CLEARANCE_TOL = 1e-9  # the clearances may pair a capsule with a box by Coal instead of the closed form
+SAMM_Q = np.r_[0.0, 0.15005, 0.0, np.radians([0, 70, -193, 0, 33, -90])]
+FD_STEP, FD_TOL, KINK_TOL = 1e-6, 1e-5, 1e-4
+
+
+def _samm_world(moving: bool) -> vlink.World:
+    velocity = (0.0, 0.1, 0.05) if moving else (0.0, 0.0, 0.0)
+    return vlink.World([
+        vlink.Cylinder(0.12, 2.0, position=(1.7, 0.0, 1.0), name="pillar"),
+        vlink.Sphere(0.1, position=(1.1, -0.35, 1.2), velocity=velocity, name="ball"),
+        vlink.Box((0.3, 0.3, 0.3), position=(0.9, 0.2, 0.4), rpy=(0.1, 0.2, 0.3), velocity=velocity, name="crate"),
+        vlink.Capsule(0.05, 0.4, position=(1.3, 0.0, 1.55), rpy=(0.0, 1.2, 0.0), name="pipe"),
+        vlink.Sphere(0.2, position=(9.0, 4.0, 1.0), name="far"),
+    ])
+
+
+def _planar_world(moving: bool) -> vlink.World:
+    velocity = (0.05, -0.1, 0.0) if moving else (0.0, 0.0, 0.0)
+    return vlink.World([
+        vlink.Sphere(0.1, position=(0.8, 0.9, 0.05), velocity=velocity),
+        vlink.Box((0.3, 0.2, 0.4), position=(1.2, -0.6, 0.0), rpy=(0.0, 0.0, 0.4)),
+        vlink.Cylinder(0.1, 1.0, position=(-0.4, 0.8, 0.0), rpy=(0.2, 0.0, 0.0), velocity=velocity),
+        vlink.Capsule(0.08, 0.5, position=(1.6, 0.4, 0.1), rpy=(1.2, 0.3, 0.0)),
+    ])
+
+
+def _samm_states(chain: vlink.Chain, seed: int, count: int = 12) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(count):
+        q_robot = SAMM_Q + rng.uniform(-0.4, 0.4, SAMM_Q.shape)
+        camera = chain.camera_pose(q_robot)
+        target = camera.act(np.r_[rng.uniform(-0.5, 0.5, 2), rng.uniform(0.5, 3.0)])
+        states.append(chain.configuration(q_robot, target))
+    return states
+
+
+def _planar_states(chain: vlink.Chain, seed: int, count: int = 12) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(count):
+        q_robot = np.r_[rng.uniform(-0.3, 0.3), rng.uniform(-1.0, 1.0), rng.uniform(-1.5, 1.5)]
+        camera = chain.camera_pose(q_robot)
+        target = camera.act(np.r_[rng.uniform(0.3, 2.0), rng.uniform(-0.6, 0.6), 0.0])
+        states.append(chain.configuration(q_robot, target[:2]))
+    return states
+
+
+def _key(p: vlink.Proximity) -> tuple[object, ...]:
+    return (p.kind, p.body, p.obstacle, p.link, p.obstacle_on_robot)
+
+
+def _assert_same(reference: DistanceQuery, compiled: GeometryModelQuery, states: list[np.ndarray]) -> int:
+    data = reference.model.createData()
+    compared = 0
+    for n, q in enumerate(states):
+        t = 0.25 * n
+        pin.computeJointJacobians(reference.model, data, q)
+        expected, found = reference.update(q, t, data=data), compiled.update(q, t, data=data)
+        assert [_key(p) for p in found] == [_key(p) for p in expected]
+        for a, b in zip(expected, found):
+            assert abs(a.distance - b.distance) <= DISTANCE_TOL, _key(a)
+            np.testing.assert_allclose(b.distance_rate_row, a.distance_rate_row, rtol=0.0, atol=ROW_TOL)
+            np.testing.assert_allclose(b.normal, a.normal, rtol=0.0, atol=ROW_TOL)
+            assert b.obstacle_rate == pytest.approx(a.obstacle_rate, abs=ROW_TOL)
+            assert (a.fraction is None) == (b.fraction is None)
+            if a.fraction is not None:
+                assert b.fraction == pytest.approx(a.fraction, abs=DISTANCE_TOL)
+            # The point Jacobians, built on first access, are the reference's.
+            np.testing.assert_allclose(b.jacobian, a.jacobian, rtol=0.0, atol=ROW_TOL)
+            np.testing.assert_allclose(b.jacobian_obstacle, a.jacobian_obstacle, rtol=0.0, atol=ROW_TOL)
+            compared += 1
+        for link in range(len(reference.chain.links)):
+            for options in ({}, {"robot": False}, {"obstacles": False}):
+                assert compiled.line_of_sight_clearance(link, **options) == pytest.approx(
+                    reference.line_of_sight_clearance(link, **options), abs=CLEARANCE_TOL)
+            assert compiled.is_occluded(link) == reference.is_occluded(link)
+            assert compiled.blockers(link) == reference.blockers(link)
+        if reference.robot_pairs:
+            assert compiled.robot_clearance() == pytest.approx(reference.robot_clearance(), abs=CLEARANCE_TOL)
+    return compared
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.03])
+@pytest.mark.parametrize("moving", [False, True])
+@pytest.mark.parametrize("influence", [0.4, math.inf])
+def test_samm_pairs_match_the_reference(samm_chain, radius, moving, influence):
+    world = _samm_world(moving)
+    options = dict(line_of_sight_radius=radius, influence=influence)
+    compared = _assert_same(DistanceQuery(samm_chain, world, **options), GeometryModelQuery(samm_chain, world, **options),
+                            _samm_states(samm_chain, seed=11 + int(moving)))
+    assert compared > (100 if influence == math.inf else 10)
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.03])
+@pytest.mark.parametrize("moving", [False, True])
+def test_planar3_pairs_match_the_reference(planar_chain, radius, moving):
+    world = _planar_world(moving)
+    options = dict(line_of_sight_radius=radius, influence=math.inf)
+    compared = _assert_same(DistanceQuery(planar_chain, world, **options),
+                            GeometryModelQuery(planar_chain, world, **options), _planar_states(planar_chain, seed=21))
+    assert compared > 100
+
+
+@pytest.mark.parametrize("collision", ["capsules", "convex"])
+def test_self_occlusion_pairs_match_the_reference(samm_chain, collision):
+    # No world: the line of sight against the robot's own shapes, with the camera's body excluded.
+    options = dict(influence=math.inf, collision=collision, line_of_sight_radius=0.02)
+    reference, compiled = DistanceQuery(samm_chain, None, **options), GeometryModelQuery(samm_chain, None, **options)
+    assert compiled.line_of_sight_excluded() == reference.line_of_sight_excluded()
+    assert compiled.occluders() == reference.occluders() and compiled.body_names == reference.body_names
+    compared = _assert_same(reference, compiled, _samm_states(samm_chain, seed=31, count=6))
+    assert compared > 0 and all(p.obstacle_on_robot for p in compiled.proximities)
+
+
+def test_two_virtual_links_match_the_reference(samm):
+    chain = vlink.attach_virtual_link(samm, "camera", kind="spatial", name="near")
+    chain = vlink.attach_virtual_link(chain, "camera", kind="spatial", name="far")
+    world = _samm_world(moving=False)
+    rng = np.random.default_rng(41)
+    states = []
+    for _ in range(6):
+        q_robot = SAMM_Q + rng.uniform(-0.3, 0.3, SAMM_Q.shape)
+        camera = chain.camera_pose(q_robot)
+        targets = [camera.act(np.r_[rng.uniform(-0.4, 0.4, 2), rng.uniform(0.5, 3.0)]) for _ in range(2)]
+        states.append(chain.configuration(q_robot, targets))
+    options = dict(influence=math.inf, line_of_sight_radius=0.01)
+    compiled = GeometryModelQuery(chain, world, **options)
+    assert _assert_same(DistanceQuery(chain, world, **options), compiled, states) > 0
+    assert {p.link for p in compiled.proximities if p.kind == "line_of_sight"} == {0, 1}
+
+
+def test_rows_match_finite_differences(samm_chain, planar_chain):
+    """dL/dPhi of the compiled rows over the extended q, the line of sight's range column included."""
+    compared = {"robot": 0, "line_of_sight": 0, "self": 0}
+    rng = np.random.default_rng(51)
+    for chain, world, states in ((samm_chain, _samm_world(False), _samm_states(samm_chain, 52, 4)),
+                                 (planar_chain, _planar_world(False), _planar_states(planar_chain, 53, 4))):
+        query = GeometryModelQuery(chain, world, line_of_sight_radius=0.03, influence=math.inf)
+        model = chain.model
+        for q in states:
+            pairs = {_key(p): p for p in query.update(q)}
+            for _ in range(2):
+                delta = rng.normal(size=model.nv)
+                delta /= np.linalg.norm(delta)
+                plus = {_key(p): p for p in query.update(pin.integrate(model, q, FD_STEP * delta))}
+                minus = {_key(p): p for p in query.update(pin.integrate(model, q, -FD_STEP * delta))}
+                for key, p in pairs.items():
+                    if p.distance < 1e-3 or key not in plus or key not in minus:
+                        continue
+                    forward = (plus[key].distance - p.distance) / FD_STEP
+                    backward = (p.distance - minus[key].distance) / FD_STEP
+                    if abs(forward - backward) > KINK_TOL:  # a kink (the nearest feature changes)
+                        continue
+                    central = (plus[key].distance - minus[key].distance) / (2 * FD_STEP)
+                    assert p.distance_rate_row @ delta == pytest.approx(central, abs=FD_TOL), key
+                    compared["self" if p.obstacle_on_robot else p.kind] += 1
+    assert compared["robot"] > 20 and compared["line_of_sight"] > 5 and compared["self"] > 3, compared
+
+
+def test_many_far_obstacles_give_the_pairs_of_the_near_ones(samm_chain):
+    rng = np.random.default_rng(61)
+    near = list(_samm_world(False))
+    far = [vlink.Sphere(0.1, position=(d * math.cos(a), d * math.sin(a), 1.0), name=f"far{n}")
+           for n, (a, d) in enumerate(zip(rng.uniform(0, 2 * math.pi, 200), rng.uniform(5.0, 20.0, 200)))]
+    states = _samm_states(samm_chain, 62, 4)
+    small = GeometryModelQuery(samm_chain, near, influence=0.5)
+    large = GeometryModelQuery(samm_chain, near + far, influence=0.5)
+    reference = DistanceQuery(samm_chain, near + far, influence=0.5)
+    assert _assert_same(reference, large, states) > 0
+    for q in states:
+        assert [_key(p) for p in large.update(q)] == [_key(p) for p in small.update(q)]
+
+
+def test_build_uses_the_compiled_engine():
+    built = build(bundled_scenario("samm-visibility").with_overrides(duration=0.05))
+    assert isinstance(built.controller.state.distances, GeometryModelQuery)
+    assert isinstance(built.simulation.truth, GeometryModelQuery)
+
+
+@pytest.mark.parametrize("name,method", [("samm-visibility", "hqp"), ("samm-visibility", "paper"),
+                                         ("planar-visibility", "priority")])
+def test_bundled_runs_give_the_reference_logs(name, method):
+    scenario = bundled_scenario(name).with_overrides(duration=1.0)
+    logs = [build(scenario, method, engine=engine).simulation.run() for engine in (DistanceQuery, GeometryModelQuery)]
+    for key in ("command", "phi_dot", "los_clearance", "robot_clearance"):
+        np.testing.assert_allclose(np.asarray(logs[1][key], dtype=float), np.asarray(logs[0][key], dtype=float),
+                                   rtol=0.0, atol=1e-9, err_msg=key)
+    for key in ("occluded", "self_occluded", "visible"):
+        assert np.array_equal(np.asarray(logs[1][key]), np.asarray(logs[0][key])), key
