@@ -60,19 +60,27 @@ def make_world(count: int, rng: np.random.Generator) -> vlink.World:
     return vlink.World(obstacles)
 
 
-def time_steps(chain: vlink.Chain, query: vlink.DistanceQuery, steps: int, rng: np.random.Generator) -> tuple[
-        np.ndarray, float]:
-    data = chain.model.createData()
+ENGINES = {"compiled": vlink.GeometryModelQuery, "reference": vlink.DistanceQuery}
+
+
+def states(chain: vlink.Chain, steps: int, rng: np.random.Generator) -> list[tuple[np.ndarray, float]]:
+    """Seeded configurations near the forward look (the arm moves a little, the target is 2 m ahead)."""
     camera = chain.camera_pose(Q_LOOK_FORWARD)
     target = camera.act(np.array([0.0, 0.0, 2.0]))
+    return [(chain.configuration(Q_LOOK_FORWARD + rng.uniform(-0.05, 0.05, Q_LOOK_FORWARD.shape), target), 0.01 * step)
+            for step in range(steps)]
+
+
+def time_steps(chain: vlink.Chain, query: vlink.DistanceQuery, inputs: list[tuple[np.ndarray, float]]) -> tuple[
+        np.ndarray, float]:
+    """Thread CPU time of each ``update(q, t, data)``, the kinematics run outside it."""
+    data = chain.model.createData()
     times, active = [], []
-    for step in range(steps):
-        q_robot = Q_LOOK_FORWARD + rng.uniform(-0.05, 0.05, Q_LOOK_FORWARD.shape)
-        q = chain.configuration(q_robot, target)
+    for q, t in inputs:
         pin.computeJointJacobians(chain.model, data, q)
-        start = time.perf_counter()
-        proximities = query.update(q, 0.01 * step, data=data)
-        times.append(time.perf_counter() - start)
+        start = time.thread_time()
+        proximities = query.update(q, t, data=data)
+        times.append(time.thread_time() - start)
         active.append(len(proximities))
     return np.array(times), float(np.mean(active))
 
@@ -81,29 +89,38 @@ def run(short: bool) -> list[dict[str, float]]:
     robot = vlink.load_robot("samm")
     chain = vlink.attach_virtual_link(robot, "camera", kind="spatial")
     rng = np.random.default_rng(0)
-    steps, steps_all = (5, 2) if short else (200, 20)
+    steps, steps_all, repeats = (5, 2, 1) if short else (100, 5, 5)
     rows = []
     for count in COUNTS:
         world = make_world(count, rng)
-        query = vlink.DistanceQuery(chain, world, line_of_sight_radius=0.02, influence=INFLUENCE)
-        time_steps(chain, query, 2, rng)  # warm-up
-        times, active = time_steps(chain, query, steps, rng)
-        everything = vlink.DistanceQuery(chain, world, line_of_sight_radius=0.02, influence=math.inf)
-        times_all, pairs = time_steps(chain, everything, steps_all, rng)
-        row = {
-            "obstacles": count,
-            "active": active,
-            "median_us": 1e6 * float(np.median(times)),
-            "p95_us": 1e6 * float(np.percentile(times, 95)),
-            "pairs": pairs,
-            "all_median_us": 1e6 * float(np.median(times_all)),
-        }
+        inputs = states(chain, steps, rng)
+        row: dict[str, float] = {"obstacles": count}
+        medians: dict[str, list[float]] = {name: [] for name in ENGINES}
+        queries = {name: engine(chain, world, line_of_sight_radius=0.02, influence=INFLUENCE)
+                   for name, engine in ENGINES.items()}
+        for query in queries.values():
+            time_steps(chain, query, inputs[:2])  # warm-up
+        for _ in range(repeats):  # the engines alternate, so a load change hits both
+            for name, query in queries.items():
+                times, active = time_steps(chain, query, inputs)
+                medians[name].append(1e6 * float(np.median(times)))
+                row[f"{name}_active"] = active
+        for name in ENGINES:
+            row[f"{name}_median_us"] = float(np.median(medians[name]))
+        row["ratio"] = float(np.median(np.array(medians["reference"]) / np.array(medians["compiled"])))
+        everything = vlink.GeometryModelQuery(chain, world, line_of_sight_radius=0.02, influence=math.inf)
+        times_all, pairs = time_steps(chain, everything, inputs[:steps_all])
+        row["pairs"], row["all_median_us"] = pairs, 1e6 * float(np.median(times_all))
         rows.append(row)
         print(
-            f"{count:5d} obstacles: median {row['median_us']:8.0f} us  p95 {row['p95_us']:8.0f} us  "
-            f"active pairs {active:5.1f}  | no cull ({pairs:.0f} pairs): median {row['all_median_us']:9.0f} us",
+            f"{count:5d} obstacles: compiled median {row['compiled_median_us']:7.0f} us  reference median "
+            f"{row['reference_median_us']:7.0f} us  (x{row['ratio']:.2f})  active pairs {row['compiled_active']:4.1f}"
+            f"  | no cull ({pairs:.0f} pairs): median {row['all_median_us']:9.0f} us",
             flush=True,
         )
+    base = next(row for row in rows if row["obstacles"] == 16)
+    for row in rows:
+        row["vs16"] = row["compiled_median_us"] / base["compiled_median_us"]
     return rows
 
 
@@ -111,21 +128,25 @@ def table(rows: list[dict[str, float]], short: bool) -> str:
     """The body of this script's README section (under :data:`SECTION`)."""
     lines = [
         "`python benchmarks/distance_scaling.py" + (" --short" if short else "") + "`: one "
-        "`DistanceQuery.update(q, t, data)` for Samm (11 collision primitives, one line-of-sight "
-        f"capsule of radius 0.02 m), influence {INFLUENCE} m; up to 4 obstacles near the robot, the "
-        "rest 4-20 m away. The kinematics (`computeJointJacobians`) run outside the timed part, once "
-        "per step, as in `vlink.State`. \"No cull\" sends every pair to the narrow phase.",
+        "`update(q, t, data)` for Samm (11 collision primitives, one line-of-sight capsule of radius "
+        f"0.02 m), influence {INFLUENCE} m; up to 4 obstacles near the robot, the rest 4-20 m away. The "
+        "kinematics (`computeJointJacobians`) run outside the timed part, once per step, as in "
+        "`vlink.State`. *compiled* is `GeometryModelQuery` (the default engine), *reference* "
+        "`DistanceQuery`, timed alternately on the same states (thread CPU time, median of the per-step "
+        "medians over the repeats); *x* = reference / compiled; *vs 16* = compiled / compiled at 16 "
+        "obstacles. \"No cull\" sends every pair of the compiled engine to the narrow phase.",
         "",
         f"Machine: {platform.machine()}, Python {platform.python_version()}, "
-        f"{'short mode (few steps; noisy)' if short else '200 steps per row (no cull: 20)'}.",
+        f"{'short mode (few steps; noisy)' if short else '100 steps x 5 repeats per row (no cull: 5 steps)'}.",
         "",
-        "| obstacles | active pairs | median [us] | p95 [us] | no cull: pairs | no cull: median [us] |",
-        "|---:|---:|---:|---:|---:|---:|",
+        "| obstacles | active pairs | compiled [us] | reference [us] | x | vs 16 | no cull: pairs | no cull [us] |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in rows:
         lines.append(
-            f"| {row['obstacles']} | {row['active']:.1f} | {row['median_us']:.0f} | {row['p95_us']:.0f} | "
-            f"{row['pairs']:.0f} | {row['all_median_us']:.0f} |"
+            f"| {row['obstacles']} | {row['compiled_active']:.1f} | {row['compiled_median_us']:.0f} | "
+            f"{row['reference_median_us']:.0f} | {row['ratio']:.2f} | {row['vs16']:.2f} | {row['pairs']:.0f} | "
+            f"{row['all_median_us']:.0f} |"
         )
     return "\n".join(lines) + "\n"
 
