@@ -542,3 +542,30 @@ def test_an_appearing_obstacle_is_hidden_until_it_appears(tmp_path, samm_chain, 
     assert visibility() == [False, True]
     with pytest.raises(vlink.InvalidInput, match="appear_times"):
         viz.Scene(samm_chain, world, appear_times=[1.0] * (count + 1))
+
+
+# -- the opening view and the clock (issue 17, item 8) ---------------------------------------
+def test_the_animation_shows_one_time_label_at_a_time(tmp_path, samm_chain, world, run_log):
+    fps = 20.0
+    page = viz.write_animation(tmp_path, samm_chain, world, run_log, fps=fps).read_text()
+    clips = animation_clips(page)
+    labels = sorted((path for path in clips if path.startswith("/meshcat/clock/")), key=lambda p: int(p.rsplit("/", 1)[1]))
+    duration = float(run_log["t"][-1] - run_log["t"][0])
+    assert len(labels) == int(np.floor(duration)) + 1  # one per simulated second: t = 0 s, 1 s, ...
+    for time_s in np.arange(0.0, duration, 0.05):
+        shown = [int(path.rsplit("/", 1)[1]) for path in labels if step_value(*track(clips[path], ".visible"), time_s * fps)]
+        assert shown == [int(np.floor(time_s + 1e-9))], f"t = {time_s:.2f} s"
+
+
+def test_the_opening_view_looks_square_at_the_first_line_of_sight(samm_chain, world):
+    """From the side of the camera-to-target line, so what stands between them is in view."""
+    scene = viz.Scene(samm_chain, world)
+    for target in (np.array([3.0, 0.2, 1.1]), np.array([0.6, 3.0, 1.1])):
+        q = samm_chain.configuration(SAMM_Q0, target)
+        scene.frame_view(q, [target])
+        _, offset, _ = scene.view
+        camera = samm_chain.camera_pose(q, "target").translation
+        along = (target - camera)[:2] / np.linalg.norm((target - camera)[:2])
+        level = offset[:2] / np.linalg.norm(offset[:2])
+        assert abs(level @ along) < 0.2  # nearly square to the line of sight (0.15 behind the camera)
+        assert offset[2] > 0.0  # from above

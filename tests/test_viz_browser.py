@@ -290,3 +290,24 @@ def test_live_server_shows_the_robot_and_follows_updates(page, page_errors, chai
         assert page_errors == []
         server = live.server_pid
     assert wait_gone(server)
+
+
+_CLOCK_SHOWN = """
+() => {
+  const clock = viewer.scene.getObjectByName("meshcat").getObjectByName("clock");
+  return clock.children.filter((label) => label.visible).map((label) => label.name);
+}
+"""
+
+
+def test_the_animation_shows_the_simulated_time(page, page_errors, chain, tmp_path):
+    """One time label at a time, the one of the current second, as three.js plays the boolean tracks."""
+    log = samm_run_log(chain, duration=2.5, dt=0.01, blocked=(1.0, np.inf))
+    path = viz.write_animation(tmp_path / "animation.html", chain, stand_in_world(), log, fps=25.0)
+    page.goto(path.as_uri())
+    wait_for_robot(page, chain)
+    for time_s, label in ((0.2, "0"), (1.3, "1"), (2.4, "2")):
+        seek(page, time_s)
+        assert page.evaluate(_CLOCK_SHOWN) == [label], f"t = {time_s} s"
+        screenshot(page, f"clock_t{time_s}")
+    assert page_errors == []

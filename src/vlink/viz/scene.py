@@ -22,6 +22,7 @@ with warnings.catch_warnings():
 
 from vlink.exceptions import InvalidInput
 from vlink.model.virtual_link import Chain, VirtualLink
+from vlink.viz.clock import add_clock
 from vlink.viz.recording import RecordingWindow
 from vlink.vocabulary import SHAPE_KINDS
 from vlink.viz.style import (
@@ -102,6 +103,19 @@ def _los_transform(camera: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, 
     return 0.5 * (camera + target), rotation, length
 
 
+def _side_view(camera: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Unit direction from the scene to the opening view: level with and square to the first
+    line of sight (camera to target), a little behind the camera and above, so that what
+    stands between them (Fig. 2's pillar) is seen from the side, not hidden behind either."""
+    along = np.array([target[0] - camera[0], target[1] - camera[1], 0.0])
+    if np.linalg.norm(along) < 1e-6:  # a line of sight straight up or down: the default side
+        along = np.array([1.0, 0.0, 0.0])
+    along /= np.linalg.norm(along)
+    side = np.cross(along, [0.0, 0.0, 1.0])  # to the right of the line of sight, seen from above
+    direction = side + 0.15 * along + 0.45 * np.array([0.0, 0.0, 1.0])
+    return direction / np.linalg.norm(direction)
+
+
 def _frustum_points(link: VirtualLink) -> np.ndarray:
     """Line segments (pairs of points, shape (3, 2n)) of a camera's field of view in its frame."""
     near, far = link.depth_range
@@ -174,6 +188,8 @@ class Scene:
         self.robot_viz.initViewer(viewer=self.viewer)
         self.robot_viz.loadViewerModel(rootNodeName="robot")
         self.visible: list[bool] = [True] * len(chain.links)
+        # What frame_view chose: the scene's centre, the viewer's offset from it, the top corner [m].
+        self.view: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._obstacle_poses: dict[str, np.ndarray] = {}
         self._obstacle_names = self._name_obstacles()
         for index, obstacle in enumerate(self.obstacles):
@@ -293,8 +309,25 @@ class Scene:
         center = 0.5 * (low + high)
         extent = float(np.linalg.norm(high - low))
         distance = max(2.0, 1.0 * extent)
-        direction = np.array([0.15, -1.0, 0.45])
-        self.look_at(center, distance * direction / np.linalg.norm(direction))
+        direction = _side_view(self.chain.camera_pose(q, self.chain.links[0].name).translation, self._targets(q, targets)[0])
+        self.look_at(center, distance * direction)
+        self.view = (center, distance * direction, high)
+
+    def clock_pose(self) -> tuple[np.ndarray, float]:
+        """Placement (4 x 4) and width [m] of the animation's time labels: above the scene,
+        facing the opening view (set by :meth:`frame_view`), read left to right."""
+        if self.view is None:
+            raise InvalidInput("scene view", None, "a view chosen first (Scene.frame_view)")
+        center, offset, high = self.view
+        distance = float(np.linalg.norm(offset))
+        toward = offset / distance  # from the scene to the viewer
+        right = np.cross(-toward, [0.0, 0.0, 1.0])
+        right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else np.array([1.0, 0.0, 0.0])
+        up = np.cross(toward, right)
+        pose = np.eye(4)
+        pose[:3, :3] = np.column_stack((right, up, toward))
+        pose[:3, 3] = [center[0], center[1], high[2] + 0.15 * distance]
+        return pose, 0.4 * distance
 
     def _display_obstacles(self, t: float) -> None:
         for path, obstacle, appear in zip(self.obstacle_paths(), self.obstacles, self.appear_times):
@@ -390,6 +423,8 @@ class Scene:
                     frame_viewer[self.los_path(link)]["<object>"].set_property(
                         "material.color", "color", list(los_color(flag))
                     )
+        pose, width = self.clock_pose()
+        add_clock(self.viewer, animation, fps, float(elapsed[-1]), pose, width)
         self.viewer.set_animation(animation, play=True, repetitions=math.inf)
         return animation
 
