@@ -152,7 +152,9 @@ class Controller:
         self.joint_limits = joint_limits
         self.saturated_joints: tuple[int, ...] = ()
         model = chain.model
-        self._bounded_joints: tuple[bool, np.ndarray, np.ndarray] | None = None
+        # (virtual joints included, q indices, v indices, lower and upper limits, their finiteness)
+        self._bounded_joints: tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                    np.ndarray] | None = None
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
         # The method's solver, from the registry (vlink.solvers.solver): it says which
@@ -295,14 +297,17 @@ class Controller:
                     continue
                 iq.append(joint.idx_q)
                 iv.append(joint.idx_v)
-            self._bounded_joints = (virtual, np.array(iq, dtype=int), np.array(iv, dtype=int))
-        _, q_index, v_index = self._bounded_joints
-        if q_index.size:
+            q_index = np.array(iq, dtype=int)
+            # The limits are the model's, fixed: read out of Pinocchio once, not every step.
             low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
+            self._bounded_joints = (virtual, q_index, np.array(iv, dtype=int), low, high,
+                                    np.isfinite(low), np.isfinite(high))
+        _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints
+        if q_index.size:
             values = np.asarray(q, dtype=float)[q_index]
             with np.errstate(invalid="ignore", over="ignore"):
-                lower[v_index] = np.where(np.isfinite(low), np.minimum((low - values) / dt, 0.0), -np.inf)
-                upper[v_index] = np.where(np.isfinite(high), np.maximum((high - values) / dt, 0.0), np.inf)
+                lower[v_index] = np.where(finite_low, np.minimum((low - values) / dt, 0.0), -np.inf)
+                upper[v_index] = np.where(finite_high, np.maximum((high - values) / dt, 0.0), np.inf)
         return lower, upper
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -227,7 +227,9 @@ def _yielding(motion: np.ndarray, safety: list[np.ndarray]) -> np.ndarray:
 def _joint_space_motion(name: str, J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
     r""":math:`J^T \dot x` for a task whose rows are rows of the identity (a joint-space
     motion, as the paper's eqs. 12 and 20 take); other tasks are refused."""
-    is_selection = np.all((J == 0.0) | (J == 1.0)) and np.all(J.sum(axis=1) == 1.0)
+    # Rows of the identity: as many non-zero entries as rows, and each row summing to 1 (so
+    # each has exactly one non-zero, and it is 1); two passes over J instead of five.
+    is_selection = np.count_nonzero(J) == J.shape[0] and bool(np.all(J.sum(axis=1) == 1.0))
     if not is_selection:
         raise InvalidInput(
             f"task {name!r}", "a task with a general Jacobian", "joint-space motions for method 'paper' (eqs. 12, 20)"
