@@ -353,6 +353,42 @@ def test_solution_fields():
     assert isinstance(info.status, str)
 
 
+def test_level_results_are_those_of_the_answer_even_after_it_is_changed():
+    """The results are computed when read (issue 15), from the answer as it was returned."""
+    from vlink.solvers.scaling import equality_residual, inequality_violation
+
+    rng = rng_for(19)
+    levels = random_mixed_stack(rng, n=10, n_levels=3)
+    x, info = vlink.solve_levels(levels, bounds=random_bounds(rng, 10))
+    answer = x.copy()
+    x[:] = 1e3  # the caller's array: the results must not follow it
+    for level, result in zip(levels, info.levels):
+        assert result.equality_residual == equality_residual(level, answer)
+        assert result.inequality_violation == inequality_violation(level, answer)
+        assert np.array_equal(result.active_set, level.active_set(answer))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_rank_test_is_the_svd_rule_near_its_threshold(seed):
+    """HierarchicalQP._rank decides by ||A||_F where that suffices: the same rank as count(sigma > rcond ||A||_2)."""
+    rng = rng_for(100 + seed)
+    solver = vlink.HierarchicalQP()
+    for _ in range(200):
+        m, n = int(rng.integers(1, 8)), int(rng.integers(2, 10))
+        k = min(m, n)
+        # Singular values around the threshold: rcond times 1e-2 .. 1e2 and exactly at a factor sqrt(k).
+        sigma = np.sort(np.concatenate([[1.0], solver.rcond * 10.0 ** rng.uniform(-2, 2, k - 1)]))[::-1]
+        if rng.random() < 0.3:
+            sigma[-1] = solver.rcond * np.linalg.norm(sigma) / np.sqrt(k)
+        U, _ = np.linalg.qr(rng.standard_normal((m, m)))
+        V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        A = U[:, :k] @ np.diag(sigma) @ V[:, :k].T
+        Z, _ = np.linalg.qr(rng.standard_normal((n, int(rng.integers(1, n + 1)))))
+        s = np.linalg.svd(A @ Z, compute_uv=False)
+        expected = int(np.count_nonzero(s > solver.rcond * np.linalg.svd(A, compute_uv=False)[0]))
+        assert solver._rank(s, A, None) == expected
+
+
 def test_a_failing_backend_falls_back_to_the_active_set_method(monkeypatch):
     """If ProxSuite gives up (e.g. a false infeasibility), the level is still solved."""
     from vlink.solvers import backends

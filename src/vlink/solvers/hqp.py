@@ -31,6 +31,7 @@ How the higher optima are kept, and why each QP stays small and well conditioned
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any, NamedTuple
@@ -38,25 +39,19 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from vlink.exceptions import InfeasibleProblem, InvalidInput, SolverError
-from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, QPProblem, make_backend
-from vlink.solvers.bounds import FEASIBILITY_TOL, STRONG_TOL, ZERO_ROW, check_bounds
+from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, make_backend
+from vlink.solvers.bounds import FEASIBILITY_TOL, check_bounds
+from vlink.solvers.level_qp import LevelOutcome, meets_hard_rows, solve_level_qp
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
-from vlink.solvers.polishing import (
-    active_set_solve,
-    constrained_least_squares,
-    polish,
-    relative_to_scale,
-)
+from vlink.solvers.polishing import relative_to_scale
 from vlink.solvers.solver import fixed_variables_level, register_solver
-from vlink.solvers.pseudo_inverse import RCOND, check_rcond, null_space_basis, weight_factor
+from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import (
-    equality_residual,
-    inequality_violation,
     level_exponent,
     normalized_level,
     scaled,
+    stack_exponents,
     unscaled_answer,
-    variable_exponent,
 )
 from vlink.validation import as_float
 
@@ -79,6 +74,8 @@ class PreparedStack(NamedTuple):
         variable: The exponent of the size of ``x``: ``x = 2^variable y``.
         status: ``"bounds_infeasible"`` when bounds were crossed, else ``"optimal"``.
         bounds: The caller's bounds, as given.
+        given_lower: The caller's lower bounds, checked (``-inf`` for none), unscaled.
+        given_upper: The caller's upper bounds, checked (``+inf`` for none), unscaled.
     """
 
     size: int
@@ -90,18 +87,8 @@ class PreparedStack(NamedTuple):
     variable: int
     status: Status
     bounds: Any
-
-
-class _LevelOutcome:
-    """Internal: the result of one level solve."""
-
-    __slots__ = ("x", "Z", "status", "iterations", "qp_solves", "backend_time")
-
-    def __init__(self, x: np.ndarray, Z: np.ndarray, status: Status, iterations: int, qp_solves: int = 0,
-                 backend_time: float | None = 0.0) -> None:
-        self.x, self.Z, self.status, self.iterations = x, Z, status, iterations
-        # QPs handed to the backend for this level (0 or 1) and its own time of them [s].
-        self.qp_solves, self.backend_time = qp_solves, backend_time
+    given_lower: np.ndarray
+    given_upper: np.ndarray
 
 
 class HierarchicalQP:
@@ -162,6 +149,10 @@ class HierarchicalQP:
         self.tolerance = as_float("tolerance", tolerance, positive=True)
         self._backends: list[QPBackend] = []
         self._minimum_norm: tuple[Any, Level] | None = None
+        # sigma_max of the minimum-norm level's A (a constant of the cached level: its
+        # rank test needs it every solve); keyed by the level object.
+        self._minimum_norm_scale: tuple[Level, float] | None = None
+        self._identity: dict[int, np.ndarray] = {}
 
     @property
     def backend_options(self) -> dict[str, Any] | None:
@@ -203,11 +194,21 @@ class HierarchicalQP:
         if cached is not None and cached[0] == key:
             return cached[1]
         L = weight_factor(weights, size)
-        level = Level(A=np.linalg.solve(L, np.eye(size)), b=np.zeros(size), name="minimum norm")
+        level = Level(A=np.linalg.solve(L, self._eye(size)), b=np.zeros(size), name="minimum norm")
         level = normalized_level(level, level_exponent(level), 0)  # W's scale does not change the minimizer
         if key[1] is not False:
             self._minimum_norm = (key, level)
+            # Its ||A||_2, as the rank test would compute it every solve (_rank).
+            self._minimum_norm_scale = (level, float(np.linalg.svd(level.A, compute_uv=False)[0]))
         return level
+
+    def _eye(self, size: int) -> np.ndarray:
+        """The ``size`` identity, read-only, built once (x-space rows of the bounds, the first level's basis)."""
+        eye = self._identity.get(size)
+        if eye is None:
+            eye = self._identity[size] = np.eye(size)
+            eye.setflags(write=False)
+        return eye
 
     def _backend(self, k: int) -> QPBackend:
         while len(self._backends) <= k:
@@ -246,21 +247,24 @@ class HierarchicalQP:
         start = time.perf_counter()
         prepared = self.prepare(levels, bounds=bounds, weights=weights, n=n)
         size, lower, upper = prepared.size, prepared.lower, prepared.upper
-        x = np.clip(np.zeros(size), lower, upper)
-        Z = np.eye(size)
-        kept_C: list[np.ndarray] = []
-        kept_d: list[np.ndarray] = []
+        # np.minimum/np.maximum: np.clip's values without its wrapper (every solve).
+        x = np.minimum(np.maximum(np.zeros(size), lower), upper)
+        Z: np.ndarray | None = None  # None: the identity (nothing fixed yet), never built
+        G = np.zeros((0, size))
+        h = np.zeros(0)
         level_status: list[Status] = []
         iterations = qp_solves = 0
         backend_time: float | None = 0.0
         stopped = False
+        minimum_norm = prepared.stack[-1]
+        known = self._minimum_norm_scale
+        minimum_norm_scale = known[1] if known is not None and known[0] is minimum_norm else None
         for k, level in enumerate(prepared.stack):
             if stopped:
                 level_status.append(Status.SOLVER_FAILED)
                 continue
-            G = np.vstack(kept_C) if kept_C else np.zeros((0, size))
-            h = np.concatenate(kept_d) if kept_d else np.zeros(0)
-            outcome = self._solve_level(k, level, x, Z, G, h, lower, upper)
+            outcome = self._solve_level(k, level, x, Z, G, h, lower, upper,
+                                        minimum_norm_scale if level is minimum_norm else None)
             iterations += outcome.iterations
             qp_solves += outcome.qp_solves
             if backend_time is not None:
@@ -272,8 +276,8 @@ class HierarchicalQP:
             x, Z = outcome.x, outcome.Z
             if level.n_in:
                 # Keep the optimal slack w* = max(0, C x - d): unique at the optimum.
-                kept_C.append(level.C)
-                kept_d.append(level.d + np.maximum(level.C @ x - level.d, 0.0))
+                G = np.vstack([G, level.C]) if G.shape[0] else level.C
+                h = np.concatenate([h, level.d + np.maximum(level.C @ x - level.d, 0.0)])
             level_status.append(outcome.status)
         solution = self.finish(prepared, x, level_status, backend=self.backend, start=start, iterations=iterations,
                                qp_solves=qp_solves, backend_time=backend_time)
@@ -295,7 +299,7 @@ class HierarchicalQP:
         """
         size = check_levels(levels, n)
         minimum_norm = self._minimum_norm_level(self.weights if weights is None else weights, size)
-        lower, upper = check_bounds(bounds, size)
+        given_lower, given_upper = lower, upper = check_bounds(bounds, size)
         status = Status.OPTIMAL
         crossed = lower > upper
         if crossed.any():
@@ -308,12 +312,11 @@ class HierarchicalQP:
         # matrix entry), x = 2^e_x y. Everything below, tolerances and status tests
         # included, is on the normalized stack; x, residuals and violations are given
         # back in the caller's units.
-        powers = [level_exponent(level) for level in levels]
-        variable = variable_exponent(levels, lower, upper)
+        powers, variable = stack_exponents(levels, lower, upper)
         normalized = [normalized_level(level, power, variable) for level, power in zip(levels, powers)]
         lower, upper = scaled(lower, -variable), scaled(upper, -variable)
-        return PreparedStack(size, list(levels), normalized, normalized + [minimum_norm], lower, upper, variable,
-                             status, bounds)
+        return PreparedStack(size, list(levels), normalized, [*normalized, minimum_norm], lower, upper, variable,
+                             status, bounds, given_lower, given_upper)
 
     def finish(self, prepared: PreparedStack, y: np.ndarray, level_status: Sequence[Status], *, backend: str,
                start: float, iterations: int = 0, qp_solves: int = 0,
@@ -323,27 +326,38 @@ class HierarchicalQP:
         ``level_status`` is each solved level's own status (the user's levels, then the
         minimum norm): ``"optimal"`` unless its backend failed or hit its limit. Every
         status test is made here, on the normalized stack, so that every backend of
-        ``hqp`` reports the same statuses for the same answer.
+        ``hqp`` reports the same statuses for the same answer. Residuals, violations
+        and active sets are computed when first read (:meth:`LevelResult.deferred`):
+        only a level's status is needed now.
         """
-        levels, normalized, size = prepared.levels, prepared.normalized, prepared.size
+        levels, normalized = prepared.levels, prepared.normalized
         lower, upper, variable, status = prepared.lower, prepared.upper, prepared.variable, prepared.status
+        original_lower, original_upper = prepared.given_lower, prepared.given_upper
         # Round-off may leave y a hair (<= solver tolerance) outside: never return that.
-        y = np.clip(y, lower, upper)
+        y = np.minimum(np.maximum(y, lower), upper)
         x = unscaled_answer(y, variable)
-        original_lower, original_upper = check_bounds(prepared.bounds, size)
         if status != Status.BOUNDS_INFEASIBLE:
-            x = np.clip(x, original_lower, original_upper)  # the unscaled bounds, exactly
+            x = np.minimum(np.maximum(x, original_lower), original_upper)  # the unscaled bounds, exactly
         bounds_violation = 0.0
         if status == Status.BOUNDS_INFEASIBLE:
             bounds_violation = float(np.max(np.maximum(original_lower - x, x - original_upper).clip(min=0.0)))
+        # One read-only copy of each for every level's deferred result (the caller may
+        # change solution.x; the results must not change with it).
+        seen_x, seen_y = x.copy(), y
+        seen_x.setflags(write=False)
+        seen_y.setflags(write=False)
         results = []
         for k, (level, scaled_level) in enumerate(zip(levels, normalized)):
             own = level_status[k]
-            # Feasibility and activity relative to the level's scale: in normalized units.
-            if own == Status.OPTIMAL and scaled_level.inequality_violation(y) > self.tolerance:
-                own = Status.LEVEL_INFEASIBLE
-            results.append(LevelResult(level.name, equality_residual(level, x), inequality_violation(level, x),
-                                       scaled_level.active_set(y), own, 0))
+            # Feasibility relative to the level's scale: in normalized units. The
+            # violation ||max(0, C y - d)|| is 0 exactly when no row is past its bound,
+            # so it is only formed when one is.
+            if own == Status.OPTIMAL and scaled_level.n_in:
+                excess = scaled_level.C @ y - scaled_level.d
+                if excess.max() > 0.0 and float(np.linalg.norm(np.maximum(excess, 0.0))) > self.tolerance:
+                    own = Status.LEVEL_INFEASIBLE
+            results.append(LevelResult.deferred(level, seen_x, normalized=scaled_level, y=seen_y, status=own,
+                                                copy=False))
         if status == Status.OPTIMAL:
             for candidate in (Status.SOLVER_FAILED, Status.MAX_ITER, Status.LEVEL_INFEASIBLE):
                 if candidate in level_status[: len(levels) + 1] or any(r.status == candidate for r in results):
@@ -371,33 +385,31 @@ class HierarchicalQP:
         k: int,
         level: Level,
         x0: np.ndarray,
-        Z: np.ndarray,
+        Z: np.ndarray | None,
         G: np.ndarray,
         h: np.ndarray,
         lower: np.ndarray,
         upper: np.ndarray,
-    ) -> _LevelOutcome:
-        """One level in the null-space coordinates ``x = x0 + Z z`` of the higher optima."""
-        p = Z.shape[1]
-        m_in = level.n_in
+        scale: float | None = None,
+    ) -> LevelOutcome:
+        """One level in the null-space coordinates ``x = x0 + Z z`` of the higher optima.
+
+        ``Z`` is ``None`` for the identity (no direction fixed yet: the first levels),
+        which is then never formed; ``scale`` is :math:`\\|A\\|_2` when the caller knows it.
+        """
+        p = x0.size if Z is None else Z.shape[1]
         if p == 0:  # nothing left to move: the level only gets its residual reported
-            return _LevelOutcome(x0, Z, Status.OPTIMAL, 0)
+            return LevelOutcome(x0, Z, Status.OPTIMAL, 0)
         rank = 0
-        basis = Z
-        R_eq = np.zeros((0, p))
-        c_eq = np.zeros(0)
+        sigma = U = Vt = basis = None
         if level.n_eq:
-            M = level.A @ Z
-            residual = level.b - level.A @ x0
-            # Rank against the level's own ||A||, not against ||A Z|| (docs/design.md section 3).
-            # sigma_max by the SVD norm(A, 2) runs, without its axis bookkeeping.
-            scale = float(np.linalg.svd(level.A, compute_uv=False)[0]) if level.A.size else 0.0
+            A = level.A
+            M = A if Z is None else A @ Z  # A @ I is A, exactly
             U, sigma, Vt = np.linalg.svd(M, full_matrices=True)
-            rank = int(np.count_nonzero(sigma > self.rcond * scale)) if scale > 0.0 else 0
+            rank = self._rank(sigma, A, scale)
             # Rotate z into M's right singular vectors: the Hessian becomes diagonal.
-            basis = Z @ Vt.T
-            R_eq = np.hstack([np.diag(sigma[:rank]), np.zeros((rank, p - rank))])
-            c_eq = U[:, :rank].T @ residual
+            # (Z @ V for Z = I is V, exactly; made contiguous like that product.)
+            basis = np.ascontiguousarray(Vt.T) if Z is None else Z @ Vt.T
         # The unconstrained optimum of this level over x0 + span(Z): in the SVD basis
         # z = (c_eq / sigma, 0) and no slack (the minimum-norm least-squares solution,
         # what the polishing step returns when no row is active). If it meets every
@@ -405,108 +417,42 @@ class HierarchicalQP:
         # bounds), it is also the constrained optimum: the objective cannot go below
         # its unconstrained minimum, and every multiplier is 0 (no strongly active
         # row). Then no QP is needed.
-        x_free = x0 + basis[:, :rank] @ (c_eq / sigma[:rank]) if rank else x0
-        if _meets_hard_rows(x_free, x0, level, G, h, lower, upper):
-            return _LevelOutcome(x_free, basis[:, rank:], Status.OPTIMAL, 0)
-        # Variables y = (z, w): z in `basis`, w the slacks of this level's inequalities;
-        # objective ||R y - c||^2 = ||A x - b||^2 + ||w||^2 up to a constant.
-        R = np.zeros((rank + m_in, p + m_in))
-        R[:rank, :p] = R_eq
-        R[rank:, p:] = np.eye(m_in)
-        c = np.concatenate([c_eq, np.zeros(m_in)])
-
-        # Constraint rows, each a row of x-space (kept to fix strongly active ones).
-        x_rows: list[np.ndarray] = []
-        slack_rows: list[np.ndarray] = []
-        row_lower: list[np.ndarray] = []
-        row_upper: list[np.ndarray] = []
-        if m_in:
-            # C (x0 + basis z) - w <= d
-            x_rows.append(level.C)
-            slack_rows.append(-np.eye(m_in))
-            row_lower.append(np.full(m_in, -np.inf))
-            row_upper.append(level.d - level.C @ x0)
-        if G.shape[0]:
-            # Higher inequalities with their optimal slacks, relaxed so that z = 0 is feasible.
-            x_rows.append(G)
-            slack_rows.append(np.zeros((G.shape[0], m_in)))
-            row_lower.append(np.full(G.shape[0], -np.inf))
-            row_upper.append(np.maximum(h - G @ x0, 0.0))
-        bounded = np.flatnonzero(np.isfinite(lower) | np.isfinite(upper))
-        if bounded.size:
-            x_rows.append(np.eye(x0.size)[bounded])
-            slack_rows.append(np.zeros((bounded.size, m_in)))
-            row_lower.append(np.minimum(lower[bounded] - x0[bounded], 0.0))
-            row_upper.append(np.maximum(upper[bounded] - x0[bounded], 0.0))
-        if x_rows:
-            X = np.vstack(x_rows)
-            D = np.hstack([X @ basis, np.vstack(slack_rows)])
-            d_lower, d_upper = np.concatenate(row_lower), np.concatenate(row_upper)
-            # Rows that z cannot change (and no slack) are constant, met at z = 0: drop.
-            # "Cannot change" relative to the row's own size in x (a feasibility row
-            # C_i x <= d_i means the same at any scale of C_i): a higher row of tiny
-            # entries that z still moves is kept.
-            norms = np.linalg.norm(D, axis=1)
-            keep = norms > ZERO_ROW * np.linalg.norm(X, axis=1)
-            X, D, d_lower, d_upper, norms = X[keep], D[keep], d_lower[keep], d_upper[keep], norms[keep]
+        if rank:
+            c_eq = U[:, :rank].T @ (level.b - level.A @ x0)  # type: ignore[index]
+            x_free = x0 + basis[:, :rank] @ (c_eq / sigma[:rank])  # type: ignore[index]
         else:
-            X = np.zeros((0, x0.size))
-            D = np.zeros((0, p + m_in))
-            d_lower = d_upper = norms = np.zeros(0)
+            x_free = x0
+        if meets_hard_rows(x_free, x0, level, G, h, lower, upper):
+            return LevelOutcome(x_free, Z if basis is None else basis[:, rank:], Status.OPTIMAL, 0)
+        if basis is None:
+            basis = self._eye(x0.size) if Z is None else Z
+        return solve_level_qp(self._backend(k), level, x0, basis, rank, sigma, U, G, h, lower, upper,
+                              rcond=self.rcond, eye=self._eye(x0.size))
 
-        if D.shape[0]:
-            # Unit rows: the backends' tolerances then mean the same on every row.
-            D, d_lower, d_upper = D / norms[:, None], d_lower / norms, d_upper / norms
+    def _rank(self, sigma: np.ndarray, A: np.ndarray, scale: float | None) -> int:
+        r"""The rank of :math:`M = A Z` by its singular values ``sigma``, against the level's own :math:`\|A\|_2`.
 
-        status = Status.OPTIMAL
-        iterations = qp_solves = 0
-        backend_time: float | None = 0.0
-        strong = np.zeros(0, dtype=bool)
-        if D.shape[0] == 0:
-            y = constrained_least_squares(R, c, np.zeros((0, p + m_in)), np.zeros(0))
-        else:
-            H = R.T @ R
-            g = -R.T @ c
-            found = self._backend(k).solve(QPProblem(H, g, D, d_lower, d_upper))
-            iterations, qp_solves, backend_time = found.iterations, 1, found.backend_time
-            polished = polish(R, c, D, d_lower, d_upper, found.y, found.z) if found.y is not None else None
-            if polished is None and found.status != "solved":
-                # The backend gave up (e.g. a false infeasibility on a thin feasible
-                # set); z = 0 with the least slacks is feasible by construction, so
-                # an active-set method from there cannot fail that way.
-                start_point = np.zeros(p + m_in)
-                if m_in:
-                    start_point[p:] = np.maximum(level.C @ x0 - level.d, 0.0)
-                polished = active_set_solve(R, c, D, d_lower, d_upper, start_point)
-            if polished is not None:
-                # A KKT point of a convex QP: the optimum, exact on its active set.
-                y = polished.y
-                gradient_scale = max(1.0, float(np.linalg.norm(R.T @ c, np.inf)))
-                strong = np.abs(polished.multipliers) > STRONG_TOL * gradient_scale
-            elif found.y is not None and found.status in ("solved", "max_iter"):
-                y = found.y
-                if found.status == "max_iter":
-                    status = Status.MAX_ITER
-            else:
-                return _LevelOutcome(x0, Z, Status.SOLVER_FAILED, iterations, qp_solves, backend_time)
-        z = y[:p]
-        x = x0 + basis @ z
-        Z_next = basis[:, rank:]
-        if strong.any() and Z_next.shape[1]:
-            # A row with a positive multiplier is active on the whole optimal set
-            # (complementarity holds for every primal-dual optimal pair), so it is an
-            # equality for the lower levels: remove its direction from Z as well. This
-            # keeps their QPs free of degenerate, "implicit equality" inequalities.
-            # A strong row of this level's C x - w <= d whose C row is zero holds the
-            # slack only (x cannot change it): it fixes no direction of x, and its
-            # zero norm must not be divided by.
-            F = X[strong]
-            row_norms = np.linalg.norm(F, axis=1)
-            F = F[row_norms > ZERO_ROW] / row_norms[row_norms > ZERO_ROW, None]
-            if F.shape[0]:
-                Z_next = Z_next @ null_space_basis(F @ Z_next, rcond=self.rcond, scale=1.0)
-        return _LevelOutcome(x, Z_next, status, iterations, qp_solves, backend_time)
-
+        The rule is ``count(sigma > rcond * ||A||_2)`` (docs/design.md section 3). Its
+        :math:`\|A\|_2` is an SVD of ``A``; it is only computed when the answer depends
+        on it: :math:`\|A\|_F / \sqrt{\min(m, n)} \le \|A\|_2 \le \|A\|_F`, so a
+        singular value above ``rcond`` times the upper bound (or not above it times
+        the lower one) is decided by the Frobenius norm alone (margins of 1e-10 for
+        the round-off of both norms). The same rank as the SVD of ``A`` every time.
+        """
+        if scale is None:
+            frobenius = float(np.linalg.norm(A))
+            if frobenius == 0.0:
+                return 0
+            high = self.rcond * frobenius * (1.0 + 1e-10)
+            if sigma[-1] > high:  # the common case: full rank (sigma is sorted, largest first)
+                return int(sigma.size)
+            low = self.rcond * frobenius / math.sqrt(min(A.shape)) * (1.0 - 1e-10)
+            above = int(np.count_nonzero(sigma > high))
+            if above == int(np.count_nonzero(sigma > low)):
+                return above
+            # sigma_max by the SVD norm(A, 2) runs, without its axis bookkeeping.
+            scale = float(np.linalg.svd(A, compute_uv=False)[0])
+        return int(np.count_nonzero(sigma > self.rcond * scale)) if scale > 0.0 else 0
 
 def _weights_key(weights: Any) -> Any:
     """A value that compares equal for equal weights (``False``: do not cache)."""
@@ -515,28 +461,6 @@ def _weights_key(weights: Any) -> Any:
     except (TypeError, ValueError):
         return False
     return (array.shape, array.tobytes())
-
-
-def _meets_hard_rows(
-    x: np.ndarray, x0: np.ndarray, level: Level, G: np.ndarray, h: np.ndarray, lower: np.ndarray, upper: np.ndarray
-) -> bool:
-    r"""Whether ``x`` meets, with zero slack, the rows the level's QP would hold.
-
-    The same rows as :meth:`HierarchicalQP._solve_level` builds, in x-space: this
-    level's :math:`C x \le d`; the higher rows relaxed so that ``x0`` is feasible,
-    :math:`G x \le \max(h, G x_0)`; the bounds relaxed likewise,
-    :math:`\min(l, x_0) \le x \le \max(u, x_0)`. No tolerance: a point on the
-    fence goes to the QP.
-    """
-    # ndarray.all() rather than np.all(): the same test without numpy's dispatch
-    # wrapper (this runs for every level of every step).
-    if not ((x >= np.minimum(lower, x0)).all() and (x <= np.maximum(upper, x0)).all()):
-        return False
-    if level.n_in and not (level.C @ x <= level.d).all():
-        return False
-    if G.shape[0] and not (G @ x <= np.maximum(h, G @ x0)).all():
-        return False
-    return True
 
 
 def raise_for_status(solution: Solution) -> None:

@@ -174,6 +174,28 @@ class Level:
             return cls(A=A, b=b, name=name, activation=activation)  # type: ignore[arg-type]  # None: all ones
         return cls(A=A, b=b, C=C, d=d, name=name, activation=activation)  # type: ignore[arg-type]  # None: all ones
 
+    def rescaled(self, matrix_power: int, rhs_power: int) -> Level:
+        r"""This level with ``A, C`` times :math:`2^{matrix\_power}` and ``b, d`` times :math:`2^{rhs\_power}` (exact).
+
+        Name and activation are shared (both read-only, checked once already): the
+        hqp's scale normalization (:mod:`vlink.solvers.scaling`) builds one per level
+        every solve. A product that leaves the doubles goes through the checked
+        constructor, which raises what ``Level(...)`` raises.
+        """
+        with np.errstate(over="ignore", under="ignore"):  # the finiteness test below decides
+            A, b = np.ldexp(self.A, matrix_power), np.ldexp(self.b, rhs_power)
+            C, d = (np.ldexp(self.C, matrix_power), np.ldexp(self.d, rhs_power)) if self.n_in else (self.C, self.d)
+        if not (math.isfinite(float(A.sum()) + float(b.sum())) and math.isfinite(float(C.sum()) + float(d.sum()))):
+            # Overflow (or a finite sum that overflows: the checked path accepts that).
+            return Level.from_trusted(A, b, C, d, name=self.name, activation=np.array(self.activation))
+        level = object.__new__(Level)
+        for key, value in (("A", A), ("b", b), ("C", C), ("d", d)):
+            value.setflags(write=False)
+            object.__setattr__(level, key, value)
+        object.__setattr__(level, "name", self.name)
+        object.__setattr__(level, "activation", self.activation)
+        return level
+
     @property
     def n(self) -> int:
         """Number of variables (columns)."""
@@ -279,47 +301,82 @@ class LevelResult:
         status: This level's own :class:`Status`.
         iterations: Backend iterations spent on it (0 in closed form).
 
-    The closed-form laws (``paper``, ``priority``) give :meth:`deferred` results: the
-    residual is computed from the level and the command the first time it is read,
-    so a control step whose caller reads only the command does not pay for it
-    (issue 15: no per-step diagnostics the caller did not ask for). Read-only.
+    The solvers give :meth:`deferred` results: the residual, violation and active set
+    are computed from the level and the command the first time they are read, so a
+    control step whose caller reads only the command does not pay for them (issue 15:
+    no per-step diagnostics the caller did not ask for). Read-only.
     """
 
-    __slots__ = ("name", "_equality_residual", "inequality_violation", "active_set", "status", "iterations",
+    __slots__ = ("name", "_equality_residual", "_inequality_violation", "_active_set", "status", "iterations",
                  "_deferred")
     name: str
-    inequality_violation: float
-    active_set: np.ndarray
     status: Status
     iterations: int
     _equality_residual: float
-    _deferred: tuple[Level, np.ndarray] | None
+    _inequality_violation: float
+    _active_set: np.ndarray
+    # (level, x, normalized level, y): x in the caller's units (residual, violation),
+    # the active set from the normalized level at y (hqp tests activity there).
+    _deferred: tuple[Level, np.ndarray, Level, np.ndarray] | None
 
     def __init__(self, name: str, equality_residual: float, inequality_violation: float, active_set: np.ndarray,
                  status: Status = Status.OPTIMAL, iterations: int = 0) -> None:
         for key, value in (("name", name), ("_equality_residual", equality_residual),
-                           ("inequality_violation", inequality_violation), ("active_set", active_set),
+                           ("_inequality_violation", inequality_violation), ("_active_set", active_set),
                            ("status", status), ("iterations", iterations), ("_deferred", None)):
             object.__setattr__(self, key, value)
 
     @classmethod
-    def deferred(cls, level: Level, x: np.ndarray) -> LevelResult:
-        """An equality level's result at ``x`` (optimal, no inequality), its residual computed when first read."""
-        result = cls(level.name, math.nan, 0.0, _NO_ROWS)
-        object.__setattr__(result, "_deferred", (level, np.array(x, dtype=float)))  # a copy: x may change later
+    def deferred(cls, level: Level, x: np.ndarray, *, normalized: Level | None = None, y: np.ndarray | None = None,
+                 status: Status = Status.OPTIMAL, copy: bool = True) -> LevelResult:
+        """The result of ``level`` at ``x``, computed when first read.
+
+        Without ``normalized``: an equality level's result (no inequality: violation 0,
+        no active row), as the closed forms give. With ``normalized`` (the level in the
+        solver's units) and ``y`` (``x`` in those units): also the violation at ``x``
+        and the active set of ``normalized`` at ``y``. ``copy=False`` when ``x`` and
+        ``y`` are read-only already (one shared copy for every level of a solution).
+        """
+        result = cls(level.name, math.nan, 0.0 if normalized is None else math.nan, _NO_ROWS, status)
+        if copy:
+            x = np.array(x, dtype=float)  # a copy: x may change later
+            y = None if y is None else np.array(y, dtype=float)
+        object.__setattr__(result, "_deferred", (level, x, normalized, y))
         return result
+
+    def _evaluate(self) -> None:
+        deferred = self._deferred
+        if deferred is None:
+            return
+        # Imported here: vlink.solvers.scaling imports this module.
+        from vlink.solvers.scaling import equality_residual, inequality_violation
+
+        level, x, normalized, y = deferred
+        object.__setattr__(self, "_equality_residual", equality_residual(level, x))
+        if normalized is not None and level.n_in:
+            object.__setattr__(self, "_inequality_violation", inequality_violation(level, x))
+            object.__setattr__(self, "_active_set", normalized.active_set(y))
+        elif normalized is not None:
+            object.__setattr__(self, "_inequality_violation", 0.0)
+        object.__setattr__(self, "_deferred", None)
 
     @property
     def equality_residual(self) -> float:
         r""":math:`\|A x - b\|_2` (computed on first read for a :meth:`deferred` result)."""
-        deferred = self._deferred
-        if deferred is not None:
-            # Imported here: vlink.solvers.scaling imports this module.
-            from vlink.solvers.scaling import equality_residual
-
-            object.__setattr__(self, "_equality_residual", equality_residual(*deferred))
-            object.__setattr__(self, "_deferred", None)
+        self._evaluate()
         return float(self._equality_residual)
+
+    @property
+    def inequality_violation(self) -> float:
+        r""":math:`\|\max(0, C x - d)\|_2` (computed on first read for a :meth:`deferred` result)."""
+        self._evaluate()
+        return float(self._inequality_violation)
+
+    @property
+    def active_set(self) -> np.ndarray:
+        """Indices of the inequality rows at or past their bound (computed on first read for a :meth:`deferred` result)."""
+        self._evaluate()
+        return self._active_set
 
     def __setattr__(self, key: str, value: Any) -> None:
         raise AttributeError(f"LevelResult is read-only (cannot set {key!r})")

@@ -61,7 +61,8 @@ def exponent(value: float) -> int:
 
 def largest(array: np.ndarray) -> float:
     """The largest absolute entry (0 for an empty array)."""
-    return float(np.max(np.abs(array))) if array.size else 0.0
+    # The ndarray method, not np.max: the same reduction without numpy's dispatch wrapper.
+    return float(np.abs(array).max()) if array.size else 0.0
 
 
 def scaled(array: np.ndarray, power: int) -> np.ndarray:
@@ -101,28 +102,43 @@ def variable_exponent(levels: Sequence[Level], lower: np.ndarray, upper: np.ndar
     they exclude 0, else :math:`t = 1`. Only the order of magnitude matters: it puts
     the normalized problem's numbers near one, where its tolerances are meant.
     """
-    asked = 0.0
+    return stack_exponents(levels, lower, upper)[1]
+
+
+def stack_exponents(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarray) -> tuple[list[int], int]:
+    """``([level_exponent(level) for level in levels], variable_exponent(levels, lower, upper))``.
+
+    In one pass that takes each array's largest entry once (both exponents read
+    them; the hqp asks for both every solve).
+    """
+    powers = []
+    asked = 0
     found = False
     for level in levels:
+        top_level = 0.0
         for matrix, vector in ((level.A, level.b), (level.C, level.d)):
-            top = largest(matrix)
+            if not matrix.size:
+                continue
+            top = float(np.abs(matrix).max())
+            top_level = max(top_level, top)
             if top > 0.0 and vector.size:
-                size = largest(vector)
+                size = float(np.abs(vector).max())
                 if size > 0.0:
                     # |b| / |A| as a power of two, without forming a quotient that may overflow.
                     candidate = exponent(size) - exponent(top)
                     asked = candidate if not found else max(asked, candidate)
                     found = True
-    if found and lower.size and (np.isfinite(lower) & np.isfinite(upper)).all():
-        reach = max(largest(lower), largest(upper))
-        if reach > 0.0:
-            asked = min(asked, exponent(reach))
+        powers.append(exponent(top_level))
     if not found:
         # Nothing asked: x is 0 unless the bounds keep it away from 0.
         away = np.maximum(np.where(np.isfinite(lower), lower, 0.0), -np.where(np.isfinite(upper), upper, 0.0))
         distance = float(np.max(away, initial=0.0))
-        return exponent(distance) if distance > 0.0 else 0
-    return int(np.clip(asked, -MAX_EXPONENT, MAX_EXPONENT))
+        return powers, exponent(distance) if distance > 0.0 else 0
+    if lower.size and np.isfinite(lower).all() and np.isfinite(upper).all():
+        reach = max(largest(lower), largest(upper))
+        if reach > 0.0:
+            asked = min(asked, exponent(reach))
+    return powers, min(max(asked, -MAX_EXPONENT), MAX_EXPONENT)
 
 
 def normalized_level(level: Level, power: int, variable: int) -> Level:
@@ -133,12 +149,7 @@ def normalized_level(level: Level, power: int, variable: int) -> Level:
     """
     if power == 0 and variable == 0:
         return level
-    rhs = -power - variable
-    A, b = scaled(level.A, -power), scaled(level.b, rhs)
-    if level.n_in:
-        return Level.from_trusted(A, b, scaled(level.C, -power), scaled(level.d, rhs), name=level.name,
-                                  activation=level.activation)
-    return Level.from_trusted(A, b, name=level.name, activation=level.activation)
+    return level.rescaled(-power, -power - variable)
 
 
 def beyond_the_doubles(what: str, detail: str) -> InvalidInput:
