@@ -359,3 +359,33 @@ def test_each_level_at_its_own_scale(seed, method, data):
     assert error <= SCALE_TOL * max(np.linalg.norm(reference.x), 1e-12), (seed, decades)
     assert solution.status == reference.status, (seed, decades)
     assert [r.status for r in solution.levels] == [r.status for r in reference.levels], (seed, decades)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_stack_exponents_are_each_levels_largest_entry_and_the_size_asked_of_x(seed):
+    """One reduction over the whole stack (issue 15) gives what the per-array definition gives."""
+    from vlink.solvers.scaling import exponent, stack_exponents
+
+    rng = np.random.default_rng(700 + seed)
+    n = int(rng.integers(1, 6))
+    levels = []
+    for _ in range(int(rng.integers(1, 5))):
+        parts = {}
+        if rng.random() < 0.7:
+            parts.update(A=rng.standard_normal((int(rng.integers(1, 4)), n)) * 10.0 ** rng.uniform(-200, 200),
+                         b=None)
+            parts["b"] = rng.standard_normal(parts["A"].shape[0]) * 10.0 ** rng.uniform(-200, 200) * (rng.random() < 0.8)
+        if rng.random() < 0.5 or not parts:
+            parts.update(C=rng.standard_normal((int(rng.integers(1, 4)), n)) * (rng.random() < 0.8), d=None)
+            parts["d"] = rng.standard_normal(parts["C"].shape[0]) * 10.0 ** rng.uniform(-5, 5)
+        levels.append(vlink.Level(**parts))
+    lower, upper = -10.0 ** rng.uniform(-3, 3, n), 10.0 ** rng.uniform(-3, 3, n)
+    powers, variable = stack_exponents(levels, lower, upper)
+    top = lambda a: float(np.max(np.abs(a))) if a.size else 0.0  # noqa: E731
+    assert powers == [exponent(max(top(level.A), top(level.C))) for level in levels]
+    asked = [exponent(top(v)) - exponent(top(m)) for level in levels for m, v in ((level.A, level.b), (level.C, level.d))
+             if top(m) > 0.0 and top(v) > 0.0]
+    if asked:
+        assert variable == min(max(asked), exponent(max(top(lower), top(upper))))
+    else:
+        assert variable == 0  # nothing asked and the bounds hold 0

@@ -50,9 +50,9 @@ def check_bounds(bounds: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
             array = np.full(n, float(array))
         if array.shape != (n,):
             raise InvalidInput(name, f"array of shape {array.shape}", f"a vector of length {n}")
-        if np.any(np.isnan(array)):
+        if np.isnan(array).any():  # the ndarray methods: np.any's result without its wrapper
             raise InvalidInput(name, value, "numbers or +-inf, no NaN")
-        if np.any(array == -default):
+        if (array == -default).any():
             raise InvalidInput(name, value, f"no {-default} in the {side} bound")
         vectors.append(array.copy())
     return vectors[0], vectors[1]

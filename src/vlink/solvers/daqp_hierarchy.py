@@ -44,7 +44,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -101,7 +101,6 @@ class DaqpHierarchicalQP:
                                       backend_options=backend_options)
         self.backend = NAME
         self.fallbacks = 0  # stacks the certificate sent to the cascade, over this object's life
-        self._sense: dict[int, np.ndarray] = {}
 
     # The cascade's settings are this solver's (one copy, so they cannot disagree).
     @property
@@ -159,34 +158,16 @@ class DaqpHierarchicalQP:
     def _fast(self, prepared: PreparedStack) -> tuple[np.ndarray, int, int, float] | None:
         """``(y, iterations, calls, DAQP's own time)`` if DAQP's answer is certified, else ``None``."""
         size, lower, upper = prepared.size, prepared.lower, prepared.upper
-        rows: list[np.ndarray] = []
-        row_lower: list[np.ndarray] = []
-        row_upper: list[np.ndarray] = []
-        ends: list[int] = []
-        count = size
-        for level in prepared.normalized:
-            if level.n_eq:
-                rows.append(level.A)
-                row_lower.append(level.b)
-                row_upper.append(level.b)
-                count += level.n_eq
-            if level.n_in:
-                rows.append(level.C)
-                row_lower.append(np.full(level.n_in, -INF))
-                row_upper.append(level.d)
-                count += level.n_in
-            if count > (ends[-1] if ends else size):
-                ends.append(count)
-        rows.append(np.eye(size))  # the minimum norm, y = 0 (W = I)
-        row_lower.append(np.zeros(size))
-        row_upper.append(np.zeros(size))
-        ends.append(count + size)
-        A = np.vstack(rows)
-        b_lower = np.concatenate([np.maximum(lower, -INF), *row_lower])
-        b_upper = np.concatenate([np.minimum(upper, INF), *row_upper])
+        stacked = StackedRows.of(prepared)
+        layout = stacked.layout
+        # The levels' rows, then the minimum norm y = 0 (W = I); the bounds are DAQP's simple bounds.
+        # A fresh array either way: DAQP takes writable buffers only.
+        A = np.vstack([stacked.J, _identity(size)]) if stacked.J.shape[0] else np.eye(size)
+        zeros = np.zeros(size)
+        b_upper = np.concatenate([np.minimum(upper, INF), stacked.rhs, zeros])
+        b_lower = np.concatenate([np.maximum(lower, -INF), np.where(layout.is_in, -INF, stacked.rhs), zeros])
         unbounded_lower, unbounded_upper = b_lower <= -INF, b_upper >= INF
-        break_points = np.array([size, *ends], dtype=np.intc)
-        y = np.zeros(size)
+        y = zeros
         iterations = calls = 0
         backend_time = 0.0
         for _ in range(2):  # the second call from the first answer: see the module docstring
@@ -194,8 +175,8 @@ class DaqpHierarchicalQP:
             high = np.where(unbounded_upper, INF, b_upper - shift)
             low = np.where(unbounded_lower, -INF, b_lower - shift)
             try:
-                step, _, flag, info = self._daqp.solve(None, None, A, high, low, self._sense_for(b_upper.size),
-                                                       break_points=break_points, primal_tol=PRIMAL_TOL)
+                step, _, flag, info = self._daqp.solve(None, None, A, high, low, layout.sense.copy(),
+                                                       break_points=layout.break_points, primal_tol=PRIMAL_TOL)
             except Exception:  # noqa: BLE001 - any DAQP error means: the cascade decides
                 return None
             calls += 1
@@ -207,19 +188,79 @@ class DaqpHierarchicalQP:
             if not np.isfinite(step).all():
                 return None
             y = y + step
-        if not certified(prepared, y):
+        if not certified(prepared, y, stacked):
             return None
         return y, iterations, calls, backend_time
 
-    def _sense_for(self, rows: int) -> np.ndarray:
-        """DAQP's per-row state array (all zero: nothing active, nothing soft yet), a fresh copy (DAQP writes it)."""
-        sense = self._sense.get(rows)
-        if sense is None:
-            sense = self._sense[rows] = np.zeros(rows, dtype=np.intc)
-        return sense.copy()
+
+class Layout(NamedTuple):
+    """Where each level's rows sit in :class:`StackedRows` (the same for every stack of one shape: kept).
+
+    Attributes:
+        is_in: Per row, True for an inequality row (``C``), False for an equality (``A``).
+        owner: Per row, the index of its level.
+        levels: Number of levels.
+        break_points: DAQP's level ends: the bounds, then each level with rows, then the minimum norm.
+        sense: DAQP's per-row state (all zero: nothing active, nothing soft yet); pass a copy (DAQP writes it).
+    """
+
+    is_in: np.ndarray
+    owner: np.ndarray
+    levels: int
+    break_points: np.ndarray
+    sense: np.ndarray
 
 
-def certified(prepared: PreparedStack, y: np.ndarray) -> bool:
+class StackedRows(NamedTuple):
+    """Every normalized level's rows in priority order (each level: ``A``, then ``C``), and their right-hand sides."""
+
+    J: np.ndarray
+    rhs: np.ndarray
+    layout: Layout
+
+    @classmethod
+    def of(cls, prepared: PreparedStack) -> StackedRows:
+        levels = prepared.normalized
+        shape = (prepared.size, *((level.n_eq, level.n_in) for level in levels))
+        layout = _LAYOUTS.get(shape)
+        if layout is None:
+            layout = _LAYOUTS[shape] = _layout(prepared.size, [(level.n_eq, level.n_in) for level in levels])
+        matrices, vectors = [], []
+        for level in levels:
+            if level.n_eq:
+                matrices.append(level.A)
+                vectors.append(level.b)
+            if level.n_in:
+                matrices.append(level.C)
+                vectors.append(level.d)
+        if not matrices:
+            return cls(np.zeros((0, prepared.size)), np.zeros(0), layout)
+        return cls(np.vstack(matrices), np.concatenate(vectors), layout)
+
+
+def _layout(size: int, counts: list[tuple[int, int]]) -> Layout:
+    is_in = np.repeat(np.tile([False, True], len(counts)), [n for pair in counts for n in pair])
+    owner = np.repeat(np.arange(len(counts)), [n_eq + n_in for n_eq, n_in in counts])
+    ends = np.cumsum([n_eq + n_in for n_eq, n_in in counts if n_eq + n_in]) + size
+    rows = int(is_in.size)
+    break_points = np.array([size, *ends, size + rows + size], dtype=np.intc)
+    return Layout(is_in, owner, len(counts), break_points, np.zeros(size + rows + size, dtype=np.intc))
+
+
+# Layouts by (size, (n_eq, n_in) per level): a control loop's stacks have a handful of shapes.
+_LAYOUTS: dict[tuple[Any, ...], Layout] = {}
+_IDENTITY: dict[int, np.ndarray] = {}
+
+
+def _identity(size: int) -> np.ndarray:
+    eye = _IDENTITY.get(size)
+    if eye is None:
+        eye = _IDENTITY[size] = np.eye(size)
+        eye.setflags(write=False)
+    return eye
+
+
+def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | None = None) -> bool:
     r"""Whether ``y`` is the lexicographic optimum of ``prepared`` (identity weights), by its KKT conditions.
 
     See the module docstring. Rows, in priority order: the active bounds, then per
@@ -227,108 +268,94 @@ def certified(prepared: PreparedStack, y: np.ndarray) -> bool:
     (multipliers :math:`\ge 0`, holding at their optimal slack for the lower levels).
     Level :math:`k`'s gradient :math:`g_k` must equal :math:`-J_p^T \lambda` over the
     rows :math:`J_p` of the levels above it; the minimum norm's gradient is :math:`y`.
+    Every level at once: one product for the rows' values, one for the gradients,
+    one QR for the multipliers (``stacked``: the rows of ``prepared``, if built).
     """
     size, lower, upper = prepared.size, prepared.lower, prepared.upper
+    if stacked is None:
+        stacked = StackedRows.of(prepared)
+    layout = stacked.layout
     scale_low = 1.0 + np.abs(np.where(np.isfinite(lower), lower, 0.0))
     scale_high = 1.0 + np.abs(np.where(np.isfinite(upper), upper, 0.0))
     if (y < lower - ACTIVE_TOL * scale_low).any() or (y > upper + ACTIVE_TOL * scale_high).any():
         return False
     at_lower = np.isfinite(lower) & (y <= lower + ACTIVE_TOL * scale_low)
     at_upper = np.isfinite(upper) & (y >= upper - ACTIVE_TOL * scale_high)
-    both = at_lower & at_upper  # a variable held by equal (or crossed) bounds: a free multiplier
-    eye = np.eye(size)
-    blocks = [eye[at_upper & ~both], -eye[at_lower & ~both], eye[both]]
-    signed = [np.ones(int((at_upper & ~both).sum()), bool), np.ones(int((at_lower & ~both).sum()), bool),
-              np.zeros(int(both.sum()), bool)]
-    total = sum(block.shape[0] for block in blocks)
-    ends = [total]
-    gradients = []
-    for level in prepared.normalized:
-        gradient = np.zeros(size)
-        if level.n_eq:
-            gradient += level.A.T @ (level.A @ y - level.b)
-            blocks.append(level.A)
-            signed.append(np.zeros(level.n_eq, bool))
-            total += level.n_eq
-        if level.n_in:
-            excess = level.C @ y - level.d
-            gradient += level.C.T @ np.maximum(excess, 0.0)
-            active = excess >= -ACTIVE_TOL * (1.0 + np.abs(level.d))
-            blocks.append(level.C[active])
-            signed.append(np.ones(int(active.sum()), bool))
-            total += int(active.sum())
-        gradients.append(gradient)
-        ends.append(total)
-    gradients.append(y)  # the minimum norm, W = I (its level's power-of-two scale changes no balance)
-    J = np.vstack(blocks)
-    sign = np.concatenate(signed)
+    # The active bounds as unit rows: +e_i at the upper bound, -e_i at the lower one
+    # (multipliers >= 0); a variable held by equal (or crossed) bounds: +e_i, free.
+    bound = np.flatnonzero(at_lower | at_upper)
+    both = at_lower[bound] & at_upper[bound]
+    B = np.zeros((bound.size, size))
+    B[np.arange(bound.size), bound] = np.where(at_upper[bound], 1.0, -1.0)
+    # Each level's rows at y: residuals A y - b (all held, free multipliers) and
+    # excesses C y - d (held when active or violated, multipliers >= 0); a level's
+    # gradient is A^T (A y - b) + C^T max(0, C y - d): one product for all of them.
+    value = stacked.J @ y - stacked.rhs
+    is_in = layout.is_in
+    held = ~is_in | (value >= -ACTIVE_TOL * (1.0 + np.abs(stacked.rhs)))
+    weights = np.zeros((value.size, layout.levels + 1))
+    weights[np.arange(value.size), layout.owner] = np.where(is_in, np.maximum(value, 0.0), value)
+    G = stacked.J.T @ weights
+    G[:, -1] = y  # the minimum norm, W = I (its level's power-of-two scale changes no balance)
+    J = np.vstack([B, stacked.J[held]])
+    sign = np.concatenate([~both, is_in[held]])
+    # ends[k]: the rows of the levels above level k (the bounds are level "-1"); the minimum norm has all.
+    ends = bound.size + np.concatenate([[0], np.cumsum(np.bincount(layout.owner[held], minlength=layout.levels))])
     norms = np.linalg.norm(J, axis=1)
     nonzero = norms > 0.0
     if not nonzero.all():  # a zero row holds nothing: multiplier 0
         keep_index = np.flatnonzero(nonzero)
         J, sign, norms = J[keep_index], sign[keep_index], norms[keep_index]
-        ends = [int(np.searchsorted(keep_index, end)) for end in ends]
+        ends = np.searchsorted(keep_index, ends)
     J = J / norms[:, None]
     kept, L, Q = _independent_rows(J, size)
     if kept is None:
         return False
     J, sign = J[kept], sign[kept]
-    ends = [int(np.searchsorted(kept, end)) for end in ends]
-    L_inverse = np.linalg.inv(L) if L.size else L
-    # Level k is balanced by the rows of the levels above it: ends[k] (the bounds are level "-1").
-    # Least squares over J_p = L_p Q_p: lambda = -L_p^-T Q_p g (the leading block of
-    # L^-1 is the inverse of L's leading block: L is triangular).
-    G = np.column_stack(gradients)
-    projected = Q @ G  # (rows, levels + 1)
-    for k in range(G.shape[1]):
-        g = G[:, k]
-        p = ends[k] if k < len(ends) else J.shape[0]
-        if p:
-            Li = L_inverse[:p, :p]
-            multipliers = -(Li.T @ projected[:p, k])
-            balance = g + J[:p].T @ multipliers
-            size_of = 1.0 + float(np.abs(g).max()) + float(np.abs(multipliers).max())
-            if (sign[:p] & (multipliers < -SIGN_TOL * size_of)).any():
-                return False
-        else:
-            balance, size_of = g, 1.0 + float(np.abs(g).max())
-        if float(np.abs(balance).max()) > BALANCE_TOL * size_of:
+    ends = np.searchsorted(kept, ends)
+    # Level k is balanced by the rows of the levels above it, J_p with p = ends[k].
+    # Least squares over J_p = L_p Q_p: lambda = -L_p^-T Q_p g, and the leading block of
+    # L^-1 is the inverse of L's leading block (L is triangular), so with each level's
+    # column of Q g zeroed past its own p, one product gives every level's multipliers
+    # (L^-T is upper triangular: row i < p only reads rows i..p-1 of the column).
+    rows = J.shape[0]
+    if rows:
+        prefix = np.arange(rows)[:, None] < ends[None, :]  # (rows, levels + 1)
+        multipliers = -(np.linalg.inv(L).T @ np.where(prefix, Q @ G, 0.0))
+        balance = G + J.T @ multipliers
+        size_of = 1.0 + np.abs(G).max(axis=0) + np.abs(multipliers).max(axis=0)
+        if (sign[:, None] & (multipliers < -SIGN_TOL * size_of)).any():  # past p a multiplier is 0
             return False
-    return True
+    else:
+        balance, size_of = G, 1.0 + np.abs(G).max(axis=0)
+    return bool((np.abs(balance).max(axis=0) <= BALANCE_TOL * size_of).all())
 
 
 def _independent_rows(J: np.ndarray, size: int) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
     r"""The rows of unit-row ``J`` independent of the earlier ones, in order: ``(kept, L, Q)`` with ``J[kept] = L Q``.
 
-    Modified Gram-Schmidt in row order (``Q`` orthonormal rows, ``L`` lower
-    triangular), skipping a row whose distance to the span of the kept rows is below
-    :data:`DEPENDENT`; ``kept`` is ``None`` when a distance is between
-    :data:`DEPENDENT` and :data:`INDEPENDENT` (too close to call). At most ``size``
-    rows can be independent.
+    ``Q`` orthonormal rows, ``L`` lower triangular: a Householder QR of the rows
+    in priority order (of ``J^T``), whose diagonal ``|L_jj|`` is row ``j``'s distance
+    to the span of the rows before it. A row closer than :data:`DEPENDENT` is in that
+    span: it is dropped and the QR made again without it (a dependent row left in
+    would add a direction of round-off to the span the later rows are measured
+    against); ``kept`` is ``None`` when a distance is between :data:`DEPENDENT` and
+    :data:`INDEPENDENT` (too close to call). At most ``size`` rows can be
+    independent: past them every row depends on the kept ones.
     """
-    W = J.copy()
-    kept: list[int] = []
-    directions: list[np.ndarray] = []
-    columns: list[np.ndarray] = []
-    for j in range(W.shape[0]):
-        if len(kept) == size:
-            break  # the kept rows span everything: every later row depends on them
-        distance = float(np.sqrt(W[j] @ W[j]))
-        if distance < DEPENDENT:
-            continue
-        if distance < INDEPENDENT:
+    index = np.arange(J.shape[0])
+    while index.size:
+        Qt, R = np.linalg.qr(J[index].T)  # J[index]^T = Qt R: J[index] = R^T Qt^T
+        distance = np.abs(np.diagonal(R))
+        close = np.flatnonzero(distance < INDEPENDENT)
+        if not close.size:
+            count = distance.size  # min(rows, size): the rows past `size` depend on these
+            return index[:count], R[:, :count].T, Qt.T
+        j = int(close[0])
+        if distance[j] >= DEPENDENT:
             return None, np.zeros((0, 0)), np.zeros((0, size))
-        q = W[j] / distance
-        coefficients = W @ q
-        coefficients[:j] = 0.0  # rows before j are done (kept or dependent)
-        W = W - np.outer(coefficients, q)
-        kept.append(j)
-        directions.append(q)
-        columns.append(coefficients)
-    if not kept:
-        return np.zeros(0, dtype=int), np.zeros((0, 0)), np.zeros((0, size))
-    index = np.array(kept, dtype=int)
-    return index, np.column_stack(columns)[index], np.vstack(directions)
+        index = np.delete(index, j)
+    return index, np.zeros((0, 0)), np.zeros((0, size))
 
 
 def _import_daqp() -> Any:

@@ -49,6 +49,7 @@ from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import (
     level_exponent,
     normalized_level,
+    normalized_levels,
     scaled,
     stack_exponents,
     unscaled_answer,
@@ -313,7 +314,7 @@ class HierarchicalQP:
         # included, is on the normalized stack; x, residuals and violations are given
         # back in the caller's units.
         powers, variable = stack_exponents(levels, lower, upper)
-        normalized = [normalized_level(level, power, variable) for level, power in zip(levels, powers)]
+        normalized = normalized_levels(levels, powers, variable)
         lower, upper = scaled(lower, -variable), scaled(upper, -variable)
         return PreparedStack(size, list(levels), normalized, [*normalized, minimum_norm], lower, upper, variable,
                              status, bounds, given_lower, given_upper)

@@ -182,10 +182,14 @@ class Level:
         every solve. A product that leaves the doubles goes through the checked
         constructor, which raises what ``Level(...)`` raises.
         """
-        with np.errstate(over="ignore", under="ignore"):  # the finiteness test below decides
-            A, b = np.ldexp(self.A, matrix_power), np.ldexp(self.b, rhs_power)
-            C, d = (np.ldexp(self.C, matrix_power), np.ldexp(self.d, rhs_power)) if self.n_in else (self.C, self.d)
-        if not (math.isfinite(float(A.sum()) + float(b.sum())) and math.isfinite(float(C.sum()) + float(d.sum()))):
+        # Floating-point warnings follow the caller's np.errstate (one around a whole
+        # stack: vlink.solvers.scaling.normalized_levels). Only a positive power can
+        # overflow (a negative one at most underflows, to a finite number), so only then
+        # is the product tested.
+        A, b = np.ldexp(self.A, matrix_power), np.ldexp(self.b, rhs_power)
+        C, d = (np.ldexp(self.C, matrix_power), np.ldexp(self.d, rhs_power)) if self.n_in else (self.C, self.d)
+        if (matrix_power > 0 and not math.isfinite(float(A.sum()) + float(C.sum()))) or (
+                rhs_power > 0 and not math.isfinite(float(b.sum()) + float(d.sum()))):
             # Overflow (or a finite sum that overflows: the checked path accepts that).
             return Level.from_trusted(A, b, C, d, name=self.name, activation=np.array(self.activation))
         level = object.__new__(Level)

@@ -111,19 +111,37 @@ def stack_exponents(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarra
     In one pass that takes each array's largest entry once (both exponents read
     them; the hqp asks for both every solve).
     """
+    # Every non-empty array's largest |entry| in one reduction over their concatenation
+    # (a handful of numpy calls per stack instead of two per array).
+    parts: list[np.ndarray] = []
+    starts: list[int] = []
+    start = 0
+    for level in levels:
+        for matrix, vector in ((level.A, level.b), (level.C, level.d)):
+            if matrix.size:  # the order the loop below reads them in
+                for array in (matrix, vector) if vector.size else (matrix,):
+                    parts.append(array.reshape(-1))
+                    starts.append(start)
+                    start += array.size
+    tops: list[float] = []
+    if parts:
+        tops = np.maximum.reduceat(np.abs(np.concatenate(parts)), starts).tolist()
     powers = []
     asked = 0
     found = False
+    index = 0
     for level in levels:
         top_level = 0.0
         for matrix, vector in ((level.A, level.b), (level.C, level.d)):
             if not matrix.size:
                 continue
-            top = float(np.abs(matrix).max())
+            top = tops[index]
+            index += 1
             top_level = max(top_level, top)
-            if top > 0.0 and vector.size:
-                size = float(np.abs(vector).max())
-                if size > 0.0:
+            if vector.size:
+                size = tops[index]
+                index += 1
+                if top > 0.0 and size > 0.0:
                     # |b| / |A| as a power of two, without forming a quotient that may overflow.
                     candidate = exponent(size) - exponent(top)
                     asked = candidate if not found else max(asked, candidate)
@@ -147,9 +165,14 @@ def normalized_level(level: Level, power: int, variable: int) -> Level:
     The same level (unchanged object) when both are 0, the common case at normal
     scale. Names and activations are kept.
     """
-    if power == 0 and variable == 0:
-        return level
-    return level.rescaled(-power, -power - variable)
+    return normalized_levels([level], [power], variable)[0]
+
+
+def normalized_levels(levels: Sequence[Level], powers: Sequence[int], variable: int) -> list[Level]:
+    """:func:`normalized_level` of each level, under one ``errstate`` (callers check what must be finite)."""
+    with np.errstate(over="ignore", under="ignore"):
+        return [level if power == 0 and variable == 0 else level.rescaled(-power, -power - variable)
+                for level, power in zip(levels, powers)]
 
 
 def beyond_the_doubles(what: str, detail: str) -> InvalidInput:
