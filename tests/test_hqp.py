@@ -452,3 +452,22 @@ def test_one_svd_per_polishing_round_gives_what_lstsq_gives(rank_deficient):
         )
     assert FactoredConstraints(np.zeros((2, 4))).rank == 0
     np.testing.assert_array_equal(FactoredConstraints(np.zeros((2, 4))).solve(np.ones(2)), np.zeros(4))
+
+
+def test_proxsuite_keeps_an_unchanged_hessian_and_solves_as_if_sent():
+    """A warm ProxSuite solve does not send H again when it is unchanged (issue 15), with the same answer."""
+    from vlink.solvers.backends import ProxSuiteBackend, QPProblem
+
+    rng = rng_for(23)
+    kept, sent = ProxSuiteBackend(), ProxSuiteBackend()
+    held = []
+    H = np.diag([0.0, 0.0, 1.0, 1.0])  # a level of inequalities only: the same H every step
+    for step in range(20):
+        problem = QPProblem(H if step < 10 else H + step * np.eye(4), rng.standard_normal(4),
+                            rng.standard_normal((3, 4)), -np.ones(3), np.ones(3))
+        found = kept.solve(problem)
+        held.append(kept._H)  # the copy of the H last sent
+        sent._H = None  # always sends H
+        assert found.status == "solved" and np.array_equal(found.y, sent.solve(problem).y)
+    assert all(h is held[0] for h in held[:10])  # kept while unchanged
+    assert all(a is not b for a, b in zip(held[9:], held[10:]))  # sent again whenever it changes

@@ -165,6 +165,7 @@ class ProxSuiteBackend:
         self.compute_timings = bool(compute_timings)
         self._qp: Any = None
         self._shape: tuple[int, int] | None = None
+        self._H: np.ndarray | None = None  # the Hessian the QP object holds (a copy)
 
     def solve(self, problem: QPProblem) -> QPResult:
         n, n_in = problem.H.shape[0], problem.D.shape[0]
@@ -190,9 +191,15 @@ class ProxSuiteBackend:
             if warm:
                 # Same sizes as last call: keep the object, start from its last result.
                 self._qp.settings.initial_guess = _proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                # H=None keeps the Hessian the object holds: not sent again when unchanged
+                # (e.g. a level of inequalities only: H = diag(0, ..., 1, ...) every step).
+                same = self._H is not None and np.array_equal(self._H, problem.H)
                 self._qp.update(
-                    H=problem.H, g=problem.g, C=D, l=lower, u=upper, update_preconditioner=self.preconditioner
+                    H=None if same else problem.H, g=problem.g, C=D, l=lower, u=upper,
+                    update_preconditioner=self.preconditioner,
                 )
+                if not same:
+                    self._H = np.array(problem.H, dtype=float)
             else:
                 self._qp = dense.QP(n, 0, n_in)
                 self._shape = (n, n_in)
@@ -210,9 +217,10 @@ class ProxSuiteBackend:
                 self._qp.init(
                     problem.H, problem.g, None, None, D, lower, upper, compute_preconditioner=self.preconditioner
                 )
+                self._H = np.array(problem.H, dtype=float)
             self._qp.solve()
         except Exception as error:  # ProxSuite errors must not leak raw
-            self._qp, self._shape = None, None
+            self._qp, self._shape, self._H = None, None, None
             return QPResult(None, "failed", 0, f"proxsuite: {error}")
         results = self._qp.results
         status = results.info.status
@@ -223,7 +231,7 @@ class ProxSuiteBackend:
         # ProxSuite's run_time is setup + solve, in microseconds.
         time = 1e-6 * float(results.info.run_time) if self.compute_timings else None
         if not (np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
-            self._qp, self._shape = None, None
+            self._qp, self._shape, self._H = None, None, None
             return QPResult(None, "failed", iterations, f"proxsuite: {status} (non-finite)", backend_time=time)
         if status == outputs.PROXQP_SOLVED:
             return QPResult(y, "solved", iterations, str(status), z, time)
