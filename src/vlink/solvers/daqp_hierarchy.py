@@ -20,7 +20,7 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
   equalities, free multipliers; their active or violated inequality rows and the
   active bounds, multipliers :math:`\ge 0`), and the last gradient :math:`y` (the
   minimum norm) by all of them. With those rows linearly independent the
-  multipliers are unique, so one Gram-Schmidt pass over those rows in priority
+  multipliers are unique, so one Householder QR of those rows in priority
   order (:math:`J = L Q`) gives every level's multipliers; a row that depends on
   earlier ones is given multiplier 0 (the rows left span the same space, so a
   balance found without it is a balance).
