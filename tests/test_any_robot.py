@@ -445,3 +445,33 @@ def test_a_link_inside_an_obstacle_at_the_start_is_a_warning_that_says_it_cannot
     with warnings.catch_warnings():
         warnings.simplefilter("error", ContactAtStartWarning)
         build(loads_scenario(PILLARS), "hqp")
+
+
+def test_a_bearing_held_at_the_edge_of_the_field_of_view_keeps_the_target_in_it():
+    """A light damping leaves the tracking task weak in the pillars scene, so the saturation
+    holds the bearing at the edge of the field of view on most steps; its bound stops 1 % of the
+    range inside the edge (vlink.control.controller.VIRTUAL_LIMIT_MARGIN), so the next
+    measurement, where the bearing moved with the robot to first order only, is still in view."""
+    from vlink.control.controller import VIRTUAL_LIMIT_MARGIN
+
+    metrics, _, status = pillars_run(damping=0.05, damping_threshold=0.05)
+    assert sum("saturated" in s for s in status) > len(status) / 2  # the edge is reached and held
+    assert metrics["visible_fraction"] == 1.0 and metrics["in_view_fraction"] == 1.0
+    assert VIRTUAL_LIMIT_MARGIN > 0.0
+
+
+def test_the_pseudo_joint_bounds_stop_short_of_the_field_of_view():
+    from vlink.control.controller import VIRTUAL_LIMIT_MARGIN
+
+    built = build(loads_scenario(PILLARS), "hqp")
+    controller, chain = built.controller, built.chain
+    link = chain.links[0]
+    q = chain.configuration(loads_scenario(PILLARS).robot.q0, [1.7, -0.4, 0.6])
+    lower, upper = controller.bounds(q)
+    model = chain.model
+    for v, qi in zip(link.v_indices, link.q_indices):
+        low, high = model.lowerPositionLimit[qi], model.upperPositionLimit[qi]
+        inset = VIRTUAL_LIMIT_MARGIN * (high - low)
+        dt = controller.dt
+        assert upper[v] == pytest.approx(max((high - inset - q[qi]) / dt, 0.0), rel=1e-12)
+        assert lower[v] == pytest.approx(min((low + inset - q[qi]) / dt, 0.0), rel=1e-12)

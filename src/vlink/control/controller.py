@@ -42,6 +42,9 @@ SATURATION_TOL = 1e-9
 
 # Velocity limits at or below this are read as "not given" (URDFs write 0 for none).
 UNSET_VELOCITY_LIMIT = 0.0
+# Fraction of each pseudo-joint's range (field of view, depth range) its bounds keep clear of
+# the limit (see Controller._position_bounds): 1 % of a 60 deg field of view is 0.6 deg.
+VIRTUAL_LIMIT_MARGIN = 0.01
 
 
 @dataclass(frozen=True)
@@ -300,6 +303,14 @@ class Controller:
             q_index = np.array(iq, dtype=int)
             # The limits are the model's, fixed: read out of Pinocchio once, not every step.
             low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
+            # The pseudo-joints' bounds stop VIRTUAL_LIMIT_MARGIN of their range inside the field of
+            # view and the depth range: a bound reached exactly is crossed by the next measurement,
+            # since the bearing moves with the robot to first order only (a bearing held at a
+            # field-of-view edge lost the target on most steps of a UR5 run, issue 17, item 6c).
+            virtual_rows = np.array(iv, dtype=int) >= chain.robot_nv
+            with np.errstate(invalid="ignore"):
+                inset = VIRTUAL_LIMIT_MARGIN * np.where(virtual_rows & np.isfinite(high - low), high - low, 0.0)
+            low, high = low + inset, high - inset
             self._bounded_joints = (virtual, q_index, np.array(iv, dtype=int), low, high,
                                     np.isfinite(low), np.isfinite(high))
         _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints
