@@ -72,25 +72,32 @@ REPEATS = 3
 class PinkLoop:
     """Pink's differential IK closed loop on the same robot, target and pillar."""
 
-    def __init__(self, scenario: vlink.Scenario, gains: dict[str, float]) -> None:
-        import coal
+    def __init__(self, scenario: vlink.Scenario, gains: dict[str, float], robot: vlink.Robot | None = None,
+                 range_goal: float = RANGE_GOAL) -> None:
         import pink
         from pink.barriers import SelfCollisionBarrier
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask
 
         self.pink = pink
-        robot = vlink.load_robot(scenario.robot.model)
+        # ``robot``: the scenario's own (mobile base, locked joints), e.g. ``build(...).robot``;
+        # by default the bare model, which is samm-visibility's robot.
+        robot = robot or vlink.load_robot(scenario.robot.model)
+        self.range_goal = float(range_goal)
         self.model = robot.model
         self.data = self.model.createData()
         collision = robot.collision_model.copy()
-        pillar = scenario.obstacle_data()[0]
-        shape = coal.Cylinder(pillar["radius"], pillar["length"])
-        placement = pin.SE3(pin.rpy.rpyToMatrix(*pillar.get("rpy", (0.0, 0.0, 0.0))), np.array(pillar["position"]))
-        obstacle = collision.addGeometryObject(pin.GeometryObject("pillar", 0, 0, placement, shape))
-        robot_geometries = [i for i in range(len(collision.geometryObjects)) if i != obstacle]
-        for i in robot_geometries:
-            collision.addCollisionPair(pin.CollisionPair(i, obstacle))
+        # Some robots come with self-collision pairs (a UR5's): the barrier is robot vs
+        # obstacles only, as vlink's obstacle avoidance.
+        collision.removeAllCollisionPairs()
+        robot_geometries = list(range(len(collision.geometryObjects)))
+        # One barrier over the pairs (each robot geometry, each obstacle) of the scene.
+        for index, entry in enumerate(vlink.World.from_data(scenario.obstacle_data())):
+            name = entry.name or f"obstacle_{index}"
+            obstacle = collision.addGeometryObject(pin.GeometryObject(name, 0, 0, entry.pose_at(0.0), entry.make_shape()))
+            for i in robot_geometries:
+                collision.addCollisionPair(pin.CollisionPair(i, obstacle))
+        self.pairs = len(collision.collisionPairs)
         self.collision_model = collision
         self.collision_data = collision.createData()
         self.q = np.asarray(scenario.robot.q0, dtype=float).copy()
@@ -104,7 +111,7 @@ class PinkLoop:
         self.posture_task = PostureTask(cost=1e-3, gain=gains["posture"] * dt)
         self.posture_task.set_target(self.q)
         # The barrier's gain is a rate already (dh/dt >= -gain h).
-        self.barrier = SelfCollisionBarrier(n_collision_pairs=len(robot_geometries), gain=gains["avoidance"],
+        self.barrier = SelfCollisionBarrier(n_collision_pairs=self.pairs, gain=gains["avoidance"],
                                             d_min=D_MIN)
         self.limits = [ConfigurationLimit(self.model), VelocityLimit(self.model)]
         self.trajectory = target_trajectory(scenario.target)
@@ -112,7 +119,7 @@ class PinkLoop:
         self.camera_frame = self.model.getFrameId(scenario.robot.camera)
 
     def look_at(self, target: np.ndarray) -> pin.SE3:
-        """Camera pose 1.6 m from ``target`` on the line camera -> target, optical axis
+        """Camera pose ``range_goal`` from ``target`` on the line camera -> target, optical axis
         (z) on it, x horizontal."""
         camera = self.configuration.data.oMf[self.camera_frame].translation
         z = target - camera
@@ -120,7 +127,7 @@ class PinkLoop:
         x = np.cross(np.array([0.0, 0.0, 1.0]), z)
         x = -x / max(np.linalg.norm(x), 1e-9)  # image x to the right: x = z cross up... keep y down
         y = np.cross(z, x)
-        return pin.SE3(np.column_stack([x, y, z]), target - RANGE_GOAL * z)
+        return pin.SE3(np.column_stack([x, y, z]), target - self.range_goal * z)
 
     def step(self, k: int) -> tuple[float, float]:
         """One step; returns the controller's thread CPU and wall time [s]: the
@@ -139,7 +146,7 @@ class PinkLoop:
 
 
 def quality(chain: vlink.Chain, world: vlink.World, q_robots: np.ndarray, targets: np.ndarray,
-            fov: tuple[float, float]) -> dict[str, float]:
+            fov: tuple[float, float], range_goal: float = RANGE_GOAL) -> dict[str, float]:
     """Quality of a trajectory of robot configurations, the same yardstick for both."""
     query = vlink.DistanceQuery(chain, world)
     lower, upper = chain.robot.model.lowerPositionLimit, chain.robot.model.upperPositionLimit
@@ -162,7 +169,7 @@ def quality(chain: vlink.Chain, world: vlink.World, q_robots: np.ndarray, target
     ranges, bearings = np.array(ranges), np.array(bearings)
     return {
         "visible_fraction": float(np.mean(visible)),
-        "range_rms_error": float(np.sqrt(np.mean((ranges - RANGE_GOAL) ** 2))),
+        "range_rms_error": float(np.sqrt(np.mean((ranges - range_goal) ** 2))),
         "bearing_rms": float(np.sqrt(np.mean(bearings**2))),
         "min_los_clearance": float(np.min(los)),
         "min_robot_clearance": float(np.min(robot)),

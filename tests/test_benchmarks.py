@@ -59,6 +59,17 @@ def test_hqp_backends_short(tmp_path: Path) -> None:
     assert (tmp_path / "hqp_backends.json").exists()
 
 
+def test_peers_short(tmp_path: Path) -> None:
+    _script("peers.py", tmp_path)
+    section = _section(tmp_path / "README.md", "## vlink against its peers: Pink and mink")
+    for loop in ("vlink paper", "vlink priority", "vlink hqp", "vlink hqp (daqp)", "Pink", "mink"):
+        assert f"| {loop} |" in section
+    for part in ("### ur5 on the omni base", "### panda on the omni base", "16 and 1024 obstacles", "### Targets"):
+        assert part in section
+    assert "nan" not in section.lower()
+    assert (tmp_path / "peers.json").exists()
+
+
 def test_scripts_rewrite_only_their_own_section(tmp_path: Path) -> None:
     readme = tmp_path / "README.md"
     readme.write_text("# Benchmarks\n\n## Distance queries against the number of obstacles\n\nkept table\n")
