@@ -11,7 +11,7 @@ the largest difference of the answers, and DAQP's own time (``Solution.backend_t
 
 Usage::
 
-    python benchmarks/hqp_backends.py                  # 300 steps, README section
+    python benchmarks/hqp_backends.py                  # the whole run (every 4th stack), README section
     python benchmarks/hqp_backends.py --short --out /tmp/x
 """
 
@@ -39,21 +39,29 @@ BACKENDS = ("proxsuite", "daqp")
 REPEATS = 3
 
 
-def record(steps: int) -> list[tuple[list[Any], tuple[np.ndarray, np.ndarray], int]]:
-    """The levels, bounds and size of every step of a samm-visibility hqp run."""
-    scenario = bundled_scenario("samm-visibility").with_overrides(duration=0.01 * (steps + 2))
+def record(steps: int | None, every: int = 1) -> list[tuple[list[Any], tuple[np.ndarray, np.ndarray], int]]:
+    """The levels, bounds and size of every ``every``-th step of a samm-visibility hqp run
+    (``steps`` steps; ``None``: the whole 14 s run). The whole run matters: in its first
+    3 s no inequality is active and the cascade solves every level in closed form, later
+    it needs QPs (about 3 a step), where DAQP's one hierarchy pays."""
+    scenario = bundled_scenario("samm-visibility")
+    if steps is not None:
+        scenario = scenario.with_overrides(duration=0.01 * (steps + 2))
     built = build(scenario, "hqp")
     stacks = []
-    for k in range(min(steps, built.simulation.steps)):
+    total = built.simulation.steps if steps is None else min(steps, built.simulation.steps)
+    for k in range(total):
         built.simulation.step(k)
+        if k % every:
+            continue
         command = built.controller.last_command
         controller = built.controller
         stacks.append((list(command.levels), controller.bounds(controller.state.q), controller.state.nv))
     return stacks
 
 
-def run(steps: int) -> dict[str, Any]:
-    stacks = record(steps)
+def run(steps: int | None, every: int = 1) -> dict[str, Any]:
+    stacks = record(steps, every)
     solvers = {name: make_solver("hqp", backend=name) for name in BACKENDS}
     times: dict[str, list[np.ndarray]] = {name: [] for name in BACKENDS}
     answers: dict[str, list[np.ndarray]] = {name: [] for name in BACKENDS}
@@ -81,7 +89,7 @@ def run(steps: int) -> dict[str, Any]:
         rows[name] = {"median_us": float(np.median([s[0] for s in stats])), "p95_us": float(np.median([s[1] for s in stats])),
                       "repeats_median_us": [s[0] for s in stats]}
     ratios = [float(np.median(a) / np.median(b)) for a, b in zip(times["proxsuite"], times["daqp"])]
-    return {"machine": common.machine(), "stacks": len(stacks), "rows": rows, "ratio_per_repeat": ratios,
+    return {"machine": common.machine(), "stacks": len(stacks), "every": every, "whole_run": steps is None, "rows": rows, "ratio_per_repeat": ratios,
             "ratio_median": float(np.median(ratios)), "paths": paths, "max_abs_difference": difference,
             "daqp_own_median_us": 1e6 * float(np.median(daqp_time)) if daqp_time else None}
 
@@ -98,7 +106,9 @@ def report(result: dict[str, Any], short: bool) -> str:
     lines = [
         f"`python benchmarks/hqp_backends.py{' --short' if short else ''}` on {result['machine']}.",
         "",
-        f"{result['stacks']} stacks recorded from a samm-visibility `hqp` run (12 variables, 5 levels), each solved "
+        f"{result['stacks']} stacks recorded from a samm-visibility `hqp` run (12 variables, 5 levels; "
+        + (f"every {result['every']}th step of the whole 14 s run, whose first 3 s need no QP" if result["whole_run"]
+           else "its first steps") + "), each solved "
         "by `make_solver(\"hqp\", backend=...)`; thread CPU time of `solve`, median and p95 per repeat, the median "
         f"of {REPEATS} repeats.",
         "",
@@ -123,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or HERE / "results"
     out.mkdir(parents=True, exist_ok=True)
     readme = args.readme or (out / "README.md" if args.out else HERE / "README.md")
-    result = run(10 if args.short else 300)
+    result = run(10) if args.short else run(None, every=4)  # the whole run: 350 of its 1400 stacks
     text = report(result, args.short)
     print(text)
     (out / "hqp_backends.md").write_text(f"{SECTION}\n\n{text}")

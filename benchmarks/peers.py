@@ -4,8 +4,8 @@ Issue 15, item 6. One process, three parts:
 
 1. **samm-visibility** (Samm, one pillar, the target walking past it): six closed
    loops stepped in turn (step k of every loop, then step k + 1): vlink ``paper``,
-   ``priority``, ``hqp`` (the ProxSuite cascade, the default backend), ``hqp daqp``
-   (the same law on backend ``"daqp"``, a scenario override ``solver.backend``),
+   ``priority``, ``hqp`` (the ProxSuite cascade, scenario override ``solver.backend``), ``hqp daqp``
+   (the same law on backend ``"daqp"``, the default since the run below showed it the faster),
    Pink and mink;
 2. **other robots**: a UR5 and a Panda (fingers locked) on the omni base, the poses
    and the target/ball layout of ``tests/test_any_robot.py`` with samm-visibility's
@@ -89,9 +89,9 @@ SECTION = "## vlink against its peers: Pink and mink"
 CLOCKS = ("cpu", "wall")
 REPEATS = 3
 # vlink's loops: (name, method, scenario overrides).
-VLINK_LOOPS = (("paper", "paper", {}), ("priority", "priority", {}), ("hqp", "hqp", {}),
+VLINK_LOOPS = (("paper", "paper", {}), ("priority", "priority", {}), ("hqp", "hqp", {"backend": "proxsuite"}),
                ("hqp daqp", "hqp", {"backend": "daqp"}))
-NAMES = {"paper": "vlink paper", "priority": "vlink priority", "hqp": "vlink hqp", "hqp daqp": "vlink hqp (daqp)",
+NAMES = {"paper": "vlink paper", "priority": "vlink priority", "hqp": "vlink hqp (proxsuite)", "hqp daqp": "vlink hqp (daqp)",
          "pink": "Pink", "mink": "mink"}
 ROBOT_RANGE_GOAL = 1.5  # [m], the range goal of tests/test_any_robot.py's scenes
 

@@ -62,7 +62,7 @@ def test_hqp_backends_short(tmp_path: Path) -> None:
 def test_peers_short(tmp_path: Path) -> None:
     _script("peers.py", tmp_path)
     section = _section(tmp_path / "README.md", "## vlink against its peers: Pink and mink")
-    for loop in ("vlink paper", "vlink priority", "vlink hqp", "vlink hqp (daqp)", "Pink", "mink"):
+    for loop in ("vlink paper", "vlink priority", "vlink hqp (proxsuite)", "vlink hqp (daqp)", "Pink", "mink"):
         assert f"| {loop} |" in section
     for part in ("### ur5 on the omni base", "### panda on the omni base", "16 and 1024 obstacles", "### Targets"):
         assert part in section

@@ -149,12 +149,14 @@ def _controller(chain: vlink.Chain, **options: object) -> tuple[vlink.Controller
 
 
 def test_controller_passes_backend_options_and_keeps_its_last_command(planar_chain: vlink.Chain) -> None:
-    controller, q = _controller(planar_chain, backend_options={"compute_timings": True})
+    # ProxSuite times itself only when asked (compute_timings); the default backend, daqp,
+    # always reports DAQP's own time, so this is the ProxSuite cascade's option, named.
+    controller, q = _controller(planar_chain, backend="proxsuite", backend_options={"compute_timings": True})
     assert controller.last_command is None
     command = controller.step(q)
     assert controller.last_command is command
     assert command.solution.backend_time is not None
-    plain, _ = _controller(planar_chain)
+    plain, _ = _controller(planar_chain, backend="proxsuite")
     assert plain.step(q).solution.backend_time is None
     np.testing.assert_array_equal(plain.last_command.q_dot, command.q_dot)  # type: ignore[union-attr]
 

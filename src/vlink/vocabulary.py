@@ -10,6 +10,11 @@ from __future__ import annotations
 # Control methods (docs/design.md section 3): the paper's closed-form law of eq. (20),
 # the recursive task-priority law, and the lexicographic hierarchical QP.
 METHODS = ("paper", "priority", "hqp")
+# The hqp backend of a control loop (Controller, make_solver("hqp"), a scenario's solver.backend):
+# DAQP's native hierarchy, certified against the cascade's optimality conditions, the ProxSuite
+# cascade where the certificate fails; over a whole samm-visibility run the fastest backend that
+# gives the cascade's answers (benchmarks/hqp_backends.py, docs/design.md section 3).
+DEFAULT_HQP_BACKEND = "daqp"
 
 # The kinds of virtual link: bearing (pan, tilt) and range in space; (theta, range) planar.
 CHAIN_KINDS = ("spatial", "planar")

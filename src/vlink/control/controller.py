@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from vlink.validation import as_float, one_of
-from vlink.vocabulary import METHODS
+from vlink.vocabulary import DEFAULT_HQP_BACKEND, METHODS
 from vlink.exceptions import InvalidInput, SolverError, VlinkError
 from vlink.timing import PhaseTimer
 from vlink.solvers.levels import Level, Solution, Status
@@ -88,7 +88,8 @@ class Controller:
             default identity).
         damping: :math:`\lambda` of damped least squares (``paper``, ``priority``).
         damping_threshold: :math:`\epsilon` of singular-value-dependent damping.
-        backend: QP backend of ``hqp`` (default ``"proxsuite"``).
+        backend: Backend of ``hqp`` (default ``"daqp"``, DAQP's certified hierarchy with the ProxSuite
+            cascade as its fallback; ``"proxsuite"``: the cascade itself; see docs/design.md section 3).
         backend_options: ``hqp``: the backend's keyword options
             (:func:`vlink.solvers.backends.make_backend`), e.g.
             ``{"compute_timings": True}`` to have ProxSuite time itself.
@@ -119,7 +120,7 @@ class Controller:
         weights: Any = None,
         damping: float = 0.0,
         damping_threshold: float | None = None,
-        backend: str = "proxsuite",
+        backend: str = DEFAULT_HQP_BACKEND,
         strict: bool = False,
         bound_virtual_joints: bool = True,
         timer: PhaseTimer | None = None,

@@ -9,7 +9,7 @@ from typing import Any
 
 from vlink.validation import MAX_IMAGE_SIZE
 from vlink.vocabulary import CHAIN_KINDS as KINDS
-from vlink.vocabulary import COLLISION_MODES, COORDINATES, ENGINES, METHODS, MOBILE_BASES, TASK_TYPES
+from vlink.vocabulary import COLLISION_MODES, COORDINATES, DEFAULT_HQP_BACKEND, ENGINES, METHODS, MOBILE_BASES, TASK_TYPES
 from vlink.vocabulary import FORCE_PROFILES as PROFILES
 from vlink.vocabulary import SCENARIO_SHAPE_KINDS as SHAPES
 from vlink.vocabulary import TRAJECTORY_KINDS as TRAJECTORIES
@@ -457,8 +457,11 @@ def _schema() -> tuple[Key, ...]:
            "lexicographic QPs. The default is hqp, a run's safest choice (hard bounds keep the target in "
            "the field of view); vlink.Controller's own default is priority, the bare closed-form law.",
            parse_choice(METHODS), "hqp"),
-        _k("solver", "backend", "string", "", "proxsuite", "an installed QP backend name",
-           "QP backend of hqp (ProxSuite, or any qpsolvers name).", parse_name, "proxsuite"),
+        _k("solver", "backend", "string", "", DEFAULT_HQP_BACKEND, "daqp, proxsuite or an installed qpsolvers name",
+           "Backend of hqp: daqp (DAQP's native hierarchy, its answer certified by the cascade's optimality "
+           "conditions, else the ProxSuite cascade's; the fastest over a whole samm-visibility run), proxsuite "
+           "(the lexicographic cascade of per-level QPs) or the cascade on any qpsolvers backend.",
+           parse_name, "daqp"),
         _k("solver", "damping", "float", "", DEFAULT_DAMPING, f"number in [0, {DAMPING_LIMIT:g}]",
            "Largest damping lambda of the pseudo-inverses (J W J^T + lambda^2 I) of paper and priority; 0: "
            "none. With damping_threshold (the default) it is singular-value dependent: 0 while every kept "

@@ -55,6 +55,7 @@ from vlink.solvers.scaling import (
     unscaled_answer,
 )
 from vlink.validation import as_float
+from vlink.vocabulary import DEFAULT_HQP_BACKEND
 
 # The backend name of DAQP's native hierarchical solver (vlink.solvers.daqp_hierarchy),
 # not a per-level QP backend: make_solver("hqp", backend="daqp") builds that solver.
@@ -478,7 +479,7 @@ def raise_for_status(solution: Solution) -> None:
         raise error
 
 
-def _make_hqp(backend: str = DEFAULT_BACKEND, weights: Any = None, strict: bool = False, rcond: float = RCOND,
+def _make_hqp(backend: str = DEFAULT_HQP_BACKEND, weights: Any = None, strict: bool = False, rcond: float = RCOND,
               backend_options: dict[str, Any] | None = None, tolerance: float = FEASIBILITY_TOL,
               **unused: Any) -> Any:
     """The ``hqp`` solver of ``backend``: ``"daqp"`` is DAQP's native hierarchy
@@ -493,7 +494,7 @@ def _make_hqp(backend: str = DEFAULT_BACKEND, weights: Any = None, strict: bool 
                           backend_options=backend_options)
 
 
-def make_hqp(backend: str = DEFAULT_BACKEND, **options: Any) -> Any:
+def make_hqp(backend: str = DEFAULT_HQP_BACKEND, **options: Any) -> Any:
     """``make_solver("hqp", backend=backend, **options)``: the hqp solver of a backend name."""
     return _make_hqp(backend, **options)
 
