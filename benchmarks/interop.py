@@ -42,6 +42,7 @@ sys.path.insert(0, str(HERE.parent / "tests" / "interop"))
 import interop_loops as loops  # noqa: E402
 
 import vlink  # noqa: E402
+from vlink.timing import PhaseTimer  # noqa: E402
 
 
 class VlinkLoop:
@@ -49,22 +50,17 @@ class VlinkLoop:
 
     def __init__(self, scene: loops.Scene, method: str) -> None:
         self.built = vlink.build(scene.scenario, method)
-        controller = self.built.controller
-        step = controller.step
+        # The controller's own clock of its whole step (the public hook; nothing is wrapped).
+        self.timer = self.built.controller.timer = PhaseTimer(phases=("step",))
         self.cpu: list[float] = []
         self.wall: list[float] = []
 
-        def timed(*args, **kwargs):
-            wall, cpu = time.perf_counter(), time.thread_time()
-            command = step(*args, **kwargs)
-            self.cpu.append(time.thread_time() - cpu)
-            self.wall.append(time.perf_counter() - wall)
-            return command
-
-        controller.step = timed  # the simulation calls the instance's step
-
     def step(self, k: int) -> None:
+        self.timer.clear()
         self.built.simulation.step(k)
+        if "step" in self.timer.last_cpu:  # a step the simulation held still has no controller step
+            self.cpu.append(self.timer.last_cpu["step"])
+            self.wall.append(self.timer.last_wall["step"])
 
     def q_robot(self) -> np.ndarray:
         return np.array(self.built.simulation.q_robot, dtype=float)

@@ -60,6 +60,7 @@ def violations(source: str) -> list[str]:
     """What in ``source`` reaches into vlink (one line per finding, with its line number)."""
     tree = ast.parse(source)
     vlink_names = _vlink_names(tree)
+    functions = {node.name for node in ast.walk(tree) if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))}
     found = []
     for node in ast.walk(tree):
         line = getattr(node, "lineno", 0)
@@ -69,6 +70,14 @@ def violations(source: str) -> list[str]:
                 for part in ast.walk(target):
                     if isinstance(part, ast.Attribute) and _root(part) in vlink_names:
                         found.append(f"{line}: assigns {ast.unparse(part)}, an attribute of vlink")
+            # A function put in an object's attribute (``controller.step = timed``) replaces
+            # what vlink would run there, on an object vlink built (the script's own
+            # ``self`` aside): the same reach-in, through an instance.
+            value = getattr(node, "value", None)
+            replaces = isinstance(value, ast.Lambda) or (isinstance(value, ast.Name) and value.id in functions)
+            for target in targets if replaces else []:
+                if isinstance(target, ast.Attribute) and _root(target) not in ("self", "cls"):
+                    found.append(f"{line}: puts a function in {ast.unparse(target)} (replaces a method)")
         elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in ("setattr", "delattr"):
             found.append(f"{line}: {node.func.id}(...) (replaces an attribute that cannot be checked)")
         elif isinstance(node, ast.Import):
@@ -113,6 +122,8 @@ def test_scripts_use_only_public_vlink(path: Path) -> None:
         "import vlink._private",
         "x = controller._qp",
         "from unittest import mock",
+        "def timed(*a):\n    pass\nbuilt.controller.step = timed",
+        "simulation.sensor.measure = lambda *a: None",
     ],
 )
 def test_the_check_sees_each_kind_of_reach_in(source: str) -> None:
