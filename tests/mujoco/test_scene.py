@@ -85,6 +85,29 @@ def test_camera_and_every_link_pose_agree_with_pinocchio(name):
     assert compared >= 5 * 4
 
 
+def test_locked_joints_are_fixed_at_their_values_in_mujoco_too():
+    """A robot with locked joints (the Panda's fingers, here at 0.03 m, not their neutral 0)
+    builds a MuJoCo model with those joints fixed where Pinocchio's reduced model holds them:
+    the same joints, and every link (the fingers included) at the same pose."""
+    locked = {"panda_finger_joint1": 0.03, "panda_finger_joint2": 0.01}
+    robot = vlink.load_robot("panda", mobile_base="omni", locked_joints=locked)
+    chain = vlink.attach_virtual_link(robot, "panda_hand_tcp")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the DAE visuals fall back (tested below)
+        scene = MujocoScene(chain)
+    assert not any("finger" in name for name in scene.joint_map.names)
+    assert scene.model.nq == robot.model.nq
+    pin_data = robot.model.createData()
+    for q in random_configurations(robot, 3, seed=11):
+        scene.set_robot(q)
+        pin.framesForwardKinematics(robot.model, pin_data, q)
+        for finger in ("panda_leftfinger", "panda_rightfinger", "panda_hand"):
+            body = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_BODY, finger)
+            frame = pin_data.oMf[robot.frame_id(finger)]
+            np.testing.assert_allclose(scene.data.xpos[body], frame.translation, atol=1e-9)
+            np.testing.assert_allclose(scene.data.xmat[body].reshape(3, 3), frame.rotation, atol=1e-9)
+
+
 def test_undecodable_meshes_fall_back_with_a_warning():
     robot = vlink.load_robot("ur5")
     chain = vlink.attach_virtual_link(robot, "tool0")

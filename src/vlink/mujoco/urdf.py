@@ -16,7 +16,9 @@ never changed):
 - ``mobile_base="omni"`` robots get the three base joints Pinocchio added (``base_x``,
   ``base_y`` prismatic [m], ``base_yaw`` revolute [rad]) between the root link and the
   rest, the root's geometry and inertia moving with the base (as in Pinocchio's
-  ``appendModel``); the moving base body is named ``mobile_base`` like Pinocchio's frame.
+  ``appendModel``); the moving base body is named ``mobile_base`` like Pinocchio's frame;
+- locked joints (``robot.locked_joints``) become fixed joints at their locked values, as
+  in Pinocchio's reduced model.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import copy
 import math
 import warnings
 import xml.etree.ElementTree as ElementTree
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -104,6 +107,8 @@ def prepare_urdf(robot: Robot, *, visuals: bool = True, collisions: bool = True)
     for link in root.findall("link"):
         _fix_link_meshes(link, path.parent, meshes, fallbacks)
         capsules += _name_geometry(link)
+    if robot.locked_joints:
+        _lock_joints(root, robot.locked_joints)
     if robot.mobile_base == "omni":
         _add_omni_base(root, robot)
     if fallbacks:
@@ -111,6 +116,43 @@ def prepare_urdf(robot: Robot, *, visuals: bool = True, collisions: bool = True)
             f"MuJoCo cannot decode some meshes of {robot.name!r}: " + "; ".join(fallbacks), stacklevel=3
         )
     return MujocoUrdf(ElementTree.tostring(root, encoding="unicode"), str(path), tuple(fallbacks), tuple(capsules))
+
+
+def _lock_joints(root: ElementTree.Element, locked: Mapping[str, float]) -> None:
+    """Make each locked joint a fixed one at its locked value, as Pinocchio's reduced model has it.
+
+    The joint's motion at the value goes into its ``<origin>``: a rotation about the axis
+    (revolute, continuous) or a translation along it (prismatic), after the origin's own
+    transform (URDF: child frame = origin * motion(q)).
+    """
+    import pinocchio as pin  # the rpy conversions, as Pinocchio's URDF parser reads them
+
+    joints = {joint.get("name"): joint for joint in root.findall("joint")}
+    for name, value in locked.items():
+        joint = joints.get(name)
+        if joint is None:  # the Robot checked the names against its URDF: a bug if missing
+            raise ModelFileError(name, "a locked joint MuJoCo's copy of the URDF does not have")
+        kind = joint.get("type", "")
+        origin = joint.find("origin")
+        if origin is None:
+            origin = ElementTree.SubElement(joint, "origin")
+        xyz = np.array([float(v) for v in (origin.get("xyz") or "0 0 0").split()])
+        rpy = np.array([float(v) for v in (origin.get("rpy") or "0 0 0").split()])
+        axis_element = joint.find("axis")
+        axis = np.array([float(v) for v in ((axis_element.get("xyz") if axis_element is not None else None)
+                                           or "1 0 0").split()])
+        axis = axis / np.linalg.norm(axis)
+        rotation = pin.rpy.rpyToMatrix(*rpy)
+        if kind in ("revolute", "continuous"):
+            rotation = rotation @ pin.AngleAxis(float(value), axis).matrix()
+        elif kind == "prismatic":
+            xyz = xyz + rotation @ (float(value) * axis)
+        origin.set("xyz", " ".join(repr(float(v)) for v in xyz))
+        origin.set("rpy", " ".join(repr(float(v)) for v in pin.rpy.matrixToRpy(rotation)))
+        joint.set("type", "fixed")
+        for element in [joint.find(tag) for tag in ("axis", "limit", "dynamics", "mimic", "safety_controller")]:
+            if element is not None:
+                joint.remove(element)
 
 
 def _name_geometry(link: ElementTree.Element) -> list[str]:
