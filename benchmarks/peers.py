@@ -9,7 +9,7 @@ Issue 15, item 6. One process, three parts:
    Pink and mink;
 2. **other robots**: a UR5 and a Panda (fingers locked) on the omni base, the poses
    and the target/ball layout of ``tests/test_any_robot.py`` with samm-visibility's
-   5-level stack (range goal 1.5 m), vlink's three laws, Pink and (UR5) mink;
+   5-level stack (range goal 1.5 m), vlink's three laws, Pink and mink;
 3. **obstacles**: samm-visibility with 16 and with 1024 obstacles (4 near the line of
    sight, the rest 4-20 m away: ``_common.obstacles_around``), vlink's three laws,
    the 16 and 1024 loops of a law stepped in turn; the ratio 1024 / 16 per law.
@@ -342,9 +342,7 @@ def run(short: bool) -> dict[str, Any]:
         scenario = robot_scenario(robot)
         if short:
             scenario = scenario.with_overrides(duration=scenario.dt * (6 + warmup + 1))
-        # mink on the Panda: build_mujoco_model keeps the locked finger joints, which
-        # vlink.mujoco.JointMap refuses to match with the Pinocchio model without them.
-        result["robots"][robot] = run_scene(scenario, warmup, repeats, mink=robot != "panda")
+        result["robots"][robot] = run_scene(scenario, warmup, repeats, mink=True)
     result["obstacles"] = run_obstacles(0.1 if short else 3.0, warmup, repeats)
     result["import_s"] = import_time(1 if short else 5)
     return result
