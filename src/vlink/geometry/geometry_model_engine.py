@@ -16,18 +16,21 @@ narrow phase and Jacobians take the compiled path:
   one by one (their gap to that box is a lower bound of every pair's distance, which is
   all the culls and the clearances' branch and bound need), so 1024 mostly-far obstacles
   cost about what 16 do;
-- a close pair's rate row comes straight from its joint's Jacobian,
-  :math:`v^T J_H = [v; r \times v]^T J_{joint}` (eq. 7, :math:`r = H - p_{joint}`), plus the
-  line of sight's range column :math:`c\, v^T u` (the reference's
-  ``_los_range_column``); the 3 x nv point Jacobians are built only when read
+- a placement is one ``pin.updateGeometryPlacements``; the robot's shape poses are read
+  once from ``oMg`` (:class:`~vlink.geometry.compiled_rows.Placement`), and the two culls
+  (AABB gaps, then bounding spheres and segments) are one broadcast each over a matrix of
+  rows (robot shapes, lines of sight) and columns (obstacles, robot shapes);
+- a close pair's rate row comes from the world-frame joint Jacobians,
+  :math:`v^T J_H = [v; H \times v]^T J` (eq. 7, :class:`~vlink.geometry.compiled_rows.RowBuilder`),
+  plus the line of sight's range column :math:`c\, v^T u` (the reference's
+  ``_los_range_terms``); the 3 x nv point Jacobians are built only when read
   (:class:`~vlink.geometry.proximity.PointJacobians`).
 
-One refinement stays in Python: a *close* line-of-sight pair against a box or cylinder
-takes its witness points from the closed form of :mod:`vlink.geometry.narrow_phase`. Coal's
-GJK gives that pair's distance to ~1e-11 but its normal only to ~sqrt(tolerance x L)
-(up to 1e-5 measured on random poses: a distance error of 1e-11 is second order in the
-normal's), and the rate row of eq. 7 is made of the normal. Clearances and occlusion
-tests read distances alone and stay compiled.
+One refinement stays in Python: a capsule (a robot link's or a line of sight) against a box
+or cylinder takes its witness points from the closed form of :mod:`vlink.geometry.narrow_phase`
+(``capsule_solid``, on the poses' floats). Coal's GJK gives that pair's distance to ~1e-11
+but its normal only to ~sqrt(tolerance x L) (up to 1e-5 measured on random poses: a distance
+error of 1e-11 is second order in the normal's), and the rate row of eq. 7 is made of the normal.
 """
 
 from __future__ import annotations
@@ -39,20 +42,23 @@ import coal
 import numpy as np
 import pinocchio as pin
 
+from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
+from vlink.geometry.compiled_rows import Close, Found, Placement, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
-from vlink.geometry.narrow_phase import NarrowPair, checked, configure, pair_distance
+from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, capsule_solid, checked, configure, pair_distance
 from vlink.geometry.obstacles import World
-from vlink.geometry.proximity import PointJacobians, Proximity
+from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo
-from vlink.geometry.tolerances import DEFAULT_INFLUENCE, LWA
+from vlink.geometry.tolerances import CULL_MARGIN, DEFAULT_INFLUENCE
 from vlink.model.virtual_link import Chain
+from vlink.validation import as_float
 
 # Close pairs the reference refines in closed form (a capsule against a box or cylinder).
 _REFINED = frozenset({("capsule", "box"), ("capsule", "cylinder"), ("box", "capsule"), ("cylinder", "capsule")})
 # Below this many obstacles the one-box stage of the cull costs more than it saves.
 _FEW = 32
-_Found = tuple[float, np.ndarray, np.ndarray, np.ndarray]
-_Close = tuple[int | None, int, int, bool, _Found]
+# The planar link's capsule: theta about z, r along x, so the capsule's z is turned onto x.
+_Z_ONTO_X = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 
 
 class GeometryModelQuery(DistanceQuery):
@@ -112,21 +118,169 @@ class GeometryModelQuery(DistanceQuery):
         for request in self.geometry_data.distanceRequests:
             configure(request)
         self._moving = [j for j in range(obstacles) if np.any(self._obstacle_velocities[j] != 0.0)]
-        self._synced: Any = None  # the placement (its body poses) geometry_data holds
+        # The cull's matrix: rows are the robot's shapes, then the lines of sight; columns
+        # the obstacles, then the robot's shapes. Robot x robot is never a pair; line of
+        # sight x robot only where the camera's body and `exclude` allow it.
+        blocked = np.ones((bodies + links, obstacles + bodies), dtype=bool)
+        blocked[:, :obstacles] = False
+        blocked[bodies:, obstacles:] = ~self._los_mask
+        self._blocked = blocked
+        self._column_radii = np.concatenate([self._obstacle_radii, self._body_radii])
+        self._centered = not np.any(self._body_aabb_centers)
+        # Per row x column: 1 = the row is a capsule and the column a box or cylinder (the
+        # closed form of narrow_phase.capsule_solid), -1 the other way round, 0 Coal.
+        kinds = [body.shape.kind for body in self._bodies] + ["capsule"] * links
+        others = [shape.kind for shape in self._obstacles] + [body.shape.kind for body in self._bodies]
+        self._refine = [[1 if (a, b) in _REFINED and a == "capsule" else -1 if (a, b) in _REFINED else 0
+                         for b in others] for a in kinds]
+        self._static_obstacles = [pin.SE3(self._obstacle_rotations[j], self._obstacle_positions[j]).homogeneous.tolist()
+                                  for j in range(obstacles)]
+        self._row_kinds = kinds
+        # What `checked` reads of a line of sight (its kind and size, kept up to date by _sync).
+        self._los_checks = [ShapeInfo(name, capsule, "capsule", (self.line_of_sight_radius, 0.0), np.zeros(3),
+                                      np.zeros(3)) for name, capsule in zip(self._los_names, self._los_capsules)]
+        self._los_q = [int(link.q_indices[-1]) for link in chain.links]
+        self._los_planar = [link.kind != "spatial" for link in chain.links]
+        self._rows = RowBuilder(self.model, [body.joint for body in self._bodies], self.body_names,
+                                [shape.name for shape in self._obstacles], self._obstacle_velocities, self._los_joint,
+                                self._los_names, self._los_range_v)
+        # What geometry_data holds: the placement whose robot poses are in oMg, and the one
+        # whose lines of sight (sizes and poses) and moving obstacles are.
+        self._held_robot: Any = None
+        self._held_rest: Any = None
+        self._placement: Placement | None = None
+        self._before: Placement | None = None
 
     # -- placement ------------------------------------------------------------------
-    def _sync(self) -> None:
-        """Put the placement's poses in :attr:`geometry_data`: the reference's own (also when it
-        restored the placement before the last), so both engines see the same shapes to the bit."""
-        oMg = self.geometry_data.oMg
-        for i, pose in enumerate(self._body_poses):
-            oMg[i] = pose
-        for j in self._moving if self._synced is not None else range(len(self._obstacles)):
-            oMg[self._first_obstacle + j] = self._obstacle_pose(j)
-        for k, (capsule, pose) in enumerate(zip(self._los_capsules, self._los_poses)):
-            capsule.radius, capsule.halfLength = (float(value) for value in self._los_params[k])
-            oMg[self._first_los + k] = pose
-        self._synced = self._body_poses
+    def place(self, q: Any, t: float = 0.0, data: pin.Data | None = None, jacobians: bool = False) -> None:
+        """:meth:`DistanceQuery.place`, with the robot's shapes placed by ``pin.updateGeometryPlacements``
+        and every body's world AABB and bounding sphere from one stack of their poses."""
+        q = self.chain.check_q(q)
+        t = as_float("t", t)
+        if data is not None and (not isinstance(data, pin.Data) or len(data.oMi) != self.model.njoints):
+            raise ModelMismatch(f"data does not belong to chain.model ({self.model.njoints} joints)")
+        # Placed again at the same q, t and radius (the simulator's occlusion test, then its
+        # log), or at the one before (the controller at the measured q between the two, the
+        # reference's rule), only the kinematics the Jacobians come from are brought up to date.
+        key, radius = q.tobytes(), self.line_of_sight_radius
+        current, before = self._placement, self._before
+        same = current is not None and current.t == t and current.radius == radius and current.key == key
+        if not same and current is not None:
+            self._before = current
+            if before is not None and before.t == t and before.radius == radius and before.key == key:
+                self._apply(before)
+                same = True
+                self._data_step = None  # the kinematics at hand are of the other q
+        self.t = t
+        if data is None:
+            if jacobians:
+                data = self._data
+                pin.computeJointJacobians(self.model, data, q)
+            elif not same:
+                data = self._data
+                pin.forwardKinematics(self.model, data, q)
+            else:
+                data = self._data_step
+        self._data_step = data
+        self._q = q
+        self._jacobian_cache: dict[int, np.ndarray] = {}
+        if same:
+            return
+        if data is None:
+            raise CollisionError("the robot", "the world", "a placement without its forward kinematics (a bug)")
+        placement = self._placed_at(q, t, key, data)
+        self._apply(placement)
+        # updateGeometryPlacements put this placement's robot poses in geometry_data, and
+        # the lines of sight and the obstacles at their (moving: t = 0) placements.
+        self._held_robot, self._held_rest = placement, None
+        self._placed = True
+
+    def _apply(self, placement: Placement) -> None:
+        """Make ``placement`` the current one (with the attributes the reference's methods read)."""
+        self._placement, self.t, self._placed_radius = placement, placement.t, placement.radius
+        self._obstacle_centers, self._obstacle_positions_t = placement.obstacle_centers, placement.obstacle_positions
+        bodies, obstacles = len(self._bodies), len(self._obstacles)
+        gaps = placement.gaps
+        self._gap_robot, self._gap_los, self._gap_self = gaps[:bodies, :obstacles], gaps[bodies:, :obstacles], \
+            gaps[bodies:, obstacles:]
+
+    @property
+    def _at(self) -> Placement:
+        placement = self._placement
+        if placement is None:
+            raise InvalidInput("query state", "not placed", "a call to update(q) or place(q) first")
+        return placement
+
+    def _placed_at(self, q: np.ndarray, t: float, key: bytes, data: pin.Data) -> Placement:
+        """One placement's attributes: the poses (as stacked arrays and nested lists, read once),
+        the AABB gaps of every pair and what the bounding-sphere cull needs."""
+        bodies, obstacles, links = len(self._bodies), len(self._obstacles), len(self.chain.links)
+        geometry = self.geometry_data
+        pin.updateGeometryPlacements(self.model, data, self.geometry_model, geometry)
+        poses = np.array([geometry.oMg[i].homogeneous for i in range(bodies)]).reshape(bodies, 4, 4)
+        rows = bodies + links
+        centers, halves = np.empty((rows, 3)), np.empty((rows, 3))
+        rotations = poses[:, :3, :3]
+        if self._centered:  # R c + p with c = 0
+            centers[:bodies] = poses[:, :3, 3]
+        else:
+            centers[:bodies] = np.einsum("bij,bj->bi", rotations, self._body_aabb_centers) + poses[:, :3, 3]
+        halves[:bodies] = np.einsum("bij,bj->bi", np.abs(rotations), self._body_aabb_halves)
+        # Lines of sight: the segment from `near` in front of the camera (so that its cap
+        # does not reach behind it) to the target, on the theta joint (the reference's place()).
+        radius = self.line_of_sight_radius
+        lines, axes, half_lengths = [], np.zeros((rows, 3)), np.zeros(rows)
+        for k in range(links):
+            r = max(float(q[self._los_q[k]]), 0.0)
+            joint = data.oMi[self._los_joint[k]].homogeneous.tolist()
+            (r00, _, r02, px), (r10, _, r12, py), (r20, _, r22, pz), _ = joint
+            near = min(radius, 0.5 * r)
+            middle, half = 0.5 * (near + r), 0.5 * (r - near)
+            ax, ay, az = (r00, r10, r20) if self._los_planar[k] else (r02, r12, r22)
+            center = (ax * middle + px, ay * middle + py, az * middle + pz)
+            lines.append((r, half, (ax, ay, az), center, (px, py, pz), joint,
+                          ((0.0, 0.0, ax, center[0]), (0.0, 0.0, ay, center[1]), (0.0, 0.0, az, center[2]))))
+            centers[bodies + k] = center
+            axes[bodies + k] = ax, ay, az
+            half_lengths[bodies + k] = half
+        halves[bodies:] = half_lengths[bodies:, None] * np.abs(axes[bodies:]) + radius
+        moving = bool(self._moving)
+        if moving:
+            obstacle_centers = self._obstacle_centers0 + self._obstacle_velocities * t
+            positions = self._obstacle_positions + self._obstacle_velocities * t
+        else:
+            obstacle_centers, positions = self._obstacle_centers0, self._obstacle_positions
+        columns = np.empty((obstacles + bodies, 3))
+        columns[:obstacles], columns[obstacles:] = obstacle_centers, centers[:bodies]
+        gaps = self._cull_gaps(centers, halves, obstacle_centers, columns)
+        row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
+        return Placement(t=t, key=key, radius=radius, poses=poses, pose_lists=poses.tolist(), lines=lines,
+                          centers=centers, axes=axes, half_lengths=half_lengths, row_radii=row_radii, columns=columns,
+                          gaps=gaps, obstacle_centers=obstacle_centers, obstacle_positions=positions,
+                          obstacle_lists=[self._moved(j, positions) for j in range(obstacles)] if moving
+                          else self._static_obstacles, made={})
+
+    def _moved(self, j: int, positions: np.ndarray) -> list[list[float]]:
+        if j not in self._moving:
+            return self._static_obstacles[j]
+        return pin.SE3(self._obstacle_rotations[j], positions[j]).homogeneous.tolist()
+
+    def _cull_gaps(self, centers: np.ndarray, halves: np.ndarray, obstacle_centers: np.ndarray,
+                   columns: np.ndarray) -> np.ndarray:
+        """AABB gaps of every row to every column (inf where no pair is), one broadcast for a
+        small world; the box stage of :meth:`_world_gaps` in front of the obstacles of a large one."""
+        bodies, obstacles = len(self._bodies), len(self._obstacles)
+        if obstacles < _FEW or not len(centers):
+            column_halves = np.concatenate([self._obstacle_halves, halves[:bodies]])
+            gaps = aabb_gaps(centers, halves, columns, column_halves)
+        else:
+            gaps = np.empty((len(centers), obstacles + bodies))
+            self._obstacle_centers = obstacle_centers  # what _world_gaps reads
+            robot, los = self._world_gaps(centers, halves)
+            gaps[:bodies, :obstacles], gaps[bodies:, :obstacles] = robot, los
+            gaps[bodies:, obstacles:] = aabb_gaps(centers[bodies:], halves[bodies:], centers[:bodies], halves[:bodies])
+        gaps[self._blocked] = np.inf
+        return gaps
 
     def _world_gaps(self, centers: np.ndarray, halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """AABB gaps as the reference's, but an obstacle beyond the influence distance of the
@@ -150,100 +304,181 @@ class GeometryModelQuery(DistanceQuery):
             gaps[:, index] = np.sqrt(np.einsum("ijk,ijk->ij", shown, shown))
         return gaps[: len(self._bodies)], gaps[len(self._bodies):]
 
-    # -- pairs ----------------------------------------------------------------------
-    def _compiled(self, pair: int, a: ShapeInfo, pose_a: pin.SE3, b: ShapeInfo, pose_b: pin.SE3) -> _Found:
-        """One pair by ``pin.computeDistance``; the reference's looser settings if its result fails the checks.
+    # -- the placement's objects, made when first asked for -----------------------------
+    def _body_pose(self, i: int) -> pin.SE3:
+        return pin.SE3(self._at.poses[i])
 
-        A capsule against a box or cylinder takes the closed form instead (module docstring).
+    def _los_pose(self, k: int) -> pin.SE3:
+        placement = self._at
+        made = placement.made
+        if ("pose", k) not in made:
+            joint = placement.lines[k][5]
+            rotation = np.array([row[:3] for row in joint[:3]])
+            if self._los_planar[k]:  # theta about z, r along x: the capsule's z turned onto x
+                rotation = rotation @ _Z_ONTO_X
+            made["pose", k] = pin.SE3(rotation, np.array(placement.lines[k][3]))
+        pose: pin.SE3 = made["pose", k]
+        return pose
+
+    def _los_shape(self, k: int) -> ShapeInfo:
+        placement = self._at
+        made = placement.made
+        if ("shape", k) not in made:
+            radius, half = placement.radius, placement.lines[k][1]
+            made["shape", k] = ShapeInfo(self._los_names[k], coal.Capsule(radius, 2.0 * half), "capsule",
+                                         (radius, half), np.zeros(3), np.zeros(3))
+        shape: ShapeInfo = made["shape", k]
+        return shape
+
+    # -- geometry_data and the pairs -----------------------------------------------------
+    def _sync(self) -> None:
+        """Put this placement's poses in :attr:`geometry_data`: the robot's (already there unless
+        the placement was restored from the one before), the moving obstacles' and the lines of
+        sight's (resized to the range), before the first compiled pair of the placement."""
+        placement, oMg = self._at, self.geometry_data.oMg
+        if self._held_robot is not placement:
+            for i in range(len(self._bodies)):
+                oMg[i] = pin.SE3(placement.poses[i])
+            self._held_robot = placement
+        if self._held_rest is not placement:
+            for j in self._moving:
+                oMg[self._first_obstacle + j] = self._obstacle_pose(j)
+            for k, capsule in enumerate(self._los_capsules):
+                capsule.radius, capsule.halfLength = placement.radius, placement.lines[k][1]
+                self._los_checks[k].params = (placement.radius, placement.lines[k][1])
+                oMg[self._first_los + k] = self._los_pose(k)
+            self._held_rest = placement
+
+    def _shape(self, index: int, row: bool) -> tuple[ShapeInfo, pin.SE3]:
+        """A row's or column's shape (a fresh one for a line of sight, as the reference's) and pose."""
+        bodies, obstacles = len(self._bodies), len(self._obstacles)
+        if row and index >= bodies:
+            return self._los_shape(index - bodies), self._los_pose(index - bodies)
+        if not row and index < obstacles:
+            return self._obstacles[index], self._obstacle_pose(index)
+        i = index if row else index - obstacles
+        return self._bodies[i].shape, self._body_pose(i)
+
+    def _pair(self, row: int, column: int) -> Found:
+        """``(L, H, P, v)`` of one pair of the cull's matrix, H on the row's shape, v from P to H.
+
+        A capsule against a box or cylinder takes the closed form (module docstring), every
+        other pair ``pin.computeDistance``; the reference's narrow phase when either fails.
         """
-        if (a.kind, b.kind) in _REFINED:
-            return pair_distance(a, pose_a, b, pose_b)
-        if self._body_poses is not self._synced:
-            self._sync()
-        try:
-            result = pin.computeDistance(self.geometry_model, self.geometry_data, pair)
-        except Exception:  # noqa: BLE001 - Coal raises its own types; the reference retries
-            return pair_distance(a, pose_a, b, pose_b)
-        found = checked(a, pose_a.rotation, pose_a.translation, b, pose_b.rotation, pose_b.translation,
-                        result.min_distance, result)
-        if found is None:
-            return pair_distance(a, pose_a, b, pose_b)
-        distance, point_a, point_b, normal = found
-        return distance, point_a, point_b, -normal
-
-    def _narrow_robot(self, i: int, j: int) -> _Found:
-        shape, pose = self._bodies[i].shape, self._body_poses[i]
-        obstacle, obstacle_pose = self._obstacles[j], self._obstacle_pose(j)
+        bodies, obstacles, placement = len(self._bodies), len(self._obstacles), self._at
         if self.record_pairs:
-            self.recorded_pairs.append(NarrowPair.of(shape, pose, obstacle, obstacle_pose))
-        return self._compiled(i * len(self._obstacles) + j, shape, pose, obstacle, obstacle_pose)
-
-    def _narrow_los(self, k: int, index: int, on_robot: bool) -> _Found:
-        bodies, obstacles, links = len(self._bodies), len(self._obstacles), len(self.chain.links)
-        if on_robot:
-            other, pose = self._bodies[index].shape, self._body_poses[index]
-            pair = (bodies + links) * obstacles + k * bodies + index
-        else:
-            other, pose = self._obstacles[index], self._obstacle_pose(index)
-            pair = (bodies + k) * obstacles + index
-        if self.record_pairs:
-            self.recorded_pairs.append(NarrowPair.of(self._los_shapes[k], self._los_poses[k], other, pose))
-        return self._compiled(pair, self._los_shapes[k], self._los_poses[k], other, pose)
-
-    def _proximities(self, close: list[_Close]) -> list[Proximity]:
-        """The :class:`Proximity` of every close pair, rate rows from the joint Jacobians (eq. 7)."""
-        if not close:
-            return []
-        nv, count = self.model.nv, len(close)
-        data, cache = self._data_step, self._jacobian_cache
-        # One row of the stack per point: each pair's H, then P of the self-occlusion pairs.
-        on_robot = [n for n, entry in enumerate(close) if entry[3]]
-        joints = [self._bodies[i].joint if k is None else self._los_joint[k] for k, i, *_ in close]
-        joints += [self._bodies[close[n][2]].joint for n in on_robot]
-        points = np.array([found[1] for *_, found in close] + [close[n][4][2] for n in on_robot])
-        normals = np.array([found[3] for *_, found in close])
-        stacked = np.zeros((len(joints), 6, nv))
-        origins = np.zeros((len(joints), 3))
-        held: list[np.ndarray | None] = []
-        for n, joint in enumerate(joints):
-            jacobian = None
-            if joint != 0:
-                jacobian = cache.get(joint)
-                if jacobian is None:
-                    jacobian = cache[joint] = pin.getJointJacobian(self.model, data, joint, LWA)
-                stacked[n] = jacobian
-                origins[n] = data.oMi[joint].translation
-            held.append(jacobian)
-        # v^T (J_lin - [r]_x J_ang) = [v; r x v]^T J (eq. 7 without the 3 x nv products);
-        # P's side of a self-occlusion pair enters with the opposite sign.
-        offsets = points - origins
-        signs = np.ones(len(joints))
-        signs[count:] = -1.0
-        v = np.vstack([normals, normals[on_robot]]) * signs[:, None]
-        r = offsets
-        moments = r[:, [1, 2, 0]] * v[:, [2, 0, 1]] - r[:, [2, 0, 1]] * v[:, [1, 2, 0]]
-        weighted = np.einsum("pi,pij->pj", np.hstack([v, moments]), stacked)
-        rows = weighted[:count]
-        if on_robot:
-            rows[on_robot] += weighted[count:]
-        obstacle_of = {n: count + m for m, n in enumerate(on_robot)}
-        proximities = []
-        for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
-            column, fraction = None, None
-            if k is not None:
-                coefficient, fraction = self._los_range_terms(k, point_body, normal)
-                column = (self._los_range_v[k], coefficient * self._los_axes[k])
-                rows[n, column[0]] += float(normal @ column[1])
-            m = obstacle_of.get(n)
-            rate = 0.0 if robot else -float(normal @ self._obstacle_velocities[j])
-            if k is None:
-                body, obstacle = self._bodies[i].shape.name, self._obstacles[j].name
+            self.recorded_pairs.append(NarrowPair.of(*self._shape(row, True), *self._shape(column, False)))
+        refine = self._refine[row][column]
+        if refine:
+            if row < bodies:
+                row_kind, row_params, row_pose = self._row_kinds[row], self._bodies[row].shape.params, \
+                    placement.pose_lists[row]
             else:
-                body = self._los_names[k]
-                obstacle = self._bodies[j].shape.name if robot else self._obstacles[j].name
-            jacobians = PointJacobians(nv=nv, joint_body=held[n], offset_body=offsets[n], range_column=column,
-                                       joint_obstacle=None if m is None else held[m],
-                                       offset_obstacle=None if m is None else offsets[m])
-            proximities.append(Proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
-                                         point_body, point_obstacle, normal, rows[n], rate, robot, fraction, jacobians))
-        return proximities
+                line = placement.lines[row - bodies]
+                row_kind, row_params, row_pose = "capsule", (placement.radius, line[1]), line[6]
+            if column < obstacles:
+                shape, column_pose = self._obstacles[column], placement.obstacle_lists[column]
+            else:
+                shape, column_pose = self._bodies[column - obstacles].shape, placement.pose_lists[column - obstacles]
+            if refine > 0:
+                radius, half = row_params
+                found = capsule_solid(radius, half, row_pose, shape.kind, shape.params, column_pose)
+                if found is not None:
+                    return found[0], found[1:4], found[4:7], found[7:10]
+            else:
+                radius, half = shape.params
+                found = capsule_solid(radius, half, column_pose, row_kind, row_params, row_pose)
+                if found is not None:
+                    return found[0], found[4:7], found[1:4], (-found[7], -found[8], -found[9])
+            return self._reference_pair(row, column)
+        if self._held_robot is not placement or self._held_rest is not placement:
+            self._sync()
+        links = len(self.chain.links)
+        if row < bodies:
+            a, rotation_a, translation_a = self._bodies[row].shape, placement.poses[row, :3, :3], \
+                placement.poses[row, :3, 3]
+            index = row * obstacles + column
+        else:
+            k = row - bodies
+            pose = self._los_pose(k)
+            a, rotation_a, translation_a = self._los_checks[k], pose.rotation, pose.translation
+            index = (bodies + k) * obstacles + column if column < obstacles else \
+                (bodies + links) * obstacles + k * bodies + column - obstacles
+        if column < obstacles:
+            b, rotation_b, translation_b = self._obstacles[column], self._obstacle_rotations[column], \
+                self._obstacle_positions_t[column]
+        else:
+            i = column - obstacles
+            b, rotation_b, translation_b = self._bodies[i].shape, placement.poses[i, :3, :3], \
+                placement.poses[i, :3, 3]
+        try:
+            result = pin.computeDistance(self.geometry_model, self.geometry_data, index)
+        except Exception:  # noqa: BLE001 - Coal raises its own types; the reference retries
+            return self._reference_pair(row, column)
+        checks = checked(a, rotation_a, translation_a, b, rotation_b, translation_b, result.min_distance, result)
+        if checks is None:
+            return self._reference_pair(row, column)
+        distance, point_a, point_b, normal = checks
+        return distance, point_a.tolist(), point_b.tolist(), (-normal).tolist()
+
+    def _reference_pair(self, row: int, column: int) -> Found:
+        """The reference's narrow phase (Coal's looser settings; Coal's signed depth in contact)."""
+        distance, point_a, point_b, normal = pair_distance(*self._shape(row, True), *self._shape(column, False))
+        return distance, point_a.tolist(), point_b.tolist(), normal.tolist()
+
+    def _narrow_robot(self, i: int, j: int) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        return _arrays(self._pair(i, j))
+
+    def _narrow_los(self, k: int, index: int, on_robot: bool) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+        return _arrays(self._pair(len(self._bodies) + k, len(self._obstacles) + index if on_robot else index))
+
+    # -- update ---------------------------------------------------------------------
+    def update(self, q: Any, t: float = 0.0, data: pin.Data | None = None) -> tuple[Proximity, ...]:
+        """:meth:`DistanceQuery.update`: the same pairs, in the same order."""
+        self.place(q, t, data, jacobians=True)
+        limit, bodies, obstacles, placement = self.influence, len(self._bodies), len(self._obstacles), self._at
+        first = 0 if self.robot_pairs else bodies
+        last = len(placement.centers) if self.line_of_sight_pairs else bodies
+        rows, columns = np.nonzero(placement.gaps[first:last] < limit)
+        close: list[Close] = []
+        robot_count = 0
+        if rows.size:
+            rows += first
+            # The reference's second cull, by bounding spheres, for every row at once: the
+            # distance of a column's centre to a row's segment (a robot shape's is its centre),
+            # minus both radii, is a lower bound of the pair's distance.
+            offsets = placement.columns[columns] - placement.centers[rows]
+            axes, halves = placement.axes[rows], placement.half_lengths[rows]
+            along = np.minimum(np.maximum(np.einsum("ij,ij->i", offsets, axes), -halves), halves)  # np.clip, cheaper
+            offsets -= along[:, None] * axes
+            bounds = np.sqrt(np.einsum("ij,ij->i", offsets, offsets)) - placement.row_radii[rows] \
+                - self._column_radii[columns]
+            keep = bounds < limit + CULL_MARGIN
+            rows, columns = rows[keep], columns[keep]
+            if len(self.chain.links) > 1:  # the reference's order: line of sight x obstacle pairs first
+                order = np.argsort(columns >= obstacles, kind="stable")
+                rows, columns = rows[order], columns[order]
+            for row, column in zip(rows.tolist(), columns.tolist()):
+                found = self._pair(row, column)
+                if found[0] < limit:
+                    if row < bodies:
+                        close.append((None, row, column, False, found))
+                        robot_count += 1
+                    elif column < obstacles:
+                        close.append((row - bodies, row - bodies, column, False, found))
+                    else:
+                        close.append((row - bodies, row - bodies, column - obstacles, True, found))
+        found_all = self._rows.records(close, placement, self._data_step)
+        found_robot = sorted(found_all[:robot_count], key=_by_distance)
+        found_los = sorted(found_all[robot_count:], key=_by_distance)
+        self.proximities = tuple(found_robot + found_los)
+        return self.proximities
+
+
+def _arrays(found: Found) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    distance, point_a, point_b, normal = found
+    return distance, np.array(point_a), np.array(point_b), np.array(normal)
+
+
+def _by_distance(proximity: Proximity) -> float:
+    return proximity.distance

@@ -165,8 +165,9 @@ def _segment_to_solid(
     :math:`g(t) = d(p(t), S)` is convex along the segment and :math:`C^1` where
     positive, with :math:`g'(t) = (p - \pi_S(p))^T d / g`. The sign of
     :math:`h(t) = (p - \pi_S(p))^T d` brackets the minimiser; Illinois' regula falsi
-    on :math:`h` finds it to round-off. Plain floats throughout: numpy's per-call
-    overhead on 3-vectors is larger than this whole search.
+    on :math:`h` finds it to round-off. Plain floats throughout, the projection inlined
+    and the points formed once, at the minimiser: numpy's per-call overhead on
+    3-vectors (and Python's on small tuples) is larger than the search itself.
 
     Returns:
         ``(g, point_on_segment, point_on_solid, t)`` (points as float triples), or
@@ -175,36 +176,57 @@ def _segment_to_solid(
     """
     ax, ay, az = (float(c) for c in start)
     dx, dy, dz = (float(e) - float(s) for s, e in zip(start, end))
+    return _segment_floats(ax, ay, az, dx, dy, dz, kind, params)
 
-    def evaluate(t: float) -> tuple[float, float, tuple[float, float, float], tuple[float, float, float]]:
+
+def _segment_floats(
+    ax: float, ay: float, az: float, dx: float, dy: float, dz: float, kind: str, params: tuple[float, ...]
+) -> tuple[float, tuple[float, float, float], tuple[float, float, float], float] | None:
+    """:func:`_segment_to_solid` of the segment ``a + t d``, ``0 <= t <= 1``."""
+    box = kind == "box"
+    if box:
+        hx, hy, hz = params
+    else:
+        radius, hz = params
+
+    def evaluate(t: float) -> tuple[float, float]:
+        """``(h(t), g(t))``."""
         px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
-        qx, qy, qz = _project(kind, params, px, py, pz)
+        if box:
+            qx, qy, qz = min(max(px, -hx), hx), min(max(py, -hy), hy), min(max(pz, -hz), hz)
+        else:
+            rho = math.hypot(px, py)
+            qz = min(max(pz, -hz), hz)
+            if rho <= radius:
+                qx, qy = px, py
+            else:
+                scale = radius / rho
+                qx, qy = px * scale, py * scale
         wx, wy, wz = px - qx, py - qy, pz - qz
-        return wx * dx + wy * dy + wz * dz, math.sqrt(wx * wx + wy * wy + wz * wz), (px, py, pz), (qx, qy, qz)
+        return wx * dx + wy * dy + wz * dz, math.sqrt(wx * wx + wy * wy + wz * wz)
 
-    h_low, g_low, p_low, q_low = evaluate(0.0)
+    h_low, g_low = evaluate(0.0)
     if g_low <= REFINE_CONTACT:
         return None
     if h_low >= 0.0:
-        best = (g_low, p_low, q_low, 0.0)
+        best, t = g_low, 0.0
     else:
-        h_high, g_high, p_high, q_high = evaluate(1.0)
+        h_high, g_high = evaluate(1.0)
         if g_high <= REFINE_CONTACT:
             return None
         if h_high <= 0.0:
-            best = (g_high, p_high, q_high, 1.0)
+            best, t = g_high, 1.0
         else:
             low, high, side, t = 0.0, 1.0, 0, 0.0
-            best = (g_low, p_low, q_low, 0.0)
+            best = g_low
             for _ in range(200):
                 previous = t
                 t = (low * h_high - high * h_low) / (h_high - h_low)
                 if not low < t < high:  # round-off at the bracket's end
                     t = 0.5 * (low + high)
-                h_t, g_t, p_t, q_t = evaluate(t)
-                if g_t <= REFINE_CONTACT:
+                h_t, best = evaluate(t)
+                if best <= REFINE_CONTACT:
                     return None
-                best = (g_t, p_t, q_t, t)
                 if h_t == 0.0 or abs(t - previous) <= 4e-16 or high - low <= 4e-16:
                     break
                 if h_t < 0.0:
@@ -217,29 +239,28 @@ def _segment_to_solid(
                     if side == 1:
                         h_low *= 0.5
                     side = 1
-    return best
+    # The points at the minimiser, by the same operations evaluate() made.
+    px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
+    return best, (px, py, pz), _project(kind, params, px, py, pz), t
 
 
-def _capsule_to_solid(
-    capsule: ShapeInfo, pose_capsule: pin.SE3, solid: ShapeInfo, pose_solid: pin.SE3
-) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
-    """Signed distance, witness points (world) on the capsule and on the box/cylinder, and the
-    unit normal from the solid to the capsule; None if in contact.
+def capsule_solid(
+    radius: float, half: float, capsule: Sequence[Sequence[float]], kind: str, params: tuple[float, ...],
+    solid: Sequence[Sequence[float]],
+) -> tuple[float, float, float, float, float, float, float, float, float, float] | None:
+    """:func:`_capsule_to_solid` on plain floats: the poses as homogeneous matrices (4 x 4 nested
+    lists, e.g. ``pose.homogeneous.tolist()``); ``(distance, H, P, v)`` flattened, or None in contact.
 
-    Scalar arithmetic on the poses' entries: a handful of numpy calls on 3-vectors
-    cost more than the refinement itself.
+    The compiled engine calls this with its placement's poses read once per step.
     """
-    radius, half = capsule.params
-    (_, _, ax), (_, _, ay), (_, _, az) = pose_capsule.rotation.tolist()
-    cx, cy, cz = pose_capsule.translation.tolist()
-    (s00, s01, s02), (s10, s11, s12), (s20, s21, s22) = pose_solid.rotation.tolist()
-    ox, oy, oz = pose_solid.translation.tolist()
+    (_, _, ax, cx), (_, _, ay, cy), (_, _, az, cz) = capsule[0], capsule[1], capsule[2]
+    (s00, s01, s02, ox), (s10, s11, s12, oy), (s20, s21, s22, oz) = solid[0], solid[1], solid[2]
     # The segment's ends in the solid's frame: S^T (c -/+ half axis - o).
     ux, uy, uz = cx - half * ax - ox, cy - half * ay - oy, cz - half * az - oz
     vx, vy, vz = cx + half * ax - ox, cy + half * ay - oy, cz + half * az - oz
-    start = (s00 * ux + s10 * uy + s20 * uz, s01 * ux + s11 * uy + s21 * uz, s02 * ux + s12 * uy + s22 * uz)
-    end = (s00 * vx + s10 * vy + s20 * vz, s01 * vx + s11 * vy + s21 * vz, s02 * vx + s12 * vy + s22 * vz)
-    found = _segment_to_solid(start, end, solid.kind, solid.params)
+    sx, sy, sz = s00 * ux + s10 * uy + s20 * uz, s01 * ux + s11 * uy + s21 * uz, s02 * ux + s12 * uy + s22 * uz
+    ex, ey, ez = s00 * vx + s10 * vy + s20 * vz, s01 * vx + s11 * vy + s21 * vz, s02 * vx + s12 * vy + s22 * vz
+    found = _segment_floats(sx, sy, sz, ex - sx, ey - sy, ez - sz, kind, params)
     if found is None:
         return None
     g, (px, py, pz), (qx, qy, qz), _ = found
@@ -247,12 +268,20 @@ def _capsule_to_solid(
     px, py, pz = s00 * px + s01 * py + s02 * pz + ox, s10 * px + s11 * py + s12 * pz + oy, s20 * px + s21 * py + s22 * pz + oz
     qx, qy, qz = s00 * qx + s01 * qy + s02 * qz + ox, s10 * qx + s11 * qy + s12 * qz + oy, s20 * qx + s21 * qy + s22 * qz + oz
     nx, ny, nz = (px - qx) / g, (py - qy) / g, (pz - qz) / g  # from the solid to the segment
-    return (
-        g - radius,
-        np.array((px - radius * nx, py - radius * ny, pz - radius * nz)),
-        np.array((qx, qy, qz)),
-        np.array((nx, ny, nz)),
-    )
+    return g - radius, px - radius * nx, py - radius * ny, pz - radius * nz, qx, qy, qz, nx, ny, nz
+
+
+def _capsule_to_solid(
+    capsule: ShapeInfo, pose_capsule: pin.SE3, solid: ShapeInfo, pose_solid: pin.SE3
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
+    """Signed distance, witness points (world) on the capsule and on the box/cylinder, and the
+    unit normal from the solid to the capsule; None if in contact (:func:`capsule_solid`)."""
+    radius, half = capsule.params
+    found = capsule_solid(radius, half, pose_capsule.homogeneous.tolist(), solid.kind, solid.params,
+                          pose_solid.homogeneous.tolist())
+    if found is None:
+        return None
+    return found[0], np.array(found[1:4]), np.array(found[4:7]), np.array(found[7:10])
 
 
 @dataclass(frozen=True)

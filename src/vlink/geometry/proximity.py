@@ -2,6 +2,7 @@ r"""One close pair of the distance engine: nearest points, distance, direction a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -11,41 +12,47 @@ import numpy as np
 class PointJacobians:
     r""":math:`J_H` and :math:`J_P` (3 x nv each) of one pair, given or computed on first use.
 
-    The compiled engine forms a pair's rate row straight from the joint Jacobian,
-    :math:`v^T J_H = [v; r \times v]^T J_{joint}` (eq. 7 with :math:`J_H = J_{lin} - [r]_\times J_{ang}`,
-    :math:`r = H - p_{joint}`), and keeps what the full point Jacobians are made of for
-    the few consumers that read them (the force form of eq. 6, tests): they are built
-    here the first time they are asked for.
+    The compiled engine forms a pair's rate row straight from the joint Jacobians,
+    :math:`v^T J_H = [v; r \times v]^T J_{joint}` (eq. 7 with :math:`J_H = J_{lin} - [r]_\times J_{ang}`),
+    and keeps what the full point Jacobians are made of for the few consumers that read
+    them (the force form of eq. 6, tests): they are built here the first time they are asked for.
 
     Args:
-        body: :math:`J_H`, or ``None`` to build it from ``joint_body`` (6 x nv, LOCAL_WORLD_ALIGNED;
-            ``None`` for the universe) and ``offset_body`` (:math:`r`), plus ``range_column``
-            (``(index, dH/dr)``: the line of sight's range column, eq. 7's extra term).
+        body: :math:`J_H`, or ``None`` to build it from ``joint_body`` (6 x nv; ``None`` for the
+            universe) and ``offset_body`` (:math:`r`, from the point the Jacobian's linear part is
+            the velocity of: the joint's origin for LOCAL_WORLD_ALIGNED, the world's for WORLD),
+            over the columns where ``support_body`` is 1 (all if ``None``: the joints that move
+            the point), plus ``range_column`` (``(index, dH/dr)``: the line of sight's range
+            column, eq. 7's extra term).
         obstacle: :math:`J_P`, or ``None`` to build it likewise (zeros when ``joint_obstacle`` is None).
     """
 
     __slots__ = ("_body", "_obstacle", "_parts")
 
     def __init__(self, body: np.ndarray | None = None, obstacle: np.ndarray | None = None, nv: int = 0,
-                 joint_body: np.ndarray | None = None, offset_body: np.ndarray | None = None,
-                 range_column: tuple[int, np.ndarray] | None = None, joint_obstacle: np.ndarray | None = None,
-                 offset_obstacle: np.ndarray | None = None) -> None:
+                 joint_body: np.ndarray | None = None, offset_body: Sequence[float] | None = None,
+                 range_column: tuple[int, Sequence[float]] | None = None, joint_obstacle: np.ndarray | None = None,
+                 offset_obstacle: Sequence[float] | None = None, support_body: np.ndarray | None = None,
+                 support_obstacle: np.ndarray | None = None) -> None:
         self._body, self._obstacle = body, obstacle
-        self._parts: tuple[Any, ...] = (nv, joint_body, offset_body, range_column, joint_obstacle, offset_obstacle)
+        self._parts: tuple[Any, ...] = (nv, joint_body, offset_body, range_column, joint_obstacle, offset_obstacle,
+                                        support_body, support_obstacle)
 
     @staticmethod
-    def _point(nv: int, joint: np.ndarray | None, offset: np.ndarray | None) -> np.ndarray:
+    def _point(nv: int, joint: np.ndarray | None, offset: Sequence[float] | None,
+               support: np.ndarray | None) -> np.ndarray:
         if joint is None or offset is None:
             return np.zeros((3, nv))
         # J_lin - [r]_x J_ang (eq. 7).
-        x, y, z = offset.tolist()
-        return joint[:3] - np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]) @ joint[3:]
+        x, y, z = (float(c) for c in offset)
+        jacobian = joint[:3] - np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]]) @ joint[3:]
+        return jacobian if support is None else jacobian * support
 
     @property
     def body(self) -> np.ndarray:
         if self._body is None:
-            nv, joint, offset, column, _, _ = self._parts
-            jacobian = self._point(nv, joint, offset)
+            nv, joint, offset, column, _, _, support, _ = self._parts
+            jacobian = self._point(nv, joint, offset, support)
             if column is not None:
                 jacobian[:, column[0]] += column[1]
             self._body = jacobian
@@ -54,8 +61,8 @@ class PointJacobians:
     @property
     def obstacle(self) -> np.ndarray:
         if self._obstacle is None:
-            nv, _, _, _, joint, offset = self._parts
-            self._obstacle = self._point(nv, joint, offset)
+            nv, _, _, _, joint, offset, _, support = self._parts
+            self._obstacle = self._point(nv, joint, offset, support)
         return self._obstacle
 
 

@@ -1,0 +1,160 @@
+r"""What the compiled engine keeps of one placement, and the close pairs' records it builds from it.
+
+:class:`Placement` holds one placement of :class:`~vlink.GeometryModelQuery`: the robot's
+shape poses read once from ``pin.GeometryData.oMg`` (stacked, and as nested lists for the
+closed forms' scalar arithmetic), the lines of sight, and the cull's gaps and spheres.
+
+:class:`RowBuilder` turns the close pairs of an update into :class:`~vlink.Proximity`
+records. The velocity of a point H fixed on a joint's body is :math:`J_{lin} - [H]_\times J_{ang}`
+over the columns of the joints that move it (``data.J``, the WORLD joint Jacobians that
+``computeJointJacobians`` leaves, masked by the joint's support), so a pair's rate row is
+:math:`v^T (J_H - J_P) = [v; H \times v]^T J - [v; P \times v]^T J'` (eq. 7): each pair's
+six weights on plain floats, one product for every pair, plus the line of sight's range
+column (the reference's ``_los_range_terms``, docs/design.md section 2).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from vlink.geometry.proximity import PointJacobians, Proximity
+
+# A pair's (L, H, P, v), the points and the normal as float triples.
+Found = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
+# A close pair: (link or None, body or link index, obstacle or robot-shape index, on the robot, found).
+Close = tuple[int | None, int, int, bool, Found]
+
+
+class Placement:
+    """One placement's poses (stacked arrays and nested lists, read once), the cull's gaps and
+    sphere data, and the objects made from them when first asked for (``made``)."""
+
+    __slots__ = ("t", "key", "radius", "poses", "pose_lists", "lines", "centers", "axes", "half_lengths",
+                 "row_radii", "columns", "gaps", "obstacle_centers", "obstacle_positions", "obstacle_lists", "made")
+
+    t: float
+    key: bytes  # the configuration's bytes
+    radius: float  # the lines of sight's
+    poses: np.ndarray  # the robot's shapes, 4 x 4 each
+    pose_lists: list[list[list[float]]]
+    # Per line of sight: (r, half-length, axis, centre, start, theta's pose, the capsule's pose
+    # as narrow_phase.capsule_solid reads it).
+    lines: list[tuple[Any, ...]]
+    centers: np.ndarray  # rows of the cull (robot shapes, then lines of sight): AABB centres
+    axes: np.ndarray  # rows: segment axes (0 for the robot's shapes)
+    half_lengths: np.ndarray
+    row_radii: np.ndarray
+    columns: np.ndarray  # columns (obstacles, then robot shapes): AABB centres
+    gaps: np.ndarray  # rows x columns, inf where no pair is
+    obstacle_centers: np.ndarray
+    obstacle_positions: np.ndarray
+    obstacle_lists: list[list[list[float]]]
+    made: dict[tuple[str, int], Any]
+
+    def __init__(self, **values: Any) -> None:
+        for name, value in values.items():
+            setattr(self, name, value)
+
+
+class RowBuilder:
+    """The :class:`Proximity` records of an update's close pairs (module docstring).
+
+    Args:
+        model: The chain's ``pin.Model``.
+        body_joints, body_names: Per robot shape: its joint and its name.
+        obstacle_names, obstacle_velocities: Per obstacle.
+        link_joints, link_names, range_columns: Per virtual link: the theta joint, the link's
+            name, and the range's index in v.
+    """
+
+    def __init__(self, model: pin.Model, body_joints: Sequence[int], body_names: Sequence[str],
+                 obstacle_names: Sequence[str], obstacle_velocities: np.ndarray, link_joints: Sequence[int],
+                 link_names: Sequence[str], range_columns: Sequence[int]) -> None:
+        self.nv = int(model.nv)
+        self.body_joints, self.body_names = list(body_joints), list(body_names)
+        self.obstacle_names, self.velocities = list(obstacle_names), obstacle_velocities.tolist()
+        self.link_joints, self.link_names, self.range_columns = list(link_joints), list(link_names), list(range_columns)
+        # Per joint: 1 in the columns of v of the joints that move it (0 for the universe).
+        self.supports = np.zeros((model.njoints, self.nv))
+        for joint in range(1, model.njoints):
+            for support in model.supports[joint]:
+                if support:
+                    index, width = model.joints[support].idx_v, model.joints[support].nv
+                    self.supports[joint, index:index + width] = 1.0
+
+    def records(self, close: list[Close], placement: Placement, data: pin.Data) -> list[Proximity]:
+        """One :class:`Proximity` per close pair, in order (``data``: the placement's kinematics and Jacobians)."""
+        if not close:
+            return []
+        count, nv, body_joints = len(close), self.nv, self.body_joints
+        weights, others, joints, sides = [], [], [], []
+        for n, (k, i, j, robot, (_, (hx, hy, hz), (px, py, pz), (vx, vy, vz))) in enumerate(close):
+            weights.append((vx, vy, vz, hy * vz - hz * vy, hz * vx - hx * vz, hx * vy - hy * vx))
+            joints.append(body_joints[i] if k is None else self.link_joints[k])
+            if robot:  # P's side of a self-occlusion pair, after every pair's H
+                sides.append(n)
+                others.append((vx, vy, vz, py * vz - pz * vy, pz * vx - px * vz, px * vy - py * vx))
+        joints += [body_joints[close[n][2]] for n in sides]
+        # A copy: data.J is the kinematics' own buffer, and the point Jacobians are built later.
+        world = data.J.copy()
+        products = np.array(weights + others) @ world
+        products *= self.supports[joints]
+        rows = products[:count]
+        for m, n in enumerate(sides):
+            rows[n] -= products[count + m]
+        points = np.array([found[1] for *_, found in close] + [found[2] for *_, found in close]
+                          + [found[3] for *_, found in close])
+        proximities = []
+        m = count
+        for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
+            vx, vy, vz = normal
+            row = rows[n]
+            joint = joints[n]
+            if k is None:
+                body, obstacle, column, fraction = self.body_names[i], self.obstacle_names[j], None, None
+            else:
+                body = self.link_names[k]
+                obstacle = self.body_names[j] if robot else self.obstacle_names[j]
+                # The range column (docs/design.md section 2): dH/dr = c u.
+                coefficient, fraction = range_terms(placement, k, point_body, vx, vy, vz)
+                ax, ay, az = placement.lines[k][2]
+                index = self.range_columns[k]
+                column = (index, (coefficient * ax, coefficient * ay, coefficient * az))
+                row[index] += coefficient * (vx * ax + vy * ay + vz * az)
+            if robot:
+                rate, other = 0.0, joints[m]
+                jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column,
+                                           world if other else None, point_obstacle, self.supports[joint],
+                                           self.supports[other])
+                m += 1
+            else:
+                wx, wy, wz = self.velocities[j]
+                rate = -(vx * wx + vy * wy + vz * wz)
+                jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column, None, None,
+                                           self.supports[joint])
+            proximities.append(Proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
+                                         points[n], points[count + n], points[2 * count + n], row, rate, robot,
+                                         fraction, jacobians))
+        return proximities
+
+
+def range_terms(placement: Placement, k: int, point: Sequence[float], vx: float, vy: float,
+                vz: float) -> tuple[float, float]:
+    """The reference's ``DistanceQuery._los_range_terms`` on floats: ``(c, fraction)``, ``dH/dr = c u``
+    and where H lies along the segment (0 at the camera, 1 at the target)."""
+    r, _, (ax, ay, az), _, (sx, sy, sz), *_ = placement.lines[k]
+    if r <= 0.0:
+        return 0.0, 0.0
+    hx, hy, hz = point
+    along = (hx - sx) * ax + (hy - sy) * ay + (hz - sz) * az
+    radius = placement.radius
+    near = min(radius, 0.5 * r)
+    # lambda is that of the segment's point under H (H - radius v: on a cap, H itself projects inside).
+    on_segment = (hx - radius * vx - sx) * ax + (hy - radius * vy - sy) * ay + (hz - radius * vz - sz) * az
+    parameter = min(max((on_segment - near) / (r - near), 0.0), 1.0) if r > near else 1.0
+    d_near = 0.5 if radius > 0.5 * r else 0.0
+    return (1.0 - parameter) * d_near + parameter, min(max(along / r, 0.0), 1.0)
