@@ -55,9 +55,16 @@ class Placement:
     obstacle_lists: list[list[list[float]]]
     made: dict[tuple[str, int], Any]
 
-    def __init__(self, **values: Any) -> None:
-        for name, value in values.items():
-            setattr(self, name, value)
+    def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, pose_lists: list[list[list[float]]],
+                 lines: list[tuple[Any, ...]], centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray,
+                 row_radii: np.ndarray, columns: np.ndarray, gaps: np.ndarray, obstacle_centers: np.ndarray,
+                 obstacle_positions: np.ndarray, obstacle_lists: list[list[list[float]]]) -> None:
+        self.t, self.key, self.radius, self.poses, self.pose_lists = t, key, radius, poses, pose_lists
+        self.lines, self.centers, self.axes, self.half_lengths, self.row_radii = lines, centers, axes, half_lengths, \
+            row_radii
+        self.columns, self.gaps, self.obstacle_centers, self.obstacle_positions = columns, gaps, obstacle_centers, \
+            obstacle_positions
+        self.obstacle_lists, self.made = obstacle_lists, {}
 
 
 class RowBuilder:
@@ -91,8 +98,12 @@ class RowBuilder:
         if not close:
             return []
         count, nv, body_joints = len(close), self.nv, self.body_joints
-        weights, others, joints, sides = [], [], [], []
-        for n, (k, i, j, robot, (_, (hx, hy, hz), (px, py, pz), (vx, vy, vz))) in enumerate(close):
+        weights, others, joints, sides, points, obstacle_points, normals = [], [], [], [], [], [], []
+        for n, (k, i, j, robot, (_, point, obstacle_point, normal)) in enumerate(close):
+            points.append(point)
+            obstacle_points.append(obstacle_point)
+            normals.append(normal)
+            (hx, hy, hz), (px, py, pz), (vx, vy, vz) = point, obstacle_point, normal
             weights.append((vx, vy, vz, hy * vz - hz * vy, hz * vx - hx * vz, hx * vy - hy * vx))
             joints.append(body_joints[i] if k is None else self.link_joints[k])
             if robot:  # P's side of a self-occlusion pair, after every pair's H
@@ -102,12 +113,11 @@ class RowBuilder:
         # A copy: data.J is the kinematics' own buffer, and the point Jacobians are built later.
         world = data.J.copy()
         products = np.array(weights + others) @ world
-        products *= self.supports[joints]
+        products *= self.supports[np.array(joints)]
         rows = products[:count]
         for m, n in enumerate(sides):
             rows[n] -= products[count + m]
-        points = np.array([found[1] for *_, found in close] + [found[2] for *_, found in close]
-                          + [found[3] for *_, found in close])
+        stacked = np.array(points + obstacle_points + normals)
         proximities = []
         m = count
         for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
@@ -137,7 +147,7 @@ class RowBuilder:
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column, None, None,
                                            self.supports[joint])
             proximities.append(Proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
-                                         points[n], points[count + n], points[2 * count + n], row, rate, robot,
+                                         stacked[n], stacked[count + n], stacked[2 * count + n], row, rate, robot,
                                          fraction, jacobians))
         return proximities
 

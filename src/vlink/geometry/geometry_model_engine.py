@@ -35,6 +35,7 @@ error of 1e-11 is second order in the normal's), and the rate row of eq. 7 is ma
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -121,10 +122,12 @@ class GeometryModelQuery(DistanceQuery):
         # The cull's matrix: rows are the robot's shapes, then the lines of sight; columns
         # the obstacles, then the robot's shapes. Robot x robot is never a pair; line of
         # sight x robot only where the camera's body and `exclude` allow it.
-        blocked = np.ones((bodies + links, obstacles + bodies), dtype=bool)
-        blocked[:, :obstacles] = False
-        blocked[bodies:, obstacles:] = ~self._los_mask
+        blocked = np.full((bodies + links, obstacles + bodies), np.inf)
+        blocked[:, :obstacles] = 0.0
+        blocked[bodies:, obstacles:][self._los_mask] = 0.0
         self._blocked = blocked
+        self._column_halves = np.concatenate([self._obstacle_halves, np.zeros((bodies, 3))])
+        self._row_radii: tuple[float, np.ndarray] = (math.nan, np.zeros(0))
         self._column_radii = np.concatenate([self._obstacle_radii, self._body_radii])
         self._centered = not np.any(self._body_aabb_centers)
         # Per row x column: 1 = the row is a capsule and the column a box or cylinder (the
@@ -217,7 +220,7 @@ class GeometryModelQuery(DistanceQuery):
         bodies, obstacles, links = len(self._bodies), len(self._obstacles), len(self.chain.links)
         geometry = self.geometry_data
         pin.updateGeometryPlacements(self.model, data, self.geometry_model, geometry)
-        poses = np.array([geometry.oMg[i].homogeneous for i in range(bodies)]).reshape(bodies, 4, 4)
+        poses = np.array([geometry.oMg[i].homogeneous for i in range(bodies)]) if bodies else np.zeros((0, 4, 4))
         rows = bodies + links
         centers, halves = np.empty((rows, 3)), np.empty((rows, 3))
         rotations = poses[:, :3, :3]
@@ -243,22 +246,20 @@ class GeometryModelQuery(DistanceQuery):
             centers[bodies + k] = center
             axes[bodies + k] = ax, ay, az
             half_lengths[bodies + k] = half
-        halves[bodies:] = half_lengths[bodies:, None] * np.abs(axes[bodies:]) + radius
+            halves[bodies + k] = half * abs(ax) + radius, half * abs(ay) + radius, half * abs(az) + radius
         moving = bool(self._moving)
         if moving:
             obstacle_centers = self._obstacle_centers0 + self._obstacle_velocities * t
             positions = self._obstacle_positions + self._obstacle_velocities * t
         else:
             obstacle_centers, positions = self._obstacle_centers0, self._obstacle_positions
-        columns = np.empty((obstacles + bodies, 3))
-        columns[:obstacles], columns[obstacles:] = obstacle_centers, centers[:bodies]
+        columns = np.concatenate((obstacle_centers, centers[:bodies]))
         gaps = self._cull_gaps(centers, halves, obstacle_centers, columns)
-        row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
-        return Placement(t=t, key=key, radius=radius, poses=poses, pose_lists=poses.tolist(), lines=lines,
-                          centers=centers, axes=axes, half_lengths=half_lengths, row_radii=row_radii, columns=columns,
-                          gaps=gaps, obstacle_centers=obstacle_centers, obstacle_positions=positions,
-                          obstacle_lists=[self._moved(j, positions) for j in range(obstacles)] if moving
-                          else self._static_obstacles, made={})
+        if self._row_radii[0] != radius:  # the lines of sight's radius, set since the last placement
+            self._row_radii = (radius, np.concatenate([self._body_radii, np.full(links, radius)]))
+        return Placement(t, key, radius, poses, poses.tolist(), lines, centers, axes, half_lengths, self._row_radii[1],
+                         columns, gaps, obstacle_centers, positions,
+                         [self._moved(j, positions) for j in range(obstacles)] if moving else self._static_obstacles)
 
     def _moved(self, j: int, positions: np.ndarray) -> list[list[float]]:
         if j not in self._moving:
@@ -271,15 +272,16 @@ class GeometryModelQuery(DistanceQuery):
         small world; the box stage of :meth:`_world_gaps` in front of the obstacles of a large one."""
         bodies, obstacles = len(self._bodies), len(self._obstacles)
         if obstacles < _FEW or not len(centers):
-            column_halves = np.concatenate([self._obstacle_halves, halves[:bodies]])
+            column_halves = self._column_halves  # the obstacles' are fixed
+            column_halves[obstacles:] = halves[:bodies]
             gaps = aabb_gaps(centers, halves, columns, column_halves)
         else:
-            gaps = np.empty((len(centers), obstacles + bodies))
+            gaps = np.zeros((len(centers), obstacles + bodies))
             self._obstacle_centers = obstacle_centers  # what _world_gaps reads
             robot, los = self._world_gaps(centers, halves)
             gaps[:bodies, :obstacles], gaps[bodies:, :obstacles] = robot, los
             gaps[bodies:, obstacles:] = aabb_gaps(centers[bodies:], halves[bodies:], centers[:bodies], halves[:bodies])
-        gaps[self._blocked] = np.inf
+        gaps += self._blocked  # inf where no pair is, 0 elsewhere
         return gaps
 
     def _world_gaps(self, centers: np.ndarray, halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
