@@ -711,3 +711,34 @@ def test_gjk_wrong_simplex_is_caught_box_vs_cylinder():
     radial = np.hypot(points[:, 0] - 1.7, points[:, 1]) - 0.12
     assert distance == pytest.approx(radial.min(), abs=2e-3)
     assert distance > 0.1
+
+
+def test_cylinder_side_in_closed_form_is_the_search_s_answer():
+    """A segment's nearest point on a cylinder's side, in closed form, is where the bracketed
+    search on the distance's derivative ends (to 1e-12), near the axis-parallel cut-off too."""
+    from vlink.geometry.narrow_phase import _segment_floats
+
+    rng = np.random.default_rng(SEED + 17)
+    radius, half = 0.12, 1.0
+    compared = {"steep": 0, "shallow": 0}
+    for n in range(2000):
+        if n % 2:  # 0.6 to 3 deg from the axis, nearest to the side at t0: the cut-off is ~0.6 deg
+            angle, side = rng.uniform(0.0, 2 * np.pi), rng.uniform(0.2, 0.6)
+            nearest = np.r_[side * np.cos(angle), side * np.sin(angle), rng.uniform(-0.8, 0.8)]
+            across = rng.uniform(0.011, 0.05) * np.r_[-np.sin(angle), np.cos(angle), 0.0]
+            direction = (across + np.r_[0.0, 0.0, 1.0]) * rng.uniform(0.5, 3.0)
+            start = nearest - rng.uniform(0.1, 0.9) * direction
+        else:
+            start = rng.uniform(-1.5, 1.5, 3)
+            direction = rng.normal(size=3)
+            direction *= rng.uniform(0.5, 3.0) / np.linalg.norm(direction)
+        closed = _segment_floats(*start, *direction, "cylinder", (radius, half))
+        search = _segment_floats(*start, *direction, "cylinder", (radius, half), lateral=False)
+        assert (closed is None) == (search is None)
+        if closed is None or closed == search:
+            continue
+        assert closed[0] == pytest.approx(search[0], abs=1e-12)
+        np.testing.assert_allclose(closed[1], search[1], rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(closed[2], search[2], rtol=0.0, atol=1e-12)
+        compared["shallow" if n % 2 else "steep"] += 1
+    assert compared["steep"] > 150 and compared["shallow"] > 500, compared

@@ -176,13 +176,15 @@ def _segment_to_solid(
     """
     ax, ay, az = (float(c) for c in start)
     dx, dy, dz = (float(e) - float(s) for s, e in zip(start, end))
-    return _segment_floats(ax, ay, az, dx, dy, dz, kind, params)
+    return _segment_floats(ax, ay, az, dx, dy, dz, kind, params, lateral=False)
 
 
 def _segment_floats(
-    ax: float, ay: float, az: float, dx: float, dy: float, dz: float, kind: str, params: tuple[float, ...]
+    ax: float, ay: float, az: float, dx: float, dy: float, dz: float, kind: str, params: tuple[float, ...],
+    lateral: bool = True,
 ) -> tuple[float, tuple[float, float, float], tuple[float, float, float], float] | None:
-    """:func:`_segment_to_solid` of the segment ``a + t d``, ``0 <= t <= 1``."""
+    """:func:`_segment_to_solid` of the segment ``a + t d``, ``0 <= t <= 1``; a minimiser on a
+    cylinder's side in closed form (:func:`_lateral`) unless ``lateral`` is False."""
     box = kind == "box"
     if box:
         hx, hy, hz = params
@@ -216,6 +218,8 @@ def _segment_floats(
             return None
         if h_high <= 0.0:
             best, t = g_high, 1.0
+        elif lateral and not box and (side_found := _lateral(ax, ay, az, dx, dy, dz, radius, hz)) is not None:
+            best, t = side_found
         else:
             low, high, side, t = 0.0, 1.0, 0, 0.0
             best = g_low
@@ -246,12 +250,14 @@ def _segment_floats(
 
 def capsule_solid(
     radius: float, half: float, capsule: Sequence[Sequence[float]], kind: str, params: tuple[float, ...],
-    solid: Sequence[Sequence[float]],
+    solid: Sequence[Sequence[float]], lateral: bool = True,
 ) -> tuple[float, float, float, float, float, float, float, float, float, float] | None:
     """:func:`_capsule_to_solid` on plain floats: the poses as homogeneous matrices (4 x 4 nested
     lists, e.g. ``pose.homogeneous.tolist()``); ``(distance, H, P, v)`` flattened, or None in contact.
 
-    The compiled engine calls this with its placement's poses read once per step.
+    The compiled engine calls this with its placement's poses read once per step, and takes
+    a minimiser on a cylinder's side in closed form (``lateral``; the same points to ~1e-14);
+    the reference (:func:`pair_distance`) keeps the search alone.
     """
     (_, _, ax, cx), (_, _, ay, cy), (_, _, az, cz) = capsule[0], capsule[1], capsule[2]
     (s00, s01, s02, ox), (s10, s11, s12, oy), (s20, s21, s22, oz) = solid[0], solid[1], solid[2]
@@ -260,7 +266,7 @@ def capsule_solid(
     vx, vy, vz = cx + half * ax - ox, cy + half * ay - oy, cz + half * az - oz
     sx, sy, sz = s00 * ux + s10 * uy + s20 * uz, s01 * ux + s11 * uy + s21 * uz, s02 * ux + s12 * uy + s22 * uz
     ex, ey, ez = s00 * vx + s10 * vy + s20 * vz, s01 * vx + s11 * vy + s21 * vz, s02 * vx + s12 * vy + s22 * vz
-    found = _segment_floats(sx, sy, sz, ex - sx, ey - sy, ez - sz, kind, params)
+    found = _segment_floats(sx, sy, sz, ex - sx, ey - sy, ez - sz, kind, params, lateral)
     if found is None:
         return None
     g, (px, py, pz), (qx, qy, qz), _ = found
@@ -271,6 +277,30 @@ def capsule_solid(
     return g - radius, px - radius * nx, py - radius * ny, pz - radius * nz, qx, qy, qz, nx, ny, nz
 
 
+def _lateral(ax: float, ay: float, az: float, dx: float, dy: float, dz: float, radius: float,
+             half: float) -> tuple[float, float] | None:
+    """``(g, t)`` of a segment's nearest point to a cylinder's side, or None when it is not on the side.
+
+    When the segment's point nearest to the axis line, ``t*`` (inside the segment), is
+    beside the side (``|z| < half``) and outside the radius, ``g >= rho - radius >= rho(t*) -
+    radius = g(t*)`` everywhere: ``t*`` is the minimiser the search would find, in closed
+    form. A segment within ~0.6 deg of the axis (the minimiser ill-defined) is left to the search.
+    """
+    across = dx * dx + dy * dy
+    if not across > 1e-4 * (across + dz * dz):
+        return None
+    t = -(ax * dx + ay * dy) / across
+    if not 0.0 < t < 1.0:
+        return None
+    px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
+    rho = math.hypot(px, py)
+    if not (-half < pz < half and rho - radius > REFINE_CONTACT):
+        return None
+    scale = radius / rho
+    wx, wy = px - px * scale, py - py * scale
+    return math.sqrt(wx * wx + wy * wy), t
+
+
 def _capsule_to_solid(
     capsule: ShapeInfo, pose_capsule: pin.SE3, solid: ShapeInfo, pose_solid: pin.SE3
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -278,7 +308,7 @@ def _capsule_to_solid(
     unit normal from the solid to the capsule; None if in contact (:func:`capsule_solid`)."""
     radius, half = capsule.params
     found = capsule_solid(radius, half, pose_capsule.homogeneous.tolist(), solid.kind, solid.params,
-                          pose_solid.homogeneous.tolist())
+                          pose_solid.homogeneous.tolist(), lateral=False)
     if found is None:
         return None
     return found[0], np.array(found[1:4]), np.array(found[4:7]), np.array(found[7:10])
