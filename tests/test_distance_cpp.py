@@ -214,3 +214,19 @@ def test_bundled_runs_give_the_reference_logs(name, method):
                                    rtol=0.0, atol=1e-9, err_msg=key)
     for key in ("occluded", "self_occluded", "visible"):
         assert np.array_equal(np.asarray(logs[1][key]), np.asarray(logs[0][key])), key
+
+
+def test_placements_kept_across_a_changed_radius_match_the_reference(samm_chain):
+    """The compiled engine keeps its last two placements (q, t and the line-of-sight radius):
+    a radius set between two placements at the same q, then set back, gives the reference's pairs."""
+    world = _samm_world(moving=False)
+    reference = DistanceQuery(samm_chain, world, influence=1.0)
+    compiled = GeometryModelQuery(samm_chain, world, influence=1.0)
+    states = _samm_states(samm_chain, seed=71, count=3)
+    compared = 0
+    for q in (states[0], states[1], states[0]):
+        for radius in (0.3, 0.0, 0.3, 0.0):
+            for query in (reference, compiled):
+                query.line_of_sight_radius = radius
+            compared += _assert_same(reference, compiled, [q])
+    assert compared > 50

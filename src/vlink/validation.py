@@ -26,7 +26,7 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
         raise InvalidInput(name, value, f"a 1-D vector{'' if size is None else f' of length {size}'}")
     if size is not None and array.shape[0] != size:
         raise InvalidInput(name, value, f"a vector of length {size}", f"got length {array.shape[0]}")
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():  # the method: np.all's dispatch costs more than the test
         raise InvalidInput(name, value, "finite numbers (no NaN or inf)")
     return array.copy()
 

@@ -33,38 +33,40 @@ class Placement:
     """One placement's poses (stacked arrays and nested lists, read once), the cull's gaps and
     sphere data, and the objects made from them when first asked for (``made``)."""
 
-    __slots__ = ("t", "key", "radius", "poses", "pose_lists", "lines", "centers", "axes", "half_lengths",
-                 "row_radii", "columns", "gaps", "obstacle_centers", "obstacle_positions", "obstacle_lists", "made")
+    __slots__ = ("t", "key", "radius", "poses", "lines", "centers", "axes", "half_lengths", "radii", "columns",
+                 "gaps", "obstacle_centers", "obstacle_positions", "row_lists", "row_params", "column_lists", "made")
 
     t: float
     key: bytes  # the configuration's bytes
     radius: float  # the lines of sight's
     poses: np.ndarray  # the robot's shapes, 4 x 4 each
-    pose_lists: list[list[list[float]]]
     # Per line of sight: (r, half-length, axis, centre, start, theta's pose, the capsule's pose
     # as narrow_phase.capsule_solid reads it).
     lines: list[tuple[Any, ...]]
     centers: np.ndarray  # rows of the cull (robot shapes, then lines of sight): AABB centres
     axes: np.ndarray  # rows: segment axes (0 for the robot's shapes)
     half_lengths: np.ndarray
-    row_radii: np.ndarray
+    radii: np.ndarray  # rows x columns: the sums of their bounding radii
     columns: np.ndarray  # columns (obstacles, then robot shapes): AABB centres
     gaps: np.ndarray  # rows x columns, inf where no pair is
     obstacle_centers: np.ndarray
     obstacle_positions: np.ndarray
-    obstacle_lists: list[list[list[float]]]
+    # Per row and column: its pose as nested lists (4 x 4; a line of sight's as capsule_solid
+    # reads it), and per row its shape's parameters.
+    row_lists: list[Any]
+    row_params: list[tuple[float, ...]]
+    column_lists: list[Any]
     made: dict[tuple[str, int], Any]
 
-    def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, pose_lists: list[list[list[float]]],
-                 lines: list[tuple[Any, ...]], centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray,
-                 row_radii: np.ndarray, columns: np.ndarray, gaps: np.ndarray, obstacle_centers: np.ndarray,
-                 obstacle_positions: np.ndarray, obstacle_lists: list[list[list[float]]]) -> None:
-        self.t, self.key, self.radius, self.poses, self.pose_lists = t, key, radius, poses, pose_lists
-        self.lines, self.centers, self.axes, self.half_lengths, self.row_radii = lines, centers, axes, half_lengths, \
-            row_radii
+    def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, lines: list[tuple[Any, ...]],
+                 centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray, radii: np.ndarray,
+                 columns: np.ndarray, gaps: np.ndarray, obstacle_centers: np.ndarray, obstacle_positions: np.ndarray,
+                 row_lists: list[Any], row_params: list[tuple[float, ...]], column_lists: list[Any]) -> None:
+        self.t, self.key, self.radius, self.poses, self.lines = t, key, radius, poses, lines
+        self.centers, self.axes, self.half_lengths, self.radii = centers, axes, half_lengths, radii
         self.columns, self.gaps, self.obstacle_centers, self.obstacle_positions = columns, gaps, obstacle_centers, \
             obstacle_positions
-        self.obstacle_lists, self.made = obstacle_lists, {}
+        self.row_lists, self.row_params, self.column_lists, self.made = row_lists, row_params, column_lists, {}
 
 
 class RowBuilder:

@@ -127,7 +127,8 @@ class GeometryModelQuery(DistanceQuery):
         blocked[bodies:, obstacles:][self._los_mask] = 0.0
         self._blocked = blocked
         self._column_halves = np.concatenate([self._obstacle_halves, np.zeros((bodies, 3))])
-        self._row_radii: tuple[float, np.ndarray] = (math.nan, np.zeros(0))
+        # (the lines of sight's radius, the sums of the rows' and columns' bounding radii)
+        self._row_radii: tuple[float, np.ndarray] = (math.nan, np.zeros((0, 0)))
         self._column_radii = np.concatenate([self._obstacle_radii, self._body_radii])
         self._centered = not np.any(self._body_aabb_centers)
         # Per row x column: 1 = the row is a capsule and the column a box or cylinder (the
@@ -139,6 +140,14 @@ class GeometryModelQuery(DistanceQuery):
         self._static_obstacles = [pin.SE3(self._obstacle_rotations[j], self._obstacle_positions[j]).homogeneous.tolist()
                                   for j in range(obstacles)]
         self._row_kinds = kinds
+        self._column_shapes = [(shape.kind, shape.params) for shape in self._obstacles] + \
+            [(body.shape.kind, body.shape.params) for body in self._bodies]
+        self._body_params = [body.shape.params for body in self._bodies]
+        # The collision pair of each row x column (-1: none; the order of the loops above).
+        self._pair_index = [[i * obstacles + j for j in range(obstacles)] + [-1] * bodies for i in range(bodies)]
+        self._pair_index += [[(bodies + k) * obstacles + j for j in range(obstacles)]
+                             + [(bodies + links) * obstacles + k * bodies + i for i in range(bodies)]
+                             for k in range(links)]
         # What `checked` reads of a line of sight (its kind and size, kept up to date by _sync).
         self._los_checks = [ShapeInfo(name, capsule, "capsule", (self.line_of_sight_radius, 0.0), np.zeros(3),
                                       np.zeros(3)) for name, capsule in zip(self._los_names, self._los_capsules)]
@@ -256,10 +265,13 @@ class GeometryModelQuery(DistanceQuery):
         columns = np.concatenate((obstacle_centers, centers[:bodies]))
         gaps = self._cull_gaps(centers, halves, obstacle_centers, columns)
         if self._row_radii[0] != radius:  # the lines of sight's radius, set since the last placement
-            self._row_radii = (radius, np.concatenate([self._body_radii, np.full(links, radius)]))
-        return Placement(t, key, radius, poses, poses.tolist(), lines, centers, axes, half_lengths, self._row_radii[1],
-                         columns, gaps, obstacle_centers, positions,
-                         [self._moved(j, positions) for j in range(obstacles)] if moving else self._static_obstacles)
+            row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
+            self._row_radii = (radius, row_radii[:, None] + self._column_radii[None, :])
+        pose_lists = poses.tolist()
+        obstacle_lists = [self._moved(j, positions) for j in range(obstacles)] if moving else self._static_obstacles
+        return Placement(t, key, radius, poses, lines, centers, axes, half_lengths, self._row_radii[1], columns, gaps,
+                         obstacle_centers, positions, pose_lists + [line[6] for line in lines],
+                         self._body_params + [(radius, line[1]) for line in lines], obstacle_lists + pose_lists)
 
     def _moved(self, j: int, positions: np.ndarray) -> list[list[float]]:
         if j not in self._moving:
@@ -372,40 +384,28 @@ class GeometryModelQuery(DistanceQuery):
             self.recorded_pairs.append(NarrowPair.of(*self._shape(row, True), *self._shape(column, False)))
         refine = self._refine[row][column]
         if refine:
-            if row < bodies:
-                row_kind, row_params, row_pose = self._row_kinds[row], self._bodies[row].shape.params, \
-                    placement.pose_lists[row]
-            else:
-                line = placement.lines[row - bodies]
-                row_kind, row_params, row_pose = "capsule", (placement.radius, line[1]), line[6]
-            if column < obstacles:
-                shape, column_pose = self._obstacles[column], placement.obstacle_lists[column]
-            else:
-                shape, column_pose = self._bodies[column - obstacles].shape, placement.pose_lists[column - obstacles]
+            kind, params = self._column_shapes[column]
             if refine > 0:
-                radius, half = row_params
-                found = capsule_solid(radius, half, row_pose, shape.kind, shape.params, column_pose)
+                radius, half = placement.row_params[row]
+                found = capsule_solid(radius, half, placement.row_lists[row], kind, params,
+                                      placement.column_lists[column])
                 if found is not None:
                     return found[0], found[1:4], found[4:7], found[7:10]
             else:
-                radius, half = shape.params
-                found = capsule_solid(radius, half, column_pose, row_kind, row_params, row_pose)
+                radius, half = params
+                found = capsule_solid(radius, half, placement.column_lists[column], self._row_kinds[row],
+                                      placement.row_params[row], placement.row_lists[row])
                 if found is not None:
                     return found[0], found[4:7], found[1:4], (-found[7], -found[8], -found[9])
             return self._reference_pair(row, column)
         if self._held_robot is not placement or self._held_rest is not placement:
             self._sync()
-        links = len(self.chain.links)
         if row < bodies:
             a, rotation_a, translation_a = self._bodies[row].shape, placement.poses[row, :3, :3], \
                 placement.poses[row, :3, 3]
-            index = row * obstacles + column
         else:
-            k = row - bodies
-            pose = self._los_pose(k)
-            a, rotation_a, translation_a = self._los_checks[k], pose.rotation, pose.translation
-            index = (bodies + k) * obstacles + column if column < obstacles else \
-                (bodies + links) * obstacles + k * bodies + column - obstacles
+            pose = self._los_pose(row - bodies)
+            a, rotation_a, translation_a = self._los_checks[row - bodies], pose.rotation, pose.translation
         if column < obstacles:
             b, rotation_b, translation_b = self._obstacles[column], self._obstacle_rotations[column], \
                 self._obstacle_positions_t[column]
@@ -414,7 +414,7 @@ class GeometryModelQuery(DistanceQuery):
             b, rotation_b, translation_b = self._bodies[i].shape, placement.poses[i, :3, :3], \
                 placement.poses[i, :3, 3]
         try:
-            result = pin.computeDistance(self.geometry_model, self.geometry_data, index)
+            result = pin.computeDistance(self.geometry_model, self.geometry_data, self._pair_index[row][column])
         except Exception:  # noqa: BLE001 - Coal raises its own types; the reference retries
             return self._reference_pair(row, column)
         checks = checked(a, rotation_a, translation_a, b, rotation_b, translation_b, result.min_distance, result)
@@ -453,8 +453,9 @@ class GeometryModelQuery(DistanceQuery):
             axes, halves = placement.axes[rows], placement.half_lengths[rows]
             along = np.minimum(np.maximum(np.einsum("ij,ij->i", offsets, axes), -halves), halves)  # np.clip, cheaper
             offsets -= along[:, None] * axes
-            bounds = np.sqrt(np.einsum("ij,ij->i", offsets, offsets)) - placement.row_radii[rows] \
-                - self._column_radii[columns]
+            # Both radii at once (their sum, per line-of-sight radius): rounded differently from
+            # the reference's two subtractions, well inside CULL_MARGIN.
+            bounds = np.sqrt(np.einsum("ij,ij->i", offsets, offsets)) - placement.radii[rows, columns]
             keep = bounds < limit + CULL_MARGIN
             rows, columns = rows[keep], columns[keep]
             if len(self.chain.links) > 1:  # the reference's order: line of sight x obstacle pairs first
