@@ -34,7 +34,8 @@ class Placement:
     sphere data, and the objects made from them when first asked for (``made``)."""
 
     __slots__ = ("t", "key", "radius", "poses", "lines", "centers", "axes", "half_lengths", "radii", "columns",
-                 "gaps", "obstacle_centers", "obstacle_positions", "row_lists", "row_params", "column_lists", "made")
+                 "gaps", "shown", "obstacle_centers", "obstacle_positions", "row_lists", "row_params", "obstacle_lists",
+                 "pose_lists", "made")
 
     t: float
     key: bytes  # the configuration's bytes
@@ -49,24 +50,29 @@ class Placement:
     radii: np.ndarray  # rows x columns: the sums of their bounding radii
     columns: np.ndarray  # columns (obstacles, then robot shapes): AABB centres
     gaps: np.ndarray  # rows x columns, inf where no pair is
+    shown: np.ndarray | None  # the columns that may hold a pair (a large world's near obstacles), None: all
     obstacle_centers: np.ndarray
     obstacle_positions: np.ndarray
-    # Per row and column: its pose as nested lists (4 x 4; a line of sight's as capsule_solid
-    # reads it), and per row its shape's parameters.
+    # Poses as nested lists (4 x 4; a line of sight's as capsule_solid reads it): per row, per
+    # obstacle and per robot shape; and per row its shape's parameters.
     row_lists: list[Any]
     row_params: list[tuple[float, ...]]
-    column_lists: list[Any]
+    obstacle_lists: list[Any]
+    pose_lists: list[Any]
     made: dict[tuple[str, int], Any]
 
     def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, lines: list[tuple[Any, ...]],
                  centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray, radii: np.ndarray,
-                 columns: np.ndarray, gaps: np.ndarray, obstacle_centers: np.ndarray, obstacle_positions: np.ndarray,
-                 row_lists: list[Any], row_params: list[tuple[float, ...]], column_lists: list[Any]) -> None:
+                 columns: np.ndarray, gaps: np.ndarray, shown: np.ndarray | None, obstacle_centers: np.ndarray,
+                 obstacle_positions: np.ndarray, row_lists: list[Any], row_params: list[tuple[float, ...]],
+                 obstacle_lists: list[Any], pose_lists: list[Any]) -> None:
         self.t, self.key, self.radius, self.poses, self.lines = t, key, radius, poses, lines
         self.centers, self.axes, self.half_lengths, self.radii = centers, axes, half_lengths, radii
-        self.columns, self.gaps, self.obstacle_centers, self.obstacle_positions = columns, gaps, obstacle_centers, \
-            obstacle_positions
-        self.row_lists, self.row_params, self.column_lists, self.made = row_lists, row_params, column_lists, {}
+        self.columns, self.gaps, self.shown = columns, gaps, shown
+        self.obstacle_centers, self.obstacle_positions = obstacle_centers, obstacle_positions
+        self.row_lists, self.row_params, self.obstacle_lists, self.pose_lists = row_lists, row_params, obstacle_lists, \
+            pose_lists
+        self.made = {}
 
 
 class RowBuilder:

@@ -127,6 +127,7 @@ class GeometryModelQuery(DistanceQuery):
         blocked[bodies:, obstacles:][self._los_mask] = 0.0
         self._blocked = blocked
         self._column_halves = np.concatenate([self._obstacle_halves, np.zeros((bodies, 3))])
+        self._body_columns = np.arange(obstacles, obstacles + bodies)
         # (the lines of sight's radius, the sums of the rows' and columns' bounding radii)
         self._row_radii: tuple[float, np.ndarray] = (math.nan, np.zeros((0, 0)))
         self._column_radii = np.concatenate([self._obstacle_radii, self._body_radii])
@@ -263,15 +264,15 @@ class GeometryModelQuery(DistanceQuery):
         else:
             obstacle_centers, positions = self._obstacle_centers0, self._obstacle_positions
         columns = np.concatenate((obstacle_centers, centers[:bodies]))
-        gaps = self._cull_gaps(centers, halves, obstacle_centers, columns)
+        gaps, shown = self._cull_gaps(centers, halves, obstacle_centers, columns)
         if self._row_radii[0] != radius:  # the lines of sight's radius, set since the last placement
             row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
             self._row_radii = (radius, row_radii[:, None] + self._column_radii[None, :])
         pose_lists = poses.tolist()
         obstacle_lists = [self._moved(j, positions) for j in range(obstacles)] if moving else self._static_obstacles
         return Placement(t, key, radius, poses, lines, centers, axes, half_lengths, self._row_radii[1], columns, gaps,
-                         obstacle_centers, positions, pose_lists + [line[6] for line in lines],
-                         self._body_params + [(radius, line[1]) for line in lines], obstacle_lists + pose_lists)
+                         shown, obstacle_centers, positions, pose_lists + [line[6] for line in lines],
+                         self._body_params + [(radius, line[1]) for line in lines], obstacle_lists, pose_lists)
 
     def _moved(self, j: int, positions: np.ndarray) -> list[list[float]]:
         if j not in self._moving:
@@ -279,44 +280,31 @@ class GeometryModelQuery(DistanceQuery):
         return pin.SE3(self._obstacle_rotations[j], positions[j]).homogeneous.tolist()
 
     def _cull_gaps(self, centers: np.ndarray, halves: np.ndarray, obstacle_centers: np.ndarray,
-                   columns: np.ndarray) -> np.ndarray:
-        """AABB gaps of every row to every column (inf where no pair is), one broadcast for a
-        small world; the box stage of :meth:`_world_gaps` in front of the obstacles of a large one."""
-        bodies, obstacles = len(self._bodies), len(self._obstacles)
-        if obstacles < _FEW or not len(centers):
-            column_halves = self._column_halves  # the obstacles' are fixed
-            column_halves[obstacles:] = halves[:bodies]
-            gaps = aabb_gaps(centers, halves, columns, column_halves)
-        else:
-            gaps = np.zeros((len(centers), obstacles + bodies))
-            self._obstacle_centers = obstacle_centers  # what _world_gaps reads
-            robot, los = self._world_gaps(centers, halves)
-            gaps[:bodies, :obstacles], gaps[bodies:, :obstacles] = robot, los
-            gaps[bodies:, obstacles:] = aabb_gaps(centers[bodies:], halves[bodies:], centers[:bodies], halves[:bodies])
-        gaps += self._blocked  # inf where no pair is, 0 elsewhere
-        return gaps
+                   columns: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """AABB gaps of every row to every column (inf where no pair is), and the columns that
+        may hold a pair (None: all).
 
-    def _world_gaps(self, centers: np.ndarray, halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """AABB gaps as the reference's, but an obstacle beyond the influence distance of the
-        box around every shape gets its gap to that box (a lower bound, one subtraction per obstacle)."""
-        if len(self._obstacles) < _FEW or not len(centers):
-            return super()._world_gaps(centers, halves)
+        One broadcast for a small world. In a large one, an obstacle beyond the influence
+        distance of the box around every shape gets its gap to that box (a lower bound of
+        every pair's, one subtraction per obstacle), and only the others are paired one by one.
+        """
+        bodies, obstacles = len(self._bodies), len(self._obstacles)
+        column_halves = self._column_halves  # the obstacles' are fixed
+        column_halves[obstacles:] = halves[:bodies]
+        if obstacles < _FEW or not len(centers):
+            gaps = aabb_gaps(centers, halves, columns, column_halves)
+            gaps += self._blocked  # inf where no pair is, 0 elsewhere
+            return gaps, None
         low, high = (centers - halves).min(axis=0), (centers + halves).max(axis=0)
-        outside = np.maximum(np.abs(self._obstacle_centers - 0.5 * (low + high)) - 0.5 * (high - low)
+        outside = np.maximum(np.abs(obstacle_centers - 0.5 * (low + high)) - 0.5 * (high - low)
                              - self._obstacle_halves, 0.0)
         bound = np.sqrt(np.einsum("ij,ij->i", outside, outside))
-        near = bound < self.influence
-        if near.all():
-            return super()._world_gaps(centers, halves)
-        gaps = np.empty((len(centers), len(self._obstacles)))
-        gaps[:] = bound
-        if near.any():
-            index = np.flatnonzero(near)
-            shown = np.abs(centers[:, None, :] - self._obstacle_centers[None, index, :]) - halves[:, None, :] \
-                - self._obstacle_halves[None, index, :]
-            np.maximum(shown, 0.0, out=shown)
-            gaps[:, index] = np.sqrt(np.einsum("ijk,ijk->ij", shown, shown))
-        return gaps[: len(self._bodies)], gaps[len(self._bodies):]
+        shown = np.concatenate((np.flatnonzero(bound < self.influence), self._body_columns))
+        gaps = np.empty((len(centers), obstacles + bodies))
+        gaps[:, :obstacles] = bound
+        gaps[:, shown] = aabb_gaps(centers, halves, columns[shown], column_halves[shown]) + self._blocked[:, shown]
+        gaps[:bodies, obstacles:] = np.inf
+        return gaps, shown
 
     # -- the placement's objects, made when first asked for -----------------------------
     def _body_pose(self, i: int) -> pin.SE3:
@@ -388,12 +376,14 @@ class GeometryModelQuery(DistanceQuery):
             if refine > 0:
                 radius, half = placement.row_params[row]
                 found = capsule_solid(radius, half, placement.row_lists[row], kind, params,
-                                      placement.column_lists[column])
+                                      placement.obstacle_lists[column] if column < obstacles
+                                      else placement.pose_lists[column - obstacles])
                 if found is not None:
                     return found[0], found[1:4], found[4:7], found[7:10]
             else:
                 radius, half = params
-                found = capsule_solid(radius, half, placement.column_lists[column], self._row_kinds[row],
+                found = capsule_solid(radius, half, placement.obstacle_lists[column] if column < obstacles
+                                      else placement.pose_lists[column - obstacles], self._row_kinds[row],
                                       placement.row_params[row], placement.row_lists[row])
                 if found is not None:
                     return found[0], found[4:7], found[1:4], (-found[7], -found[8], -found[9])
@@ -441,7 +431,11 @@ class GeometryModelQuery(DistanceQuery):
         limit, bodies, obstacles, placement = self.influence, len(self._bodies), len(self._obstacles), self._at
         first = 0 if self.robot_pairs else bodies
         last = len(placement.centers) if self.line_of_sight_pairs else bodies
-        rows, columns = np.nonzero(placement.gaps[first:last] < limit)
+        if placement.shown is None:
+            rows, columns = np.nonzero(placement.gaps[first:last] < limit)
+        else:  # a large world: the far obstacles' gaps are at least the influence distance
+            rows, columns = np.nonzero(placement.gaps[first:last, placement.shown] < limit)
+            columns = placement.shown[columns]
         close: list[Close] = []
         robot_count = 0
         if rows.size:
