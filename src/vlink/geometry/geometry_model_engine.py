@@ -230,7 +230,8 @@ class GeometryModelQuery(DistanceQuery):
         bodies, obstacles, links = len(self._bodies), len(self._obstacles), len(self.chain.links)
         geometry = self.geometry_data
         pin.updateGeometryPlacements(self.model, data, self.geometry_model, geometry)
-        poses = np.array([geometry.oMg[i].homogeneous for i in range(bodies)]) if bodies else np.zeros((0, 4, 4))
+        oMg = geometry.oMg  # once: each attribute access wraps the vector anew
+        poses = np.array([oMg[i].homogeneous for i in range(bodies)]) if bodies else np.zeros((0, 4, 4))
         rows = bodies + links
         centers, halves = np.empty((rows, 3)), np.empty((rows, 3))
         rotations = poses[:, :3, :3]
@@ -439,7 +440,8 @@ class GeometryModelQuery(DistanceQuery):
         close: list[Close] = []
         robot_count = 0
         if rows.size:
-            rows += first
+            if first:
+                rows += first
             # The reference's second cull, by bounding spheres, for every row at once: the
             # distance of a column's centre to a row's segment (a robot shape's is its centre),
             # minus both radii, is a lower bound of the pair's distance.
