@@ -742,3 +742,29 @@ def test_cylinder_side_in_closed_form_is_the_search_s_answer():
         np.testing.assert_allclose(closed[2], search[2], rtol=0.0, atol=1e-12)
         compared["shallow" if n % 2 else "steep"] += 1
     assert compared["steep"] > 150 and compared["shallow"] > 500, compared
+
+
+def test_capsule_sphere_in_python_is_coal_s_closed_form():
+    """The compiled engine's capsule-vs-sphere (the segment's point nearest the centre) gives
+    Coal's distance, witness points and normal (the reference's narrow phase) to 1e-12."""
+    from vlink.geometry.narrow_phase import capsule_sphere, pair_distance
+    from vlink.geometry.shapes import describe_shape
+
+    rng = np.random.default_rng(SEED + 19)
+    compared = 0
+    for _ in range(400):
+        radius, half, sphere_radius = rng.uniform(0.0, 0.1), rng.uniform(0.0, 1.0), rng.uniform(0.02, 0.3)
+        capsule = describe_shape("capsule", coal.Capsule(radius, 2.0 * half))
+        sphere = describe_shape("sphere", coal.Sphere(sphere_radius))
+        pose_capsule, pose_sphere = random_pose(rng, 1.0), random_pose(rng, 1.0)
+        found = capsule_sphere(radius, half, pose_capsule.homogeneous.tolist(), sphere_radius,
+                               pose_sphere.homogeneous.tolist())
+        if found is None:  # touching: Coal's signed depth is the engine's answer then
+            continue
+        distance, h, p, v = pair_distance(capsule, pose_capsule, sphere, pose_sphere)
+        assert found[0] == pytest.approx(distance, abs=1e-12)
+        np.testing.assert_allclose(found[1:4], h, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(found[4:7], p, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(found[7:10], v, rtol=0.0, atol=1e-12)
+        compared += 1
+    assert compared > 300

@@ -31,6 +31,8 @@ or cylinder takes its witness points from the closed form of :mod:`vlink.geometr
 (``capsule_solid``, on the poses' floats). Coal's GJK gives that pair's distance to ~1e-11
 but its normal only to ~sqrt(tolerance x L) (up to 1e-5 measured on random poses: a distance
 error of 1e-11 is second order in the normal's), and the rate row of eq. 7 is made of the normal.
+A capsule against a sphere, which Coal solves in closed form too, is solved in Python
+(``capsule_sphere``): a few float operations cost less than one call.
 """
 
 from __future__ import annotations
@@ -46,7 +48,8 @@ import pinocchio as pin
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
 from vlink.geometry.compiled_rows import Close, Found, Placement, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
-from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, capsule_solid, checked, configure, pair_distance
+from vlink.geometry.narrow_phase import (NarrowPair, aabb_gaps, capsule_solid, capsule_sphere, checked, configure,
+                                         pair_distance)
 from vlink.geometry.obstacles import World
 from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo
@@ -56,6 +59,8 @@ from vlink.validation import as_float
 
 # Close pairs the reference refines in closed form (a capsule against a box or cylinder).
 _REFINED = frozenset({("capsule", "box"), ("capsule", "cylinder"), ("box", "capsule"), ("cylinder", "capsule")})
+# Pairs Coal solves in closed form that are cheaper in Python than one call (narrow_phase.capsule_sphere).
+_SPHERE = frozenset({("capsule", "sphere"), ("sphere", "capsule")})
 # Below this many obstacles the one-box stage of the cull costs more than it saves.
 _FEW = 32
 # The planar link's capsule: theta about z, r along x, so the capsule's z is turned onto x.
@@ -133,10 +138,11 @@ class GeometryModelQuery(DistanceQuery):
         self._column_radii = np.concatenate([self._obstacle_radii, self._body_radii])
         self._centered = not np.any(self._body_aabb_centers)
         # Per row x column: 1 = the row is a capsule and the column a box or cylinder (the
-        # closed form of narrow_phase.capsule_solid), -1 the other way round, 0 Coal.
+        # closed form of narrow_phase.capsule_solid), 2 a sphere (capsule_sphere); negative
+        # the other way round; 0 Coal.
         kinds = [body.shape.kind for body in self._bodies] + ["capsule"] * links
         others = [shape.kind for shape in self._obstacles] + [body.shape.kind for body in self._bodies]
-        self._refine = [[1 if (a, b) in _REFINED and a == "capsule" else -1 if (a, b) in _REFINED else 0
+        self._refine = [[(1 if (a, b) in _REFINED else 2 if (a, b) in _SPHERE else 0) * (1 if a == "capsule" else -1)
                          for b in others] for a in kinds]
         self._static_obstacles = [pin.SE3(self._obstacle_rotations[j], self._obstacle_positions[j]).homogeneous.tolist()
                                   for j in range(obstacles)]
@@ -374,18 +380,20 @@ class GeometryModelQuery(DistanceQuery):
         refine = self._refine[row][column]
         if refine:
             kind, params = self._column_shapes[column]
-            if refine > 0:
+            row_pose = placement.row_lists[row]
+            column_pose = placement.obstacle_lists[column] if column < obstacles else \
+                placement.pose_lists[column - obstacles]
+            if refine > 0:  # the row is the capsule
                 radius, half = placement.row_params[row]
-                found = capsule_solid(radius, half, placement.row_lists[row], kind, params,
-                                      placement.obstacle_lists[column] if column < obstacles
-                                      else placement.pose_lists[column - obstacles])
+                found = capsule_solid(radius, half, row_pose, kind, params, column_pose) if refine == 1 else \
+                    capsule_sphere(radius, half, row_pose, params[0], column_pose)
                 if found is not None:
                     return found[0], found[1:4], found[4:7], found[7:10]
             else:
                 radius, half = params
-                found = capsule_solid(radius, half, placement.obstacle_lists[column] if column < obstacles
-                                      else placement.pose_lists[column - obstacles], self._row_kinds[row],
-                                      placement.row_params[row], placement.row_lists[row])
+                found = capsule_solid(radius, half, column_pose, self._row_kinds[row], placement.row_params[row],
+                                      row_pose) if refine == -1 else \
+                    capsule_sphere(radius, half, column_pose, placement.row_params[row][0], row_pose)
                 if found is not None:
                     return found[0], found[4:7], found[1:4], (-found[7], -found[8], -found[9])
             return self._reference_pair(row, column)

@@ -301,6 +301,28 @@ def _lateral(ax: float, ay: float, az: float, dx: float, dy: float, dz: float, r
     return math.sqrt(wx * wx + wy * wy), t
 
 
+def capsule_sphere(
+    radius: float, half: float, capsule: Sequence[Sequence[float]], sphere_radius: float,
+    sphere: Sequence[Sequence[float]],
+) -> tuple[float, float, float, float, float, float, float, float, float, float] | None:
+    """A capsule against a sphere in closed form, as :func:`capsule_solid` returns it (the poses as
+    4 x 4 nested lists; the normal from the sphere to the capsule), or None when they touch.
+
+    Coal solves this pair in closed form too (no GJK): the segment's point nearest the centre.
+    """
+    (_, _, ax, cx), (_, _, ay, cy), (_, _, az, cz) = capsule[0], capsule[1], capsule[2]
+    ox, oy, oz = sphere[0][3], sphere[1][3], sphere[2][3]
+    along = min(max((ox - cx) * ax + (oy - cy) * ay + (oz - cz) * az, -half), half)
+    px, py, pz = cx + along * ax, cy + along * ay, cz + along * az
+    gx, gy, gz = px - ox, py - oy, pz - oz
+    gap = math.sqrt(gx * gx + gy * gy + gz * gz)
+    if gap - radius - sphere_radius <= REFINE_CONTACT:
+        return None
+    nx, ny, nz = gx / gap, gy / gap, gz / gap  # from the sphere to the segment
+    return (gap - radius - sphere_radius, px - radius * nx, py - radius * ny, pz - radius * nz,
+            ox + sphere_radius * nx, oy + sphere_radius * ny, oz + sphere_radius * nz, nx, ny, nz)
+
+
 def _capsule_to_solid(
     capsule: ShapeInfo, pose_capsule: pin.SE3, solid: ShapeInfo, pose_solid: pin.SE3
 ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray] | None:
