@@ -168,13 +168,19 @@ class GeometryModelQuery(DistanceQuery):
         self._held_robot: Any = None
         self._held_rest: Any = None
         self._placement: Placement | None = None
+        self._q_shape = (int(self.model.nq),)
         self._before: Placement | None = None
 
     # -- placement ------------------------------------------------------------------
     def place(self, q: Any, t: float = 0.0, data: pin.Data | None = None, jacobians: bool = False) -> None:
         """:meth:`DistanceQuery.place`, with the robot's shapes placed by ``pin.updateGeometryPlacements``
         and every body's world AABB and bounding sphere from one stack of their poses."""
-        q = self.chain.check_q(q)
+        current, before = self._placement, self._before
+        # The q of the current placement again (the simulator's camera, log and controller place
+        # one q up to four times a step): its bytes were checked when it was placed.
+        if not (current is not None and type(q) is np.ndarray and q.dtype == np.float64
+                and q.shape == self._q_shape and q.tobytes() == current.key):
+            q = self.chain.check_q(q)
         t = as_float("t", t)
         if data is not None and (not isinstance(data, pin.Data) or len(data.oMi) != self.model.njoints):
             raise ModelMismatch(f"data does not belong to chain.model ({self.model.njoints} joints)")
@@ -182,7 +188,6 @@ class GeometryModelQuery(DistanceQuery):
         # log), or at the one before (the controller at the measured q between the two, the
         # reference's rule), only the kinematics the Jacobians come from are brought up to date.
         key, radius = q.tobytes(), self.line_of_sight_radius
-        current, before = self._placement, self._before
         same = current is not None and current.t == t and current.radius == radius and current.key == key
         if not same and current is not None:
             self._before = current
