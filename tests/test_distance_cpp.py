@@ -230,3 +230,19 @@ def test_placements_kept_across_a_changed_radius_match_the_reference(samm_chain)
                 query.line_of_sight_radius = radius
             compared += _assert_same(reference, compiled, [q])
     assert compared > 50
+
+
+@pytest.mark.parametrize("robot_pairs,line_of_sight_pairs", [(False, True), (True, False)])
+@pytest.mark.parametrize("far", [0, 100])
+def test_pair_kinds_switched_off_match_the_reference(samm_chain, robot_pairs, line_of_sight_pairs, far):
+    """Only robot or only line-of-sight pairs, in a small world and in a large one (the box stage)."""
+    rng = np.random.default_rng(91)
+    world = list(_samm_world(moving=True)) + [
+        vlink.Sphere(0.1, position=(d * math.cos(a), d * math.sin(a), 1.0), name=f"far{n}")
+        for n, (a, d) in enumerate(zip(rng.uniform(0, 2 * math.pi, far), rng.uniform(5.0, 20.0, far)))]
+    options = dict(robot_pairs=robot_pairs, line_of_sight_pairs=line_of_sight_pairs, influence=0.6,
+                   line_of_sight_radius=0.02)
+    compiled = GeometryModelQuery(samm_chain, world, **options)
+    assert _assert_same(DistanceQuery(samm_chain, world, **options), compiled, _samm_states(samm_chain, 92)) > 50
+    kinds = {p.kind for p in compiled.proximities}
+    assert kinds <= ({"robot"} if robot_pairs else set()) | ({"line_of_sight"} if line_of_sight_pairs else set())
