@@ -711,3 +711,60 @@ def test_gjk_wrong_simplex_is_caught_box_vs_cylinder():
     radial = np.hypot(points[:, 0] - 1.7, points[:, 1]) - 0.12
     assert distance == pytest.approx(radial.min(), abs=2e-3)
     assert distance > 0.1
+
+
+def test_cylinder_side_in_closed_form_is_the_search_s_answer():
+    """A segment's nearest point on a cylinder's side, in closed form, is where the bracketed
+    search on the distance's derivative ends (to 1e-12), near the axis-parallel cut-off too."""
+    from vlink.geometry.narrow_phase import _segment_floats
+
+    rng = np.random.default_rng(SEED + 17)
+    radius, half = 0.12, 1.0
+    compared = {"steep": 0, "shallow": 0}
+    for n in range(2000):
+        if n % 2:  # 0.6 to 3 deg from the axis, nearest to the side at t0: the cut-off is ~0.6 deg
+            angle, side = rng.uniform(0.0, 2 * np.pi), rng.uniform(0.2, 0.6)
+            nearest = np.r_[side * np.cos(angle), side * np.sin(angle), rng.uniform(-0.8, 0.8)]
+            across = rng.uniform(0.011, 0.05) * np.r_[-np.sin(angle), np.cos(angle), 0.0]
+            direction = (across + np.r_[0.0, 0.0, 1.0]) * rng.uniform(0.5, 3.0)
+            start = nearest - rng.uniform(0.1, 0.9) * direction
+        else:
+            start = rng.uniform(-1.5, 1.5, 3)
+            direction = rng.normal(size=3)
+            direction *= rng.uniform(0.5, 3.0) / np.linalg.norm(direction)
+        closed = _segment_floats(*start, *direction, "cylinder", (radius, half))
+        search = _segment_floats(*start, *direction, "cylinder", (radius, half), lateral=False)
+        assert (closed is None) == (search is None)
+        if closed is None or closed == search:
+            continue
+        assert closed[0] == pytest.approx(search[0], abs=1e-12)
+        np.testing.assert_allclose(closed[1], search[1], rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(closed[2], search[2], rtol=0.0, atol=1e-12)
+        compared["shallow" if n % 2 else "steep"] += 1
+    assert compared["steep"] > 150 and compared["shallow"] > 500, compared
+
+
+def test_capsule_sphere_in_python_is_coal_s_closed_form():
+    """The compiled engine's capsule-vs-sphere (the segment's point nearest the centre) gives
+    Coal's distance, witness points and normal (the reference's narrow phase) to 1e-12."""
+    from vlink.geometry.narrow_phase import capsule_sphere, pair_distance
+    from vlink.geometry.shapes import describe_shape
+
+    rng = np.random.default_rng(SEED + 19)
+    compared = 0
+    for _ in range(400):
+        radius, half, sphere_radius = rng.uniform(0.0, 0.1), rng.uniform(0.0, 1.0), rng.uniform(0.02, 0.3)
+        capsule = describe_shape("capsule", coal.Capsule(radius, 2.0 * half))
+        sphere = describe_shape("sphere", coal.Sphere(sphere_radius))
+        pose_capsule, pose_sphere = random_pose(rng, 1.0), random_pose(rng, 1.0)
+        found = capsule_sphere(radius, half, pose_capsule.homogeneous.tolist(), sphere_radius,
+                               pose_sphere.homogeneous.tolist())
+        if found is None:  # touching: Coal's signed depth is the engine's answer then
+            continue
+        distance, h, p, v = pair_distance(capsule, pose_capsule, sphere, pose_sphere)
+        assert found[0] == pytest.approx(distance, abs=1e-12)
+        np.testing.assert_allclose(found[1:4], h, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(found[4:7], p, rtol=0.0, atol=1e-12)
+        np.testing.assert_allclose(found[7:10], v, rtol=0.0, atol=1e-12)
+        compared += 1
+    assert compared > 300

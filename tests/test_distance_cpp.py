@@ -214,3 +214,35 @@ def test_bundled_runs_give_the_reference_logs(name, method):
                                    rtol=0.0, atol=1e-9, err_msg=key)
     for key in ("occluded", "self_occluded", "visible"):
         assert np.array_equal(np.asarray(logs[1][key]), np.asarray(logs[0][key])), key
+
+
+def test_placements_kept_across_a_changed_radius_match_the_reference(samm_chain):
+    """The compiled engine keeps its last two placements (q, t and the line-of-sight radius):
+    a radius set between two placements at the same q, then set back, gives the reference's pairs."""
+    world = _samm_world(moving=False)
+    reference = DistanceQuery(samm_chain, world, influence=1.0)
+    compiled = GeometryModelQuery(samm_chain, world, influence=1.0)
+    states = _samm_states(samm_chain, seed=71, count=3)
+    compared = 0
+    for q in (states[0], states[1], states[0]):
+        for radius in (0.3, 0.0, 0.3, 0.0):
+            for query in (reference, compiled):
+                query.line_of_sight_radius = radius
+            compared += _assert_same(reference, compiled, [q])
+    assert compared > 50
+
+
+@pytest.mark.parametrize("robot_pairs,line_of_sight_pairs", [(False, True), (True, False)])
+@pytest.mark.parametrize("far", [0, 100])
+def test_pair_kinds_switched_off_match_the_reference(samm_chain, robot_pairs, line_of_sight_pairs, far):
+    """Only robot or only line-of-sight pairs, in a small world and in a large one (the box stage)."""
+    rng = np.random.default_rng(91)
+    world = list(_samm_world(moving=True)) + [
+        vlink.Sphere(0.1, position=(d * math.cos(a), d * math.sin(a), 1.0), name=f"far{n}")
+        for n, (a, d) in enumerate(zip(rng.uniform(0, 2 * math.pi, far), rng.uniform(5.0, 20.0, far)))]
+    options = dict(robot_pairs=robot_pairs, line_of_sight_pairs=line_of_sight_pairs, influence=0.6,
+                   line_of_sight_radius=0.02)
+    compiled = GeometryModelQuery(samm_chain, world, **options)
+    assert _assert_same(DistanceQuery(samm_chain, world, **options), compiled, _samm_states(samm_chain, 92)) > 50
+    kinds = {p.kind for p in compiled.proximities}
+    assert kinds <= ({"robot"} if robot_pairs else set()) | ({"line_of_sight"} if line_of_sight_pairs else set())
