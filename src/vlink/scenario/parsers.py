@@ -46,7 +46,8 @@ DAMPING_LIMIT = 1_000.0       # lambda of damped least squares
 # level's smallest kept singular value is >= the threshold, up to the damping at a singularity.
 # Measured (issue 17, item 6c): a UR5 between two pillars, priority, 9 close pairs with singular
 # values down to 1e-3 asked ~40 rad/s undamped (commands scaled to ~4 %); with 0.2 / 0.2 it asks
-# ~0.3 rad/s, unscaled, the target in view throughout; the bundled scenarios' metrics are unchanged.
+# ~0.3 rad/s, unscaled, the target in view throughout; in the bundled scenarios the counts and
+# visible fractions are unchanged, the other metrics move by less than 0.2 %.
 DEFAULT_DAMPING = 0.2
 DEFAULT_DAMPING_THRESHOLD = 0.2
 WEIGHT_RANGE = (1e-6, 1e6)    # joint weights W
