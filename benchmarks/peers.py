@@ -383,17 +383,16 @@ def targets(result: dict[str, Any]) -> list[list[str]]:
     timing = result["samm"]["timing"]
     cpu = lambda key, stat: timing[key]["cpu"][stat]  # noqa: E731
     rows = []
-    for key, bound in (("hqp", 0.25),):
-        rows.append([f"`hqp` step / Pink step <= {bound}",
-                     f"{cpu(key, 'ratio_to_pink'):.2f} [{cpu(key, 'ratio_to_pink_min'):.2f}, "
-                     f"{cpu(key, 'ratio_to_pink_max'):.2f}] ({cpu(key, 'median_us'):.0f} us against "
-                     f"{cpu('pink', 'median_us'):.0f} us); daqp backend {cpu('hqp daqp', 'ratio_to_pink'):.2f}",
-                     verdict(cpu(key, "ratio_to_pink"), bound)])
-    rows.append(["`hqp` step / mink step <= 1.0",
-                 f"{cpu('hqp', 'ratio_to_mink'):.2f} [{cpu('hqp', 'ratio_to_mink_min'):.2f}, "
-                 f"{cpu('hqp', 'ratio_to_mink_max'):.2f}] ({cpu('hqp', 'median_us'):.0f} us against "
-                 f"{cpu('mink', 'median_us'):.0f} us); daqp backend {cpu('hqp daqp', 'ratio_to_mink'):.2f}",
-                 verdict(cpu("hqp", "ratio_to_mink"), 1.0)])
+    # hqp's number is its default backend's (daqp); the ProxSuite cascade's beside it.
+    default, cascade = "hqp daqp", "hqp"
+    for peer, bound in (("pink", 0.25), ("mink", 1.0)):
+        ratio = f"ratio_to_{peer}"
+        rows.append([f"`hqp` step / {'Pink' if peer == 'pink' else 'mink'} step <= {bound}",
+                     f"{cpu(default, ratio):.2f} [{cpu(default, ratio + '_min'):.2f}, "
+                     f"{cpu(default, ratio + '_max'):.2f}] ({cpu(default, 'median_us'):.0f} us against "
+                     f"{cpu(peer, 'median_us'):.0f} us; backend daqp, the default); the ProxSuite cascade "
+                     f"{cpu(cascade, ratio):.2f}",
+                     verdict(cpu(default, ratio), bound)])
     for key, bound in (("priority", 0.5), ("paper", 0.3)):
         rows.append([f"`{key}` step / Pink step <= {bound}",
                      f"{cpu(key, 'ratio_to_pink'):.2f} [{cpu(key, 'ratio_to_pink_min'):.2f}, "
