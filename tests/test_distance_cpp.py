@@ -246,3 +246,22 @@ def test_pair_kinds_switched_off_match_the_reference(samm_chain, robot_pairs, li
     assert _assert_same(DistanceQuery(samm_chain, world, **options), compiled, _samm_states(samm_chain, 92)) > 50
     kinds = {p.kind for p in compiled.proximities}
     assert kinds <= ({"robot"} if robot_pairs else set()) | ({"line_of_sight"} if line_of_sight_pairs else set())
+
+
+def test_a_larger_influence_at_the_same_placement_finds_the_pairs_it_adds(samm_chain):
+    """A large world's far obstacles are left out by the placement, against the influence it
+    was made with: raised, placing the same q again must not reuse that placement."""
+    chain = samm_chain
+    rng = np.random.default_rng(5)
+    obstacles = [vlink.Sphere(radius=0.1, position=[float(x), float(y), 1.0], name=f"s{k}")
+                 for k, (x, y) in enumerate(rng.uniform(-6.0, 6.0, size=(64, 2)))]
+    engine = GeometryModelQuery(chain, obstacles, influence=0.3)
+    reference = DistanceQuery(chain, obstacles, influence=0.3)
+    q = _samm_states(chain, seed=3, count=1)[0]
+    engine.update(q)
+    for influence in (0.3, 3.0):
+        engine.influence = reference.influence = influence
+        found = {(p.kind, p.body, p.obstacle) for p in engine.update(q)}
+        expected = {(p.kind, p.body, p.obstacle) for p in reference.update(q)}
+        assert found == expected, f"influence {influence}"
+    assert len(found) > 20  # the wider influence does reach far obstacles

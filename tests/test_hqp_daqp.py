@@ -221,3 +221,32 @@ def test_selection_by_name():
     solver = make_solver("hqp", backend="daqp")
     assert isinstance(solver, DaqpHierarchicalQP) and solver.backend == "daqp"
     assert isinstance(make_solver("hqp", backend="proxsuite"), vlink.HierarchicalQP)
+
+
+def test_the_daqp_solver_takes_the_settings_of_the_cascade() -> None:
+    """The default hqp solver of a control loop is set like HierarchicalQP: strict, backend
+    options (its fallback's), rcond, weights; a bad value is the same typed error."""
+    solver = make_solver("hqp")
+    assert solver.backend == "daqp"
+    solver.strict = True
+    assert solver.strict is True and solver.cascade.strict is True
+    with pytest.raises(vlink.InvalidInput):
+        solver.strict = "yes"  # type: ignore[assignment]
+    solver.backend_options = {"compute_timings": True}
+    assert solver.cascade.backend_options == {"compute_timings": True}
+    with pytest.raises(vlink.InvalidInput):
+        solver.backend_options = {"no_such_option": 1}
+    assert solver.rcond == solver.cascade.rcond
+
+
+def test_a_fallback_counts_the_daqp_calls_that_ran() -> None:
+    """A conflicting level of unequal row norms fails the certificate after DAQP's two calls:
+    the cascade's QPs and those two are counted, the path named."""
+    levels = [vlink.Level(A=np.array([[1.0, 0.0], [10.0, 0.0]]), b=np.array([1.0, 0.0]))]
+    solver = make_solver("hqp", backend="daqp", backend_options={"compute_timings": True})
+    solution = solver.solve(levels, n=2)
+    cascade = vlink.HierarchicalQP("proxsuite").solve(levels, n=2)
+    assert solution.backend == "daqp->proxsuite"
+    assert solution.qp_solves == cascade.qp_solves + 2
+    assert solution.backend_time is not None and solution.backend_time > 0.0
+    np.testing.assert_allclose(solution.x, cascade.x, atol=1e-9)

@@ -86,3 +86,15 @@ def test_paper_refuses_general_tasks(planar_chain):
 def test_paper_needs_the_closure_first(planar_chain):
     with pytest.raises(vlink.InvalidInput, match="closure"):
         Controller(planar_chain, TaskStack([Posture(planar_chain)]), method="paper")
+
+
+def test_unit_weights_give_the_unweighted_law_also_when_the_closure_has_full_column_rank():
+    """With W = I given as weights the law takes its weighted path (N's W-inverse by SVD),
+    without weights the shortcut N^+ = N; both must agree. When J_t has full column rank, N
+    is round-off alone: its rank is decided against ||L||, not against its own size."""
+    rng = np.random.default_rng(3)
+    for rows, cols in ((4, 3), (3, 3), (2, 5), (3, 12)):
+        J, xdot, xi = rng.normal(size=(rows, cols)), rng.normal(size=rows), rng.normal(size=cols)
+        plain = paper_law(J, xdot, xi).x
+        weighted = paper_law(J, xdot, xi, weights=np.ones(cols)).x
+        np.testing.assert_allclose(weighted, plain, rtol=0.0, atol=1e-12)

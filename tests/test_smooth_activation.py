@@ -195,6 +195,41 @@ def test_blend_is_the_weighted_sum_of_the_plain_law_on_every_active_set(seed, op
     assert np.allclose(x, expected, rtol=0.0, atol=PROPERTY_TOL * max(1.0, np.abs(expected).max()))
 
 
+@pytest.mark.parametrize("seed", SEEDS[:6])
+def test_rows_a_branch_leaves_out_are_no_rank_even_with_rcond_zero(seed):
+    """With rcond = 0 (allowed with damping) every positive singular value is kept: the zero
+    rows a batched branch stands for the rows it leaves out must not count (their round-off
+    would be the smallest kept value, and fix the adaptive damping). Generic levels (no
+    dependent rows: with rcond = 0 their own round-off would decide the damping)."""
+    rng = rng_for(seed)
+    n = int(rng.integers(8, 13))
+    levels = [vlink.Level(A=rng.normal(size=(m, n)), b=rng.normal(size=m), name=f"L{k}") for k, m in enumerate((3, 2, 2))]
+    levels = blended(rng, levels, count=2)
+    options = {"damping": 0.5, "damping_threshold": 0.3, "rcond": 0.0}
+    rows = [(k, i) for k, level in enumerate(levels) for i in np.flatnonzero(level.activation < 1.0)]
+    expected = np.zeros(n)
+    for code in range(2 ** len(rows)):
+        kept = [level.activation == 1.0 for level in levels]
+        weight = 1.0
+        for j, (k, i) in enumerate(rows):
+            on = bool(code >> j & 1)
+            kept[k][i] = on
+            weight *= levels[k].activation[i] if on else 1.0 - levels[k].activation[i]
+        subset = [vlink.Level(A=level.A[keep], b=level.b[keep], name=level.name) for level, keep in zip(levels, kept)]
+        expected += weight * solve(subset, **options)
+    np.testing.assert_allclose(solve(levels, **options), expected, rtol=0.0, atol=1e-10)
+
+
+def test_a_blended_level_reports_the_damping_of_its_rows_not_of_a_branch_without_them():
+    """A branch that leaves a level's only row out has no rows: no damping (as a level without
+    rows), so a well-conditioned level blending in reports no damping at all."""
+    J = np.array([[1.0, 0.0, 0.0]])
+    for h in (1.0, 0.5):
+        result = recursive_priority([(J, np.array([0.3]))], damping=0.3, damping_threshold=1e-3,
+                                    activations=[np.array([h])])
+        assert result.dampings == (0.0,), f"h = {h}"
+
+
 # -- priority and projectors --------------------------------------------------------------
 @pytest.mark.parametrize("seed", SEEDS)
 def test_lower_levels_never_change_what_a_higher_level_obtains(seed):

@@ -15,6 +15,8 @@ column (the reference's ``_los_range_terms``, docs/design.md section 2).
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from typing import Any
 
@@ -35,7 +37,7 @@ class Placement:
 
     __slots__ = ("t", "key", "radius", "poses", "lines", "centers", "axes", "half_lengths", "radii", "columns",
                  "gaps", "shown", "obstacle_centers", "obstacle_positions", "row_lists", "row_params", "obstacle_lists",
-                 "pose_lists", "made")
+                 "pose_lists", "made", "influence")
 
     t: float
     key: bytes  # the configuration's bytes
@@ -60,6 +62,7 @@ class Placement:
     obstacle_lists: list[Any]
     pose_lists: list[Any]
     made: dict[tuple[str, int], Any]
+    influence: float  # the engine's when placed: a large world's shown columns depend on it
 
     def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, lines: list[tuple[Any, ...]],
                  centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray, radii: np.ndarray,
@@ -73,6 +76,7 @@ class Placement:
         self.row_lists, self.row_params, self.obstacle_lists, self.pose_lists = row_lists, row_params, obstacle_lists, \
             pose_lists
         self.made = {}
+        self.influence = math.inf  # set by the engine when it places (GeometryModelQuery.place)
 
 
 class RowBuilder:

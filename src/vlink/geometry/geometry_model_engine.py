@@ -187,11 +187,13 @@ class GeometryModelQuery(DistanceQuery):
         # Placed again at the same q, t and radius (the simulator's occlusion test, then its
         # log), or at the one before (the controller at the measured q between the two, the
         # reference's rule), only the kinematics the Jacobians come from are brought up to date.
-        key, radius = q.tobytes(), self.line_of_sight_radius
-        same = current is not None and current.t == t and current.radius == radius and current.key == key
+        key, radius, influence = q.tobytes(), self.line_of_sight_radius, self.influence
+        same = (current is not None and current.t == t and current.radius == radius and current.key == key
+                and current.influence == influence)
         if not same and current is not None:
             self._before = current
-            if before is not None and before.t == t and before.radius == radius and before.key == key:
+            if (before is not None and before.t == t and before.radius == radius and before.key == key
+                    and before.influence == influence):
                 self._apply(before)
                 same = True
                 self._data_step = None  # the kinematics at hand are of the other q
@@ -213,6 +215,7 @@ class GeometryModelQuery(DistanceQuery):
         if data is None:
             raise CollisionError("the robot", "the world", "a placement without its forward kinematics (a bug)")
         placement = self._placed_at(q, t, key, data)
+        placement.influence = influence
         self._apply(placement)
         # updateGeometryPlacements put this placement's robot poses in geometry_data, and
         # the lines of sight and the obstacles at their (moving: t = 0) placements.

@@ -48,7 +48,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from vlink.exceptions import BackendNotFound
+from vlink.exceptions import BackendNotFound, InvalidInput
 from vlink.solvers.bounds import FEASIBILITY_TOL
 from vlink.solvers.hqp import HierarchicalQP, PreparedStack, raise_for_status
 from vlink.solvers.levels import Level, Solution, Status
@@ -115,9 +115,28 @@ class DaqpHierarchicalQP:
     def strict(self) -> bool:
         return self.cascade.strict
 
+    @strict.setter
+    def strict(self, strict: bool) -> None:
+        if not isinstance(strict, bool):
+            raise InvalidInput("strict", strict, "True or False")
+        self.cascade.strict = strict
+
+    @property
+    def rcond(self) -> float:
+        return self.cascade.rcond
+
     @property
     def tolerance(self) -> float:
         return self.cascade.tolerance
+
+    @property
+    def backend_options(self) -> dict[str, Any] | None:
+        """The fallback ProxSuite's options (:attr:`HierarchicalQP.backend_options`); settable."""
+        return self.cascade.backend_options
+
+    @backend_options.setter
+    def backend_options(self, options: dict[str, Any] | None) -> None:
+        self.cascade.backend_options = options
 
     def check_stack(self, stack: Any) -> None:
         """Every task form is allowed: equalities, inequalities, both."""
@@ -138,25 +157,28 @@ class DaqpHierarchicalQP:
         start = time.perf_counter()
         prepared = self.cascade.prepare(levels, bounds=bounds, weights=weights, n=n)
         identity = (self.weights if weights is None else weights) is None
-        found = self._fast(prepared) if identity and prepared.size else None
-        if found is not None:
-            y, iterations, calls, backend_time = found
+        y, iterations, calls, backend_time = self._fast(prepared) if identity and prepared.size else (None, 0, 0, 0.0)
+        if y is not None:
             solution = self.cascade.finish(prepared, y, [Status.OPTIMAL] * len(prepared.stack), backend=NAME,
                                            start=start, iterations=iterations, qp_solves=calls,
                                            backend_time=backend_time)
         else:
             self.fallbacks += 1
-            calls = 0 if not (identity and prepared.size) else 2
             exact = self.cascade.solve(levels, bounds=bounds, weights=weights, n=n, strict=False)
+            # The DAQP calls that ran before the cascade count too; the time is known only when
+            # the cascade's backend times itself (ProxSuite with compute_timings).
+            spent = None if exact.backend_time is None else exact.backend_time + backend_time
             solution = dataclasses.replace(exact, backend=f"{NAME}->{FALLBACK}", qp_solves=exact.qp_solves + calls,
-                                           backend_time=None, solve_time=time.perf_counter() - start)
+                                           iterations=exact.iterations + iterations, backend_time=spent,
+                                           solve_time=time.perf_counter() - start)
         if self.strict if strict is None else strict:
             raise_for_status(solution)
         return solution
 
     # -- the fast path ---------------------------------------------------------------
-    def _fast(self, prepared: PreparedStack) -> tuple[np.ndarray, int, int, float] | None:
-        """``(y, iterations, calls, DAQP's own time)`` if DAQP's answer is certified, else ``None``."""
+    def _fast(self, prepared: PreparedStack) -> tuple[np.ndarray | None, int, int, float]:
+        """``(y, iterations, calls, DAQP's own time)``: ``y`` the answer if DAQP's is certified, else
+        ``None`` (with the DAQP calls that did run and what they cost)."""
         size, lower, upper = prepared.size, prepared.lower, prepared.upper
         stacked = StackedRows.of(prepared)
         layout = stacked.layout
@@ -174,22 +196,22 @@ class DaqpHierarchicalQP:
             shift = np.concatenate([y, A @ y])
             high = np.where(unbounded_upper, INF, b_upper - shift)
             low = np.where(unbounded_lower, -INF, b_lower - shift)
+            calls += 1
             try:
                 step, _, flag, info = self._daqp.solve(None, None, A, high, low, layout.sense.copy(),
                                                        break_points=layout.break_points, primal_tol=PRIMAL_TOL)
             except Exception:  # noqa: BLE001 - any DAQP error means: the cascade decides
-                return None
-            calls += 1
+                return None, iterations, calls, backend_time
             iterations += int(info.get("iterations", 0))
             backend_time += float(info.get("solve_time", 0.0)) + float(info.get("setup_time", 0.0))
             if flag not in _SOLVED:
-                return None
+                return None, iterations, calls, backend_time
             step = np.asarray(step, dtype=float)
             if not np.isfinite(step).all():
-                return None
+                return None, iterations, calls, backend_time
             y = y + step
         if not certified(prepared, y, stacked):
-            return None
+            return None, iterations, calls, backend_time
         return y, iterations, calls, backend_time
 
 

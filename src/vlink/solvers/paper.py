@@ -134,11 +134,14 @@ def paper_law_unchecked(
     N = np.eye(n) - exact @ J_s  # eq. (4)
     if unweighted:
         # W = I: N = I - J^+ J is the orthogonal projector onto J's null space, so
-        # N^+ = N (symmetric, idempotent). Its SVD would give N back to round-off; the
-        # weighted N is an oblique projector, whose W-inverse is not N.
+        # N^+ = N (symmetric, idempotent), without an SVD. The weighted N is an oblique
+        # projector, whose W-inverse is not N.
         N_pinv = N
     else:
-        N_pinv = pseudo_inverse_unchecked(N, L, 0.0, None, rcond, None).matrix
+        # The rank of N L is decided against ||L||, the scale N L has whenever N is not 0,
+        # not against N L's own largest singular value: when J_t has full column rank N is
+        # round-off alone, and inverting it against its own size would amplify that noise.
+        N_pinv = pseudo_inverse_unchecked(N, L, 0.0, None, rcond, float(np.linalg.norm(L, 2))).matrix
     particular = inverse.matrix @ xdot_s
     with np.errstate(over="ignore"):
         # Reported only (an entry beyond the doubles shows as inf; x never needs it).

@@ -382,7 +382,10 @@ def _branched_level(
     U, sigma, Vt = np.linalg.svd(np.concatenate((JL, JNL)), full_matrices=False)
     scale = sigma[:subsets, 0] if branches == 1 else np.tile(sigma[:subsets, 0], branches)  # ||J_P L||, per branch
     U, sigma, Vt = U[subsets:], sigma[subsets:], Vt[subsets:]
-    inverse, keep, ranks, lams = batched_inverted_singular_values(sigma, scale, rcond, damping, damping_threshold)
+    # Each subset's real rows (the others are zero): at most that many singular values are kept.
+    real_rows = np.full(count, m) if masks is None else np.tile(np.count_nonzero(masks, axis=1), branches)
+    inverse, keep, ranks, lams = batched_inverted_singular_values(sigma, scale, rcond, damping, damping_threshold,
+                                                                  rows=real_rows)
     VtT, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
     if L is not None:
         VtT = L @ VtT

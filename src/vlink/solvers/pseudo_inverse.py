@@ -269,7 +269,8 @@ def inverted_singular_values(
 
 
 def batched_inverted_singular_values(
-    sigma: np.ndarray, reference: np.ndarray, rcond: float, damping: float, damping_threshold: float | None
+    sigma: np.ndarray, reference: np.ndarray, rcond: float, damping: float, damping_threshold: float | None,
+    rows: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     r""":func:`inverted_singular_values` of a stack of matrices at once.
 
@@ -277,12 +278,18 @@ def batched_inverted_singular_values(
     ``reference`` ``(K,)``. Each row gets what :func:`inverted_singular_values` gives
     it, with the same formulas element by element (so the same numbers); the
     ``priority`` law's blended branches invert all their levels' values in one call.
+    ``rows`` ``(K,)``: how many of a matrix's rows are real (the others zero, left out
+    of a branch): it has at most that many non-zero singular values, so no more are
+    kept (the zero rows' round-off values are not a rank, even with ``rcond = 0``),
+    and a matrix without rows gets no damping (as a level without rows).
 
     Returns:
         ``(inverse, keep, rank, lam)``, each with a leading axis ``K``.
     """
     reference = np.asarray(reference, dtype=float)
     keep = (sigma > rcond * reference[:, None]) & (reference[:, None] != 0.0)
+    if rows is not None:
+        keep &= np.arange(sigma.shape[1])[None, :] < np.asarray(rows)[:, None]
     rank = np.count_nonzero(keep, axis=1)
     if damping_threshold is None:
         lam = np.full(sigma.shape[0], float(damping))
@@ -292,6 +299,8 @@ def batched_inverted_singular_values(
         smallest = np.where(rank > 0, sigma[np.arange(sigma.shape[0]), last], 0.0)
         ratio = np.minimum(smallest / damping_threshold, 1.0)
         lam = np.where(smallest >= damping_threshold, 0.0, damping * np.sqrt(1.0 - ratio**2))
+    if rows is not None:
+        lam = np.where(np.asarray(rows) > 0, lam, 0.0)
     inverse = np.zeros_like(sigma)
     safe = lam <= _SAFE_DAMPING
     if safe.all():
