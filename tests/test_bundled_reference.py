@@ -8,16 +8,17 @@ occluded, collisions, ...) exactly, every other number to :data:`RELATIVE` (the 
 answers agree to ~1e-10 per step, ProxSuite's and DAQP's tolerance, which a closed loop
 carries to ~2e-8 in samm-visibility's least robot clearance).
 
-Two inputs changed on purpose since, and are pinned here to what they were: a run's
-damping of paper and priority (now singular-value dependent: ``solver.damping_threshold
-= 0`` and the scenario's own damping, 1e-3 where it gives none) and nothing else (the
-pseudo-joints' 1 % margin is never reached in these runs). The step-by-step commands of
+One input changed on purpose since, and is pinned here to what it was: a run's damping
+of paper and priority (now singular-value dependent: here ``solver.damping_threshold = 0``
+and the scenario file's own damping, 1e-3 where it gives none). The pseudo-joints' 1 %
+margin changed too, but these runs never reach it, so it is not pinned. The step-by-step commands of
 a 1 s run are guarded to 1e-10 by tests/test_step_reference.py.
 """
 
 from __future__ import annotations
 
 import json
+import tomllib
 import warnings
 from pathlib import Path
 
@@ -26,7 +27,7 @@ import pytest
 from vlink.app.metrics import compute_metrics
 from vlink.scenario import bundled_scenario
 from vlink.scenario.build import build
-from vlink.scenario.parsers import DEFAULT_DAMPING
+from vlink.scenario.parsers import SCENARIO_DIR
 
 REFERENCE = Path(__file__).resolve().parent / "data" / "bundled_metrics_reference.json"
 RELATIVE = 1e-7
@@ -34,12 +35,19 @@ OLD_DEFAULT_DAMPING = 1e-3  # a run's damping when the reference was made (const
 RUNS = sorted(json.loads(REFERENCE.read_text())["runs"])
 
 
+def bundled_path(name: str) -> Path:
+    return SCENARIO_DIR / f"{name}.toml"
+
+
 @pytest.mark.parametrize("run", RUNS)
 def test_a_bundled_run_gives_the_metrics_it_gave_before(run: str) -> None:
     name, method = run.split("/")
     expected = json.loads(REFERENCE.read_text())["runs"][run]
     scenario = bundled_scenario(name)
-    damping = OLD_DEFAULT_DAMPING if scenario.solver.damping == DEFAULT_DAMPING else scenario.solver.damping
+    # The scenario file's own [solver] damping, if it gives one (read from the file, not the
+    # loaded value: a file could ask for the new default on purpose).
+    given = tomllib.loads(bundled_path(name).read_text()).get("solver", {}).get("damping")
+    damping = OLD_DEFAULT_DAMPING if given is None else given
     scenario = scenario.with_overrides({"solver.damping": damping, "solver.damping_threshold": 0.0})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -265,3 +265,12 @@ def test_a_larger_influence_at_the_same_placement_finds_the_pairs_it_adds(samm_c
         expected = {(p.kind, p.body, p.obstacle) for p in reference.update(q)}
         assert found == expected, f"influence {influence}"
     assert len(found) > 20  # the wider influence does reach far obstacles
+
+
+def test_a_proximity_made_without_point_jacobians_says_so_when_they_are_read():
+    from vlink.geometry.proximity import Proximity
+
+    pair = Proximity("robot", "link", "ball", None, 0.1, np.zeros(3), np.zeros(3), np.array([1.0, 0.0, 0.0]),
+                     np.zeros(5), 0.0)
+    with pytest.raises(vlink.InvalidInput, match="point_jacobians"):
+        pair.jacobian

@@ -150,7 +150,8 @@ def _controller(chain: vlink.Chain, **options: object) -> tuple[vlink.Controller
 
 def test_controller_passes_backend_options_and_keeps_its_last_command(planar_chain: vlink.Chain) -> None:
     # ProxSuite times itself only when asked (compute_timings); the default backend, daqp,
-    # always reports DAQP's own time, so this is the ProxSuite cascade's option, named.
+    # reports DAQP's own time on its fast path whatever the option, so this is the ProxSuite
+    # cascade's option, named.
     controller, q = _controller(planar_chain, backend="proxsuite", backend_options={"compute_timings": True})
     assert controller.last_command is None
     command = controller.step(q)

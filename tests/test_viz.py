@@ -567,5 +567,5 @@ def test_the_opening_view_looks_square_at_the_first_line_of_sight(samm_chain, wo
         camera = samm_chain.camera_pose(q, "target").translation
         along = (target - camera)[:2] / np.linalg.norm((target - camera)[:2])
         level = offset[:2] / np.linalg.norm(offset[:2])
-        assert abs(level @ along) < 0.2  # nearly square to the line of sight (0.15 behind the camera)
+        assert abs(level @ along) < 0.2  # nearly square to the line of sight (0.15 along it, towards the target)
         assert offset[2] > 0.0  # from above

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from vlink.exceptions import InvalidInput
+
 
 class PointJacobians:
     r""":math:`J_H` and :math:`J_P` (3 x nv each) of one pair, given or computed on first use.
@@ -42,6 +44,9 @@ class PointJacobians:
     def _point(nv: int, joint: np.ndarray | None, offset: Sequence[float] | None,
                support: np.ndarray | None) -> np.ndarray:
         if joint is None or offset is None:
+            if nv == 0:  # made with nothing to build them from (a Proximity given no point_jacobians)
+                raise InvalidInput("point_jacobians", "none given", "the pair's Jacobians, or nv and the joint "
+                                   "Jacobians to build them from (the distance engines give them)")
             return np.zeros((3, nv))
         # J_lin - [r]_x J_ang (eq. 7).
         x, y, z = (float(c) for c in offset)

@@ -7,7 +7,7 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
 
 - **Fast path.** The same checked, scale-normalized stack as the cascade
   (:meth:`HierarchicalQP.prepare`) goes to DAQP's hierarchical least-distance solver
-  (Arnström, Bemporad & Axehill 2022) in one C call: the hard bounds as the first
+  (Arnström, Bemporad & Axehill 2022), each level in one C call's hierarchy: the hard bounds as the first
   level, every task level soft, and a last level :math:`y = 0` for the minimum norm.
   DAQP relaxes each soft row by :math:`\rho\lambda` with :math:`\rho = 10^{-8}`, which
   pulls the answer towards the origin by about :math:`\rho` relative; a second call
@@ -246,6 +246,8 @@ class StackedRows(NamedTuple):
         shape = (prepared.size, *((level.n_eq, level.n_in) for level in levels))
         layout = _LAYOUTS.get(shape)
         if layout is None:
+            if len(_LAYOUTS) >= MAX_LAYOUTS:  # a long run of ever new shapes: start over, not grow
+                _LAYOUTS.clear()
             layout = _LAYOUTS[shape] = _layout(prepared.size, [(level.n_eq, level.n_in) for level in levels])
         matrices, vectors = [], []
         for level in levels:
@@ -269,7 +271,9 @@ def _layout(size: int, counts: list[tuple[int, int]]) -> Layout:
     return Layout(is_in, owner, len(counts), break_points, np.zeros(size + rows + size, dtype=np.intc))
 
 
-# Layouts by (size, (n_eq, n_in) per level): a control loop's stacks have a handful of shapes.
+# Layouts by (size, (n_eq, n_in) per level): a control loop's stacks have a handful of shapes
+# (its close pairs come and go); at most MAX_LAYOUTS are kept.
+MAX_LAYOUTS = 256
 _LAYOUTS: dict[tuple[Any, ...], Layout] = {}
 _IDENTITY: dict[int, np.ndarray] = {}
 

@@ -22,7 +22,9 @@ How the higher optima are kept, and why each QP stays small and well conditioned
   constraints :math:`C_j x \le d_j + w_j^*`.
 - In the SVD basis the equality part of the Hessian is diagonal, and the hard rows
   are relaxed just enough that :math:`z = 0` is feasible, so every QP is feasible.
-- A QP backend (ProxSuite by default) finds the active set; the level is then
+- A QP backend (ProxSuite unless another is named; method ``hqp``'s default backend in a
+  control loop is DAQP's hierarchy, :mod:`vlink.solvers.daqp_hierarchy`, with this cascade
+  as its fallback) finds the active set; the level is then
   *polished*: re-solved in closed form as a least-squares problem with the active
   rows as equalities, which gives near machine precision where the interior-point or
   augmented-Lagrangian iterate would stop at its tolerance. If the polished point is

@@ -59,8 +59,9 @@ def solve_levels(
             dependent damping, ``damping`` being then the maximum (default ``None``).
         backend: ``hqp`` only: ``"proxsuite"`` (default: the cascade of QPs on ProxSuite),
             ``"daqp"`` (DAQP's native hierarchy, certified, the cascade as its fallback:
-            :mod:`vlink.solvers.daqp_hierarchy`) or a qpsolvers backend name (the cascade
-            on that per-level QP backend).
+            :mod:`vlink.solvers.daqp_hierarchy`) or another qpsolvers backend name (the
+            cascade on that per-level QP backend; the cascade on qpsolvers' DAQP is
+            ``HierarchicalQP("daqp")``).
         strict: ``hqp`` only: raise :class:`~vlink.InfeasibleProblem` (or
             :class:`~vlink.SolverError`) instead of returning a degraded status.
         n: Number of variables, needed only for an empty stack, which gives

@@ -52,8 +52,9 @@ def label_png(text: str) -> bytes:
     return buffer.getvalue()
 
 
-def label_text(time: float, interval: float) -> str:
-    return f"t = {time:.0f} s" if interval >= 1.0 else f"t = {time:.1f} s"
+def label_text(time: float) -> str:
+    """A label's text: whole seconds (labels are at least 1 s apart)."""
+    return f"t = {time:.0f} s"
 
 
 def add_clock(viewer: Any, animation: Animation, fps: float, duration: float, pose: np.ndarray, width: float) -> list[str]:
@@ -76,7 +77,7 @@ def add_clock(viewer: Any, animation: Animation, fps: float, duration: float, po
     paths = []
     for k in range(count):
         path = f"{CLOCK_PATH}/{k}"
-        texture = mg.ImageTexture(mg.PngImage(label_png(label_text(k * interval, interval))))
+        texture = mg.ImageTexture(mg.PngImage(label_png(label_text(k * interval))))
         # Front faces only: the box's back face, seen through the transparent front, would show the label mirrored.
         material = mg.MeshBasicMaterial(map=texture, transparent=True, side=FRONT_SIDE)
         viewer[path].set_object(mg.Box([width, height, 1e-4]), material)

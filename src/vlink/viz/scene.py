@@ -105,7 +105,7 @@ def _los_transform(camera: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, 
 
 def _side_view(camera: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Unit direction from the scene to the opening view: level with and square to the first
-    line of sight (camera to target), a little behind the camera and above, so that what
+    line of sight (camera to target), a little past the camera towards the target and above, so that what
     stands between them (Fig. 2's pillar) is seen from the side, not hidden behind either."""
     along = np.array([target[0] - camera[0], target[1] - camera[1], 0.0])
     if np.linalg.norm(along) < 1e-6:  # a line of sight straight up or down: the default side
