@@ -58,6 +58,12 @@ def _read_only(array: np.ndarray) -> np.ndarray:
     return array
 
 
+def _shared(array: np.ndarray) -> np.ndarray:
+    """A read-only view of a read-only ``array``, for one array many levels share: numpy refuses to
+    make a view of a read-only base writable again, so no holder can change what the others see."""
+    return _read_only(array)[...]
+
+
 @dataclass(frozen=True, eq=False)
 class Level:
     r"""One priority level: equalities :math:`A x = b` and/or inequalities :math:`C x \le d`.
@@ -234,9 +240,9 @@ class Level:
 
 
 _FLOAT = np.dtype(float)
-_EMPTY_VECTOR = _read_only(np.zeros(0))
+_EMPTY_VECTOR = _shared(np.zeros(0))
 # The (empty) active set of a level without inequalities, shared by every such result.
-_NO_ROWS = _read_only(np.zeros(0, dtype=int))
+_NO_ROWS = _shared(np.zeros(0, dtype=int))
 
 
 def _checked_activation(label: str, activation: Any, rows: int, named: bool = True) -> np.ndarray:
@@ -251,7 +257,7 @@ def _checked_activation(label: str, activation: Any, rows: int, named: bool = Tr
     if activation is None:
         ones = _ONES.get(rows)
         if ones is None:  # one read-only vector per row count, shared (it cannot be changed)
-            ones = _ONES[rows] = _read_only(np.ones(rows))
+            ones = _ONES[rows] = _shared(np.ones(rows))
         return ones
     if type(activation) is np.ndarray and activation.dtype == _FLOAT and activation.shape == (rows,):
         # The common case (a task stack's own float vector), checked with two
@@ -278,7 +284,7 @@ def _empty_like_rows(A: np.ndarray) -> np.ndarray:
     n = A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0
     empty = _EMPTY_ROWS.get(n)
     if empty is None:
-        empty = _EMPTY_ROWS[n] = _read_only(np.zeros((0, n)))
+        empty = _EMPTY_ROWS[n] = _shared(np.zeros((0, n)))
     return empty
 
 
