@@ -192,10 +192,14 @@ class DaqpHierarchicalQP:
         y = zeros
         iterations = calls = 0
         backend_time = 0.0
-        for _ in range(2):  # the second call from the first answer: see the module docstring
-            shift = np.concatenate([y, A @ y])
-            high = np.where(unbounded_upper, INF, b_upper - shift)
-            low = np.where(unbounded_lower, -INF, b_lower - shift)
+        for call in range(2):  # the second call from the first answer: see the module docstring
+            if call:
+                shift = np.concatenate([y, A @ y])
+                high = np.where(unbounded_upper, INF, b_upper - shift)
+                low = np.where(unbounded_lower, -INF, b_lower - shift)
+            else:  # from y = 0: no shift (b - 0 is b, exactly)
+                high = np.where(unbounded_upper, INF, b_upper)
+                low = np.where(unbounded_lower, -INF, b_lower)
             calls += 1
             try:
                 step, _, flag, info = self._daqp.solve(None, None, A, high, low, layout.sense.copy(),
@@ -224,6 +228,10 @@ class Layout(NamedTuple):
         levels: Number of levels.
         break_points: DAQP's level ends: the bounds, then each level with rows, then the minimum norm.
         sense: DAQP's per-row state (all zero: nothing active, nothing soft yet); pass a copy (DAQP writes it).
+        any_in: Whether any row is an inequality.
+        all_held: Per row, True (the rows the certificate holds when there is no inequality).
+        rows: ``arange`` of the rows.
+        starts: Each level's first row, then the number of rows.
     """
 
     is_in: np.ndarray
@@ -231,6 +239,10 @@ class Layout(NamedTuple):
     levels: int
     break_points: np.ndarray
     sense: np.ndarray
+    any_in: bool
+    all_held: np.ndarray
+    rows: np.ndarray
+    starts: np.ndarray
 
 
 class StackedRows(NamedTuple):
@@ -268,7 +280,9 @@ def _layout(size: int, counts: list[tuple[int, int]]) -> Layout:
     ends = np.cumsum([n_eq + n_in for n_eq, n_in in counts if n_eq + n_in]) + size
     rows = int(is_in.size)
     break_points = np.array([size, *ends, size + rows + size], dtype=np.intc)
-    return Layout(is_in, owner, len(counts), break_points, np.zeros(size + rows + size, dtype=np.intc))
+    starts = np.concatenate([[0], np.cumsum([n_eq + n_in for n_eq, n_in in counts])]).astype(np.intp)
+    return Layout(is_in, owner, len(counts), break_points, np.zeros(size + rows + size, dtype=np.intc),
+                  bool(is_in.any()), np.ones(rows, dtype=bool), np.arange(rows), starts)
 
 
 # Layouts by (size, (n_eq, n_in) per level): a control loop's stacks have a handful of shapes
@@ -286,6 +300,21 @@ def _identity(size: int) -> np.ndarray:
     return eye
 
 
+_SIGNED: dict[int, np.ndarray] = {}
+
+
+def _signed_rows(size: int) -> np.ndarray:
+    """``[I; -I]`` of ``size`` (every zero +0.0, as a filled zero matrix has), read-only, built once."""
+    signed = _SIGNED.get(size)
+    if signed is None:
+        signed = np.zeros((2 * size, size))
+        signed[np.arange(size), np.arange(size)] = 1.0
+        signed[size + np.arange(size), np.arange(size)] = -1.0
+        signed.setflags(write=False)
+        signed = _SIGNED[size] = signed
+    return signed
+
+
 def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | None = None) -> bool:
     r"""Whether ``y`` is the lexicographic optimum of ``prepared`` (identity weights), by its KKT conditions.
 
@@ -301,33 +330,44 @@ def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | Non
     if stacked is None:
         stacked = StackedRows.of(prepared)
     layout = stacked.layout
-    scale_low = 1.0 + np.abs(np.where(np.isfinite(lower), lower, 0.0))
-    scale_high = 1.0 + np.abs(np.where(np.isfinite(upper), upper, 0.0))
-    if (y < lower - ACTIVE_TOL * scale_low).any() or (y > upper + ACTIVE_TOL * scale_high).any():
+    finite_low, finite_high = np.isfinite(lower), np.isfinite(upper)
+    tol_low = ACTIVE_TOL * (1.0 + np.abs(np.where(finite_low, lower, 0.0)))
+    tol_high = ACTIVE_TOL * (1.0 + np.abs(np.where(finite_high, upper, 0.0)))
+    if (y < lower - tol_low).any() or (y > upper + tol_high).any():
         return False
-    at_lower = np.isfinite(lower) & (y <= lower + ACTIVE_TOL * scale_low)
-    at_upper = np.isfinite(upper) & (y >= upper - ACTIVE_TOL * scale_high)
+    at_lower = finite_low & (y <= lower + tol_low)
+    at_upper = finite_high & (y >= upper - tol_high)
     # The active bounds as unit rows: +e_i at the upper bound, -e_i at the lower one
     # (multipliers >= 0); a variable held by equal (or crossed) bounds: +e_i, free.
-    bound = np.flatnonzero(at_lower | at_upper)
-    both = at_lower[bound] & at_upper[bound]
-    B = np.zeros((bound.size, size))
-    B[np.arange(bound.size), bound] = np.where(at_upper[bound], 1.0, -1.0)
+    # Row i of _signed_rows(size) is +e_i, row size + i is -e_i.
+    bound = (at_lower | at_upper).nonzero()[0]
+    upper_side = at_upper[bound]
+    both = at_lower[bound] & upper_side
     # Each level's rows at y: residuals A y - b (all held, free multipliers) and
     # excesses C y - d (held when active or violated, multipliers >= 0); a level's
     # gradient is A^T (A y - b) + C^T max(0, C y - d): one product for all of them.
     value = stacked.J @ y - stacked.rhs
     is_in = layout.is_in
-    held = ~is_in | (value >= -ACTIVE_TOL * (1.0 + np.abs(stacked.rhs)))
+    if layout.any_in:
+        held = ~is_in | (value >= -ACTIVE_TOL * (1.0 + np.abs(stacked.rhs)))
+        level_weight = np.where(is_in, np.maximum(value, 0.0), value)
+    else:  # only equalities: every row held
+        held, level_weight = layout.all_held, value
     weights = np.zeros((value.size, layout.levels + 1))
-    weights[np.arange(value.size), layout.owner] = np.where(is_in, np.maximum(value, 0.0), value)
+    weights[layout.rows, layout.owner] = level_weight
     G = stacked.J.T @ weights
     G[:, -1] = y  # the minimum norm, W = I (its level's power-of-two scale changes no balance)
-    J = np.vstack([B, stacked.J[held]])
-    sign = np.concatenate([~both, is_in[held]])
+    held_index = held.nonzero()[0]
+    if bound.size:
+        J = np.concatenate([_signed_rows(size)[np.where(upper_side, bound, bound + size)], stacked.J[held_index]])
+        sign = np.concatenate([~both, is_in[held_index]])
+    else:
+        J, sign = stacked.J[held_index], is_in[held_index]
     # ends[k]: the rows of the levels above level k (the bounds are level "-1"); the minimum norm has all.
-    ends = bound.size + np.concatenate([[0], np.cumsum(np.bincount(layout.owner[held], minlength=layout.levels))])
-    norms = np.linalg.norm(J, axis=1)
+    held_before = np.zeros(held.size + 1, dtype=np.intp)
+    held.cumsum(out=held_before[1:])
+    ends = bound.size + held_before[layout.starts]
+    norms = np.sqrt((J * J).sum(axis=1))  # np.linalg.norm(J, axis=1), without its wrapper
     nonzero = norms > 0.0
     if not nonzero.all():  # a zero row holds nothing: multiplier 0
         keep_index = np.flatnonzero(nonzero)
@@ -372,12 +412,11 @@ def _independent_rows(J: np.ndarray, size: int) -> tuple[np.ndarray | None, np.n
     index = np.arange(J.shape[0])
     while index.size:
         Qt, R = np.linalg.qr(J[index].T)  # J[index]^T = Qt R: J[index] = R^T Qt^T
-        distance = np.abs(np.diagonal(R))
-        close = np.flatnonzero(distance < INDEPENDENT)
-        if not close.size:
+        distance = np.abs(R.diagonal())
+        if not distance.size or distance.min() >= INDEPENDENT:
             count = distance.size  # min(rows, size): the rows past `size` depend on these
             return index[:count], R[:, :count].T, Qt.T
-        j = int(close[0])
+        j = int(np.flatnonzero(distance < INDEPENDENT)[0])
         if distance[j] >= DEPENDENT:
             return None, np.zeros((0, 0)), np.zeros((0, size))
         index = np.delete(index, j)

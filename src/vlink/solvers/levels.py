@@ -192,15 +192,22 @@ class Level:
         # stack: vlink.solvers.scaling.normalized_levels). Only a positive power can
         # overflow (a negative one at most underflows, to a finite number), so only then
         # is the product tested.
-        A, b = np.ldexp(self.A, matrix_power), np.ldexp(self.b, rhs_power)
-        C, d = (np.ldexp(self.C, matrix_power), np.ldexp(self.d, rhs_power)) if self.n_in else (self.C, self.d)
+        # A power 0 leaves an array as it is (exactly): the read-only array itself is shared.
+        A = np.ldexp(self.A, matrix_power) if matrix_power else self.A
+        b = np.ldexp(self.b, rhs_power) if rhs_power else self.b
+        if self.n_in:
+            C = np.ldexp(self.C, matrix_power) if matrix_power else self.C
+            d = np.ldexp(self.d, rhs_power) if rhs_power else self.d
+        else:
+            C, d = self.C, self.d
         if (matrix_power > 0 and not math.isfinite(float(A.sum()) + float(C.sum()))) or (
                 rhs_power > 0 and not math.isfinite(float(b.sum()) + float(d.sum()))):
             # Overflow (or a finite sum that overflows: the checked path accepts that).
             return Level.from_trusted(A, b, C, d, name=self.name, activation=np.array(self.activation))
         level = object.__new__(Level)
         for key, value in (("A", A), ("b", b), ("C", C), ("d", d)):
-            value.setflags(write=False)
+            if value.flags.writeable:
+                value.setflags(write=False)
             object.__setattr__(level, key, value)
         object.__setattr__(level, "name", self.name)
         object.__setattr__(level, "activation", self.activation)
