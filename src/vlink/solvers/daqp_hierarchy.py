@@ -164,7 +164,7 @@ class DaqpHierarchicalQP:
                                            backend_time=backend_time)
         else:
             self.fallbacks += 1
-            exact = self.cascade.solve(levels, bounds=bounds, weights=weights, n=n, strict=False)
+            exact = self.cascade.solve_prepared(prepared, start=start)  # the stack as prepared above
             # The DAQP calls that ran before the cascade count too; the time is known only when
             # the cascade's backend times itself (ProxSuite with compute_timings).
             spent = None if exact.backend_time is None else exact.backend_time + backend_time
@@ -330,9 +330,8 @@ def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | Non
     if stacked is None:
         stacked = StackedRows.of(prepared)
     layout = stacked.layout
-    finite_low, finite_high = np.isfinite(lower), np.isfinite(upper)
-    tol_low = ACTIVE_TOL * (1.0 + np.abs(np.where(finite_low, lower, 0.0)))
-    tol_high = ACTIVE_TOL * (1.0 + np.abs(np.where(finite_high, upper, 0.0)))
+    finite_low, finite_high = prepared.finite_lower, prepared.finite_upper
+    tol_low, tol_high = ACTIVE_TOL * prepared.lower_scale, ACTIVE_TOL * prepared.upper_scale
     if (y < lower - tol_low).any() or (y > upper + tol_high).any():
         return False
     at_lower = finite_low & (y <= lower + tol_low)

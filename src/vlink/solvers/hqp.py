@@ -45,7 +45,6 @@ from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, make_backend
 from vlink.solvers.bounds import FEASIBILITY_TOL, check_bounds
 from vlink.solvers.level_qp import LevelOutcome, meets_hard_rows, solve_level_qp
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
-from vlink.solvers.polishing import relative_to_scale
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import (
@@ -80,6 +79,10 @@ class PreparedStack(NamedTuple):
         bounds: The caller's bounds, as given.
         given_lower: The caller's lower bounds, checked (``-inf`` for none), unscaled.
         given_upper: The caller's upper bounds, checked (``+inf`` for none), unscaled.
+        finite_lower: ``isfinite(lower)``.
+        finite_upper: ``isfinite(upper)``.
+        lower_scale: ``1 + |lower|`` where finite, else 1 (the scale of the tests at the bounds).
+        upper_scale: ``1 + |upper|`` where finite, else 1.
     """
 
     size: int
@@ -93,6 +96,10 @@ class PreparedStack(NamedTuple):
     bounds: Any
     given_lower: np.ndarray
     given_upper: np.ndarray
+    finite_lower: np.ndarray
+    finite_upper: np.ndarray
+    lower_scale: np.ndarray
+    upper_scale: np.ndarray
 
 
 class HierarchicalQP:
@@ -249,7 +256,13 @@ class HierarchicalQP:
             SolverError: in strict mode, when a backend failed or hit its limit.
         """
         start = time.perf_counter()
-        prepared = self.prepare(levels, bounds=bounds, weights=weights, n=n)
+        solution = self.solve_prepared(self.prepare(levels, bounds=bounds, weights=weights, n=n), start=start)
+        if self.strict if strict is None else strict:
+            raise_for_status(solution)
+        return solution
+
+    def solve_prepared(self, prepared: PreparedStack, *, start: float) -> Solution:
+        """:meth:`solve` of a stack :meth:`prepare` made (not strict: no raise); ``start`` its ``perf_counter``."""
         size, lower, upper = prepared.size, prepared.lower, prepared.upper
         # np.minimum/np.maximum: np.clip's values without its wrapper (every solve).
         x = np.minimum(np.maximum(np.zeros(size), lower), upper)
@@ -283,11 +296,8 @@ class HierarchicalQP:
                 G = np.vstack([G, level.C]) if G.shape[0] else level.C
                 h = np.concatenate([h, level.d + np.maximum(level.C @ x - level.d, 0.0)])
             level_status.append(outcome.status)
-        solution = self.finish(prepared, x, level_status, backend=self.backend, start=start, iterations=iterations,
-                               qp_solves=qp_solves, backend_time=backend_time)
-        if self.strict if strict is None else strict:
-            raise_for_status(solution)
-        return solution
+        return self.finish(prepared, x, level_status, backend=self.backend, start=start, iterations=iterations,
+                           qp_solves=qp_solves, backend_time=backend_time)
 
     def prepare(self, levels: Sequence[Level], *, bounds: Any = None, weights: Any = None,
                 n: int | None = None) -> PreparedStack:
@@ -319,8 +329,13 @@ class HierarchicalQP:
         powers, variable = stack_exponents(levels, lower, upper)
         normalized = normalized_levels(levels, powers, variable)
         lower, upper = scaled(lower, -variable), scaled(upper, -variable)
+        finite_lower, finite_upper = np.isfinite(lower), np.isfinite(upper)
+        # relative_to_scale of each, from the masks just made.
+        lower_scale = 1.0 + np.where(finite_lower, np.abs(lower), 0.0)
+        upper_scale = 1.0 + np.where(finite_upper, np.abs(upper), 0.0)
         return PreparedStack(size, list(levels), normalized, [*normalized, minimum_norm], lower, upper, variable,
-                             status, bounds, given_lower, given_upper)
+                             status, bounds, given_lower, given_upper, finite_lower, finite_upper, lower_scale,
+                             upper_scale)
 
     def finish(self, prepared: PreparedStack, y: np.ndarray, level_status: Sequence[Status], *, backend: str,
                start: float, iterations: int = 0, qp_solves: int = 0,
@@ -363,12 +378,13 @@ class HierarchicalQP:
             results.append(LevelResult.deferred(level, seen_x, normalized=scaled_level, y=seen_y, status=own,
                                                 copy=False))
         if status == Status.OPTIMAL:
+            present = {*level_status[: len(levels) + 1], *(r.status for r in results)}
             for candidate in (Status.SOLVER_FAILED, Status.MAX_ITER, Status.LEVEL_INFEASIBLE):
-                if candidate in level_status[: len(levels) + 1] or any(r.status == candidate for r in results):
+                if candidate in present:
                     status = candidate
                     break
-        at_bound = (np.isfinite(lower) & (y <= lower + 1e-9 * relative_to_scale(lower))) | (
-            np.isfinite(upper) & (y >= upper - 1e-9 * relative_to_scale(upper))
+        at_bound = (prepared.finite_lower & (y <= lower + 1e-9 * prepared.lower_scale)) | (
+            prepared.finite_upper & (y >= upper - 1e-9 * prepared.upper_scale)
         )
         return Solution(
             x=x,

@@ -188,7 +188,7 @@ def unscaled_answer(y: np.ndarray, variable: int, what: str = "levels") -> np.nd
     the levels. Underflow is not an error: the nearest double of a tiny answer is it.
     """
     x = scaled(y, variable)
-    if not np.all(np.isfinite(x)):
+    if not np.isfinite(x).all():  # the ndarray method: np.all's answer without its wrapper
         raise beyond_the_doubles(what, f"data whose answer has |x| of about 2^{variable + exponent(largest(y[np.isfinite(y)]))}")
     return x
 
