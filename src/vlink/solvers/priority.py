@@ -380,28 +380,48 @@ def _branched_level(
     JL = rows if L is None else rows @ L
     JNL = JN if L is None else JN @ L
     U, sigma, Vt = np.linalg.svd(np.concatenate((JL, JNL)), full_matrices=False)
-    scale = sigma[:subsets, 0] if branches == 1 else np.tile(sigma[:subsets, 0], branches)  # ||J_P L||, per branch
+    scale = _tiled(sigma[:subsets, 0], branches)  # ||J_P L||, per branch
     U, sigma, Vt = U[subsets:], sigma[subsets:], Vt[subsets:]
     # Each subset's real rows (the others are zero): at most that many singular values are kept.
-    real_rows = np.full(count, m) if masks is None else np.tile(np.count_nonzero(masks, axis=1), branches)
+    # Without masks every subset has all m rows, at least as many as its singular values: no cap.
+    real_rows = None if masks is None else _tiled(masks.sum(axis=1), branches)
     inverse, keep, ranks, lams = batched_inverted_singular_values(sigma, scale, rcond, damping, damping_threshold,
                                                                   rows=real_rows)
-    VtT, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
+    VtT, Ut = Vt.transpose(0, 2, 1), U.transpose(0, 2, 1)
     if L is not None:
         VtT = L @ VtT
     # v + L V Sigma^# U^T (xdot_P - J_P v), each branch and subset at once.
-    residual = ((targets if branches == 1 else np.tile(targets, (branches, 1)))
-                - np.einsum("smn,bn->bsm", rows, V).reshape(count, m))
-    V_new = np.repeat(V, subsets, axis=0) + np.einsum("cnr,cr->cn", VtT, inverse * np.einsum("crm,cm->cr", Ut, residual))
-    if (lams > 0.0).any():  # the projector always takes the undamped inverse
+    residual = _tiled(targets, branches) - np.einsum("smn,bn->bsm", rows, V).reshape(count, m)
+    V_new = (V if subsets == 1 else V.repeat(subsets, axis=0)) + np.einsum(
+        "cnr,cr->cn", VtT, inverse * np.einsum("crm,cm->cr", Ut, residual))
+    if lams.any():  # the projector always takes the undamped inverse (lams >= 0)
         inverse = np.zeros_like(sigma)
         np.divide(sigma, sigma**2, out=inverse, where=keep)
-    N_old = np.eye(n)[None] if N is None else np.repeat(N, subsets, axis=0)
+    N_old = _EYES.get(n) if N is None else (N if subsets == 1 else N.repeat(subsets, axis=0))
+    if N_old is None:
+        N_old = _identity(n)
     N_new = N_old - (VtT * inverse[:, None, :]) @ (Ut @ JN)
     if power:
         with np.errstate(over="ignore", under="ignore"):
             lams = np.ldexp(lams, power)  # back in task units, as scaled_number does one by one
     return V_new, N_new, ranks, lams
+
+
+def _tiled(array: np.ndarray, copies: int) -> np.ndarray:
+    """``np.tile(array, (copies, 1, ...))`` along the first axis (``array`` itself for one copy)."""
+    return array if copies == 1 else np.concatenate((array,) * copies)
+
+
+# Read-only identities, (1, n, n), shared by every call (N_0 = I of every branch).
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _identity(n: int) -> np.ndarray:
+    eye = np.eye(n)[None]
+    eye.flags.writeable = False
+    if len(_EYES) < 64:
+        _EYES[n] = eye
+    return eye
 
 
 def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> list[np.ndarray | None]:
@@ -542,6 +562,10 @@ class PrioritySolver:
                 )
         if bounds is not None:
             raise InvalidInput("bounds", "given", "None for method 'priority'; use method='hqp' for bounds")
+        # A fully active level is given as None (the same law: every row in every active set).
+        given: list[np.ndarray | None] = [None if (level.activation == 1.0).all() else level.activation
+                                          for level in levels]
+        activations = None if all(h is None for h in given) else given
         # A Level's arrays are checked finite float arrays of `size` columns already.
         result = _recursion(
             [(level.A, level.b) for level in levels],
@@ -551,7 +575,7 @@ class PrioritySolver:
             self.damping_threshold,
             self.rcond,
             record=False,
-            activations=None if all(level.fully_active for level in levels) else [level.activation for level in levels],
+            activations=activations,
         )
         x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = tuple(

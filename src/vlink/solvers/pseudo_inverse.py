@@ -286,11 +286,17 @@ def batched_inverted_singular_values(
     Returns:
         ``(inverse, keep, rank, lam)``, each with a leading axis ``K``.
     """
-    reference = np.asarray(reference, dtype=float)
-    keep = (sigma > rcond * reference[:, None]) & (reference[:, None] != 0.0)
+    reference = np.asarray(reference, dtype=float)[:, None]
+    keep = sigma > rcond * reference
+    keep &= reference != 0.0
     if rows is not None:
-        keep &= np.arange(sigma.shape[1])[None, :] < np.asarray(rows)[:, None]
-    rank = np.count_nonzero(keep, axis=1)
+        rows = np.asarray(rows)
+        keep &= np.arange(sigma.shape[1]) < rows[:, None]
+    rank = keep.sum(axis=1)
+    if damping_threshold is None and damping == 0.0:  # undamped: sigma / (sigma^2 + 0) is sigma / sigma^2
+        inverse = np.zeros(sigma.shape)
+        np.divide(sigma, sigma**2, out=inverse, where=keep)
+        return inverse, keep, rank, np.zeros(sigma.shape[0])
     if damping_threshold is None:
         lam = np.full(sigma.shape[0], float(damping))
     else:
@@ -300,7 +306,7 @@ def batched_inverted_singular_values(
         ratio = np.minimum(smallest / damping_threshold, 1.0)
         lam = np.where(smallest >= damping_threshold, 0.0, damping * np.sqrt(1.0 - ratio**2))
     if rows is not None:
-        lam = np.where(np.asarray(rows) > 0, lam, 0.0)
+        lam = np.where(rows > 0, lam, 0.0)
     inverse = np.zeros_like(sigma)
     safe = lam <= _SAFE_DAMPING
     if safe.all():
