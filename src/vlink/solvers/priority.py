@@ -103,6 +103,9 @@ MAX_BLENDING_ROWS = 4
 # No blending rows (a level whose activations are all ones).
 _NONE = np.zeros(0, dtype=int)
 
+# For t <= MAX_BLENDING_ROWS blending rows, (2^t, t): subset s has row i on if bit i of s is set.
+_SUBSETS = tuple(((np.arange(2**t)[:, None] >> np.arange(t)) & 1).astype(bool) for t in range(MAX_BLENDING_ROWS + 1))
+
 
 class PriorityResult(NamedTuple):
     r"""The recursion's intermediate values, for tests and for building other laws.
@@ -199,7 +202,7 @@ def _recursion(
     :math:`h = 0` (all ones is the plain step, bit for bit); any :math:`0 < h < 1`
     sends the stack to :func:`_blended_recursion`.
     """
-    if activations is not None and not all(h is None or np.all((h == 0.0) | (h == 1.0)) for h in activations):
+    if activations is not None and not all(h is None or ((h == 0.0) | (h == 1.0)).all() for h in activations):
         return _blended_recursion(tasks, n, L, damping, damping_threshold, rcond, record, activations)
     v = np.zeros(n)
     N: np.ndarray | None = None  # N_0 = I, not formed until a level needs J N
@@ -308,7 +311,7 @@ def _blended_recursion(
             on = h > 0.0  # h = 0: the row is not there at all
             if not on.all():
                 J, xdot, h = J[on], xdot[on], h[on]
-            blending = np.flatnonzero(h < 1.0)
+            blending = (h < 1.0).nonzero()[0]
         rank, lam_max = 0, 0.0
         if J.shape[0] and not blending.size and weights.size == 1:
             # Above the first blending row: one branch, the plain level (shared by all below).
@@ -318,12 +321,16 @@ def _blended_recursion(
         elif J.shape[0]:  # a level without rows leaves every branch as it is
             masks = None
             if blending.size and h is not None:
-                chosen = ((np.arange(2**blending.size)[:, None] >> np.arange(blending.size)) & 1).astype(bool)
-                masks = np.repeat(np.asarray(h == 1.0)[None, :], chosen.shape[0], axis=0)
+                chosen = _SUBSETS[blending.size]  # capped: at most MAX_BLENDING_ROWS blending rows
+                masks = np.empty((chosen.shape[0], h.size), dtype=bool)
+                masks[:] = h == 1.0
                 masks[:, blending] = chosen
-                subset_weights = np.prod(np.where(chosen, h[blending], 1.0 - h[blending]), axis=1)
-                weights = (weights[:, None] * subset_weights[None, :]).ravel()
-                full = (full[:, None] & np.asarray(chosen.all(axis=1))[None, :]).ravel()
+                blend = h[blending]
+                subset_weights = np.where(chosen, blend, 1.0 - blend).prod(axis=1)
+                weights = (weights[:, None] * subset_weights).ravel()
+                # Only the last subset has every blending row on.
+                full = np.concatenate((np.zeros((full.size, chosen.shape[0] - 1), dtype=bool), full[:, None]),
+                                      axis=1).ravel()
             V, N, branch_ranks, lams = _branched_level(J, xdot, masks, V, N, n, L, damping, damping_threshold, rcond)
             rank, lam_max = int(branch_ranks[full][0]), float(lams.max())
         if record:
@@ -397,9 +404,7 @@ def _branched_level(
     if lams.any():  # the projector always takes the undamped inverse (lams >= 0)
         inverse = np.zeros_like(sigma)
         np.divide(sigma, sigma**2, out=inverse, where=keep)
-    N_old = _EYES.get(n) if N is None else (N if subsets == 1 else N.repeat(subsets, axis=0))
-    if N_old is None:
-        N_old = _identity(n)
+    N_old = np.eye(n)[None] if N is None else (N if subsets == 1 else N.repeat(subsets, axis=0))
     N_new = N_old - (VtT * inverse[:, None, :]) @ (Ut @ JN)
     if power:
         with np.errstate(over="ignore", under="ignore"):
@@ -412,25 +417,13 @@ def _tiled(array: np.ndarray, copies: int) -> np.ndarray:
     return array if copies == 1 else np.concatenate((array,) * copies)
 
 
-# Read-only identities, (1, n, n), shared by every call (N_0 = I of every branch).
-_EYES: dict[int, np.ndarray] = {}
-
-
-def _identity(n: int) -> np.ndarray:
-    eye = np.eye(n)[None]
-    eye.flags.writeable = False
-    if len(_EYES) < 64:
-        _EYES[n] = eye
-    return eye
-
-
 def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> list[np.ndarray | None]:
     """At most :data:`MAX_BLENDING_ROWS` activations strictly inside (0, 1): past it the
     blending rows of the lowest priority are rounded (the sum has 2^t terms for t
     blending rows). Rounding from the bottom keeps priorities: rows added below can
     never change how a higher level's rows blend."""
     found = [(k, i) for k, h in enumerate(activations) if h is not None
-             for i in np.flatnonzero((h > 0.0) & (h < 1.0))]
+             for i in ((h > 0.0) & (h < 1.0)).nonzero()[0]]
     if len(found) <= MAX_BLENDING_ROWS:
         return list(activations)
     capped = [None if h is None else h.copy() for h in activations]
