@@ -252,15 +252,19 @@ def _plain_level(
         if not np.isfinite(target).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
             raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of 2^{exponent(largest(xdot)) - power}")
         v, N, rank, lam = _plain_level(
-            scaled(J, -power), target, v, N, n, L, scaled_number(damping, -power),
+            scaled(J, -power), target, v, N, n, L, _times(damping, -power),
             None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond,
         )
-        return v, N, rank, scaled_number(lam, power)
+        return v, N, rank, _times(lam, power)
     JN = J if N is None else J @ N
-    JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
-    U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
-    scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
-    U, sigma, Vt = U[1], sigma[1], Vt[1]
+    if N is None:  # J N L is J L: its one SVD gives the scale too
+        U, sigma, Vt = np.linalg.svd(J if L is None else J @ L, full_matrices=False)
+        scale = float(sigma[0])
+    else:
+        JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
+        U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
+        scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
+        U, sigma, Vt = U[1], sigma[1], Vt[1]
     inverse, keep, rank, lam = inverted_singular_values(sigma, scale, rcond, damping, damping_threshold)
     correction = _inverse_from_svd(L, U, Vt, inverse)
     if lam > 0.0:  # the projector always takes the undamped inverse
@@ -373,7 +377,7 @@ def _branched_level(
         if not np.isfinite(xdot).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
             raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of "
                                      f"2^{exponent(largest(given)) - power}")
-        damping = scaled_number(damping, -power)
+        damping = _times(damping, -power)
         damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
     m = J.shape[0]
     if masks is None:
@@ -406,10 +410,15 @@ def _branched_level(
         np.divide(sigma, sigma**2, out=inverse, where=keep)
     N_old = np.eye(n)[None] if N is None else (N if subsets == 1 else N.repeat(subsets, axis=0))
     N_new = N_old - (VtT * inverse[:, None, :]) @ (Ut @ JN)
-    if power:
+    if power and lams.any():
         with np.errstate(over="ignore", under="ignore"):
             lams = np.ldexp(lams, power)  # back in task units, as scaled_number does one by one
     return V_new, N_new, ranks, lams
+
+
+def _times(value: float, power: int) -> float:
+    """:func:`~vlink.solvers.scaling.scaled_number`, with 0 (no damping) taken as it is."""
+    return value if value == 0.0 else scaled_number(value, power)
 
 
 def _tiled(array: np.ndarray, copies: int) -> np.ndarray:
