@@ -301,11 +301,11 @@ def _blended_recursion(
     """
     activations = _capped(activations, [J.shape[0] for J, _ in tasks])
     # Every branch at once: weights (B,), commands (B, n), projectors (B, n, n) (None:
-    # every one is I), and which branch has every blending row so far active.
+    # every one is I), and the index of the branch with every blending row so far active.
     weights = np.ones(1)
     V = np.zeros((1, n))
     N: np.ndarray | None = None
-    full = np.ones(1, dtype=bool)
+    full = 0
     steps, projectors, ranks, dampings = [], [], [], []
     for index, (J, xdot) in enumerate(tasks):
         h = activations[index]
@@ -332,11 +332,10 @@ def _blended_recursion(
                 blend = h[blending]
                 subset_weights = np.where(chosen, blend, 1.0 - blend).prod(axis=1)
                 weights = (weights[:, None] * subset_weights).ravel()
-                # Only the last subset has every blending row on.
-                full = np.concatenate((np.zeros((full.size, chosen.shape[0] - 1), dtype=bool), full[:, None]),
-                                      axis=1).ravel()
+                full = (full + 1) * chosen.shape[0] - 1  # branch-major; the last subset has every row on
             V, N, branch_ranks, lams = _branched_level(J, xdot, masks, V, N, n, L, damping, damping_threshold, rcond)
-            rank, lam_max = int(branch_ranks[full][0]), float(lams.max())
+            if record:
+                rank, lam_max = int(branch_ranks[full]), float(lams.max())
         if record:
             steps.append(weights @ V)
             projectors.append(np.eye(n) if N is None else np.tensordot(weights, N, axes=1))
