@@ -103,6 +103,9 @@ MAX_BLENDING_ROWS = 4
 # No blending rows (a level whose activations are all ones).
 _NONE = np.zeros(0, dtype=int)
 
+# For t <= MAX_BLENDING_ROWS blending rows, (2^t, t): subset s has row i on if bit i of s is set.
+_SUBSETS = tuple(((np.arange(2**t)[:, None] >> np.arange(t)) & 1).astype(bool) for t in range(MAX_BLENDING_ROWS + 1))
+
 
 class PriorityResult(NamedTuple):
     r"""The recursion's intermediate values, for tests and for building other laws.
@@ -199,7 +202,7 @@ def _recursion(
     :math:`h = 0` (all ones is the plain step, bit for bit); any :math:`0 < h < 1`
     sends the stack to :func:`_blended_recursion`.
     """
-    if activations is not None and not all(h is None or np.all((h == 0.0) | (h == 1.0)) for h in activations):
+    if activations is not None and not all(h is None or ((h == 0.0) | (h == 1.0)).all() for h in activations):
         return _blended_recursion(tasks, n, L, damping, damping_threshold, rcond, record, activations)
     v = np.zeros(n)
     N: np.ndarray | None = None  # N_0 = I, not formed until a level needs J N
@@ -249,15 +252,19 @@ def _plain_level(
         if not np.isfinite(target).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
             raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of 2^{exponent(largest(xdot)) - power}")
         v, N, rank, lam = _plain_level(
-            scaled(J, -power), target, v, N, n, L, scaled_number(damping, -power),
+            scaled(J, -power), target, v, N, n, L, _times(damping, -power),
             None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond,
         )
-        return v, N, rank, scaled_number(lam, power)
+        return v, N, rank, _times(lam, power)
     JN = J if N is None else J @ N
-    JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
-    U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
-    scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
-    U, sigma, Vt = U[1], sigma[1], Vt[1]
+    if N is None:  # J N L is J L: its one SVD gives the scale too
+        U, sigma, Vt = np.linalg.svd(J if L is None else J @ L, full_matrices=False)
+        scale = float(sigma[0])
+    else:
+        JL, JNL = (J, JN) if L is None else (J @ L, JN @ L)
+        U, sigma, Vt = np.linalg.svd(np.stack((JL, JNL)), full_matrices=False)
+        scale = float(sigma[0, 0])  # ||J L||_2, the level's own scale
+        U, sigma, Vt = U[1], sigma[1], Vt[1]
     inverse, keep, rank, lam = inverted_singular_values(sigma, scale, rcond, damping, damping_threshold)
     correction = _inverse_from_svd(L, U, Vt, inverse)
     if lam > 0.0:  # the projector always takes the undamped inverse
@@ -294,11 +301,11 @@ def _blended_recursion(
     """
     activations = _capped(activations, [J.shape[0] for J, _ in tasks])
     # Every branch at once: weights (B,), commands (B, n), projectors (B, n, n) (None:
-    # every one is I), and which branch has every blending row so far active.
+    # every one is I), and the index of the branch with every blending row so far active.
     weights = np.ones(1)
     V = np.zeros((1, n))
     N: np.ndarray | None = None
-    full = np.ones(1, dtype=bool)
+    full = 0
     steps, projectors, ranks, dampings = [], [], [], []
     for index, (J, xdot) in enumerate(tasks):
         h = activations[index]
@@ -308,7 +315,7 @@ def _blended_recursion(
             on = h > 0.0  # h = 0: the row is not there at all
             if not on.all():
                 J, xdot, h = J[on], xdot[on], h[on]
-            blending = np.flatnonzero(h < 1.0)
+            blending = (h < 1.0).nonzero()[0]
         rank, lam_max = 0, 0.0
         if J.shape[0] and not blending.size and weights.size == 1:
             # Above the first blending row: one branch, the plain level (shared by all below).
@@ -318,14 +325,17 @@ def _blended_recursion(
         elif J.shape[0]:  # a level without rows leaves every branch as it is
             masks = None
             if blending.size and h is not None:
-                chosen = ((np.arange(2**blending.size)[:, None] >> np.arange(blending.size)) & 1).astype(bool)
-                masks = np.repeat(np.asarray(h == 1.0)[None, :], chosen.shape[0], axis=0)
+                chosen = _SUBSETS[blending.size]  # capped: at most MAX_BLENDING_ROWS blending rows
+                masks = np.empty((chosen.shape[0], h.size), dtype=bool)
+                masks[:] = h == 1.0
                 masks[:, blending] = chosen
-                subset_weights = np.prod(np.where(chosen, h[blending], 1.0 - h[blending]), axis=1)
-                weights = (weights[:, None] * subset_weights[None, :]).ravel()
-                full = (full[:, None] & np.asarray(chosen.all(axis=1))[None, :]).ravel()
+                blend = h[blending]
+                subset_weights = np.where(chosen, blend, 1.0 - blend).prod(axis=1)
+                weights = (weights[:, None] * subset_weights).ravel()
+                full = (full + 1) * chosen.shape[0] - 1  # branch-major; the last subset has every row on
             V, N, branch_ranks, lams = _branched_level(J, xdot, masks, V, N, n, L, damping, damping_threshold, rcond)
-            rank, lam_max = int(branch_ranks[full][0]), float(lams.max())
+            if record:
+                rank, lam_max = int(branch_ranks[full]), float(lams.max())
         if record:
             steps.append(weights @ V)
             projectors.append(np.eye(n) if N is None else np.tensordot(weights, N, axes=1))
@@ -366,7 +376,7 @@ def _branched_level(
         if not np.isfinite(xdot).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
             raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of "
                                      f"2^{exponent(largest(given)) - power}")
-        damping = scaled_number(damping, -power)
+        damping = _times(damping, -power)
         damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
     m = J.shape[0]
     if masks is None:
@@ -380,28 +390,39 @@ def _branched_level(
     JL = rows if L is None else rows @ L
     JNL = JN if L is None else JN @ L
     U, sigma, Vt = np.linalg.svd(np.concatenate((JL, JNL)), full_matrices=False)
-    scale = sigma[:subsets, 0] if branches == 1 else np.tile(sigma[:subsets, 0], branches)  # ||J_P L||, per branch
+    scale = _tiled(sigma[:subsets, 0], branches)  # ||J_P L||, per branch
     U, sigma, Vt = U[subsets:], sigma[subsets:], Vt[subsets:]
     # Each subset's real rows (the others are zero): at most that many singular values are kept.
-    real_rows = np.full(count, m) if masks is None else np.tile(np.count_nonzero(masks, axis=1), branches)
+    # Without masks every subset has all m rows, at least as many as its singular values: no cap.
+    real_rows = None if masks is None else _tiled(masks.sum(axis=1), branches)
     inverse, keep, ranks, lams = batched_inverted_singular_values(sigma, scale, rcond, damping, damping_threshold,
                                                                   rows=real_rows)
-    VtT, Ut = np.swapaxes(Vt, 1, 2), np.swapaxes(U, 1, 2)
+    VtT, Ut = Vt.transpose(0, 2, 1), U.transpose(0, 2, 1)
     if L is not None:
         VtT = L @ VtT
     # v + L V Sigma^# U^T (xdot_P - J_P v), each branch and subset at once.
-    residual = ((targets if branches == 1 else np.tile(targets, (branches, 1)))
-                - np.einsum("smn,bn->bsm", rows, V).reshape(count, m))
-    V_new = np.repeat(V, subsets, axis=0) + np.einsum("cnr,cr->cn", VtT, inverse * np.einsum("crm,cm->cr", Ut, residual))
-    if (lams > 0.0).any():  # the projector always takes the undamped inverse
+    residual = _tiled(targets, branches) - np.einsum("smn,bn->bsm", rows, V).reshape(count, m)
+    V_new = (V if subsets == 1 else V.repeat(subsets, axis=0)) + np.einsum(
+        "cnr,cr->cn", VtT, inverse * np.einsum("crm,cm->cr", Ut, residual))
+    if lams.any():  # the projector always takes the undamped inverse (lams >= 0)
         inverse = np.zeros_like(sigma)
         np.divide(sigma, sigma**2, out=inverse, where=keep)
-    N_old = np.eye(n)[None] if N is None else np.repeat(N, subsets, axis=0)
+    N_old = np.eye(n)[None] if N is None else (N if subsets == 1 else N.repeat(subsets, axis=0))
     N_new = N_old - (VtT * inverse[:, None, :]) @ (Ut @ JN)
-    if power:
+    if power and lams.any():
         with np.errstate(over="ignore", under="ignore"):
             lams = np.ldexp(lams, power)  # back in task units, as scaled_number does one by one
     return V_new, N_new, ranks, lams
+
+
+def _times(value: float, power: int) -> float:
+    """:func:`~vlink.solvers.scaling.scaled_number`, with 0 (no damping) taken as it is."""
+    return value if value == 0.0 else scaled_number(value, power)
+
+
+def _tiled(array: np.ndarray, copies: int) -> np.ndarray:
+    """``np.tile(array, (copies, 1, ...))`` along the first axis (``array`` itself for one copy)."""
+    return array if copies == 1 else np.concatenate((array,) * copies)
 
 
 def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> list[np.ndarray | None]:
@@ -410,7 +431,7 @@ def _capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> li
     blending rows). Rounding from the bottom keeps priorities: rows added below can
     never change how a higher level's rows blend."""
     found = [(k, i) for k, h in enumerate(activations) if h is not None
-             for i in np.flatnonzero((h > 0.0) & (h < 1.0))]
+             for i in ((h > 0.0) & (h < 1.0)).nonzero()[0]]
     if len(found) <= MAX_BLENDING_ROWS:
         return list(activations)
     capped = [None if h is None else h.copy() for h in activations]
@@ -542,6 +563,10 @@ class PrioritySolver:
                 )
         if bounds is not None:
             raise InvalidInput("bounds", "given", "None for method 'priority'; use method='hqp' for bounds")
+        # A fully active level is given as None (the same law: every row in every active set).
+        given: list[np.ndarray | None] = [None if (level.activation == 1.0).all() else level.activation
+                                          for level in levels]
+        activations = None if all(h is None for h in given) else given
         # A Level's arrays are checked finite float arrays of `size` columns already.
         result = _recursion(
             [(level.A, level.b) for level in levels],
@@ -551,7 +576,7 @@ class PrioritySolver:
             self.damping_threshold,
             self.rcond,
             record=False,
-            activations=None if all(level.fully_active for level in levels) else [level.activation for level in levels],
+            activations=activations,
         )
         x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = tuple(
