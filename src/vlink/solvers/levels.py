@@ -361,6 +361,13 @@ class LevelResult:
         object.__setattr__(result, "_deferred", (level, x, normalized, y))
         return result
 
+    @classmethod
+    def deferred_equalities(cls, levels: Sequence[Level], x: np.ndarray) -> tuple[LevelResult, ...]:
+        """:meth:`deferred` results of equality ``levels`` at ``x``, all reading one read-only copy of it."""
+        kept = np.array(x, dtype=float)
+        kept.setflags(write=False)
+        return tuple(cls.deferred(level, kept, copy=False) for level in levels)
+
     def _evaluate(self) -> None:
         deferred = self._deferred
         if deferred is None:

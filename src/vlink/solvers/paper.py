@@ -225,9 +225,7 @@ class PaperSolver:
                                      self.damping_threshold, self.rcond, unweighted=self.weights is None)
         self.last = result
         x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
-        results = tuple(
-            LevelResult.deferred(level, x) for level in levels
-        )
+        results = LevelResult.deferred_equalities(levels, x)
         return Solution(x=x, status=Status.OPTIMAL, method=self.method, levels=results,
                         solve_time=time.perf_counter() - start)
 

@@ -252,10 +252,10 @@ def _plain_level(
         if not np.isfinite(target).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
             raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of 2^{exponent(largest(xdot)) - power}")
         v, N, rank, lam = _plain_level(
-            scaled(J, -power), target, v, N, n, L, _times(damping, -power),
+            scaled(J, -power), target, v, N, n, L, scaled_number(damping, -power),
             None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond,
         )
-        return v, N, rank, _times(lam, power)
+        return v, N, rank, scaled_number(lam, power)
     JN = J if N is None else J @ N
     if N is None:  # J N L is J L: its one SVD gives the scale too
         U, sigma, Vt = np.linalg.svd(J if L is None else J @ L, full_matrices=False)
@@ -376,7 +376,7 @@ def _branched_level(
         if not np.isfinite(xdot).all():  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
             raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of "
                                      f"2^{exponent(largest(given)) - power}")
-        damping = _times(damping, -power)
+        damping = scaled_number(damping, -power)
         damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
     m = J.shape[0]
     if masks is None:
@@ -413,11 +413,6 @@ def _branched_level(
         with np.errstate(over="ignore", under="ignore"):
             lams = np.ldexp(lams, power)  # back in task units, as scaled_number does one by one
     return V_new, N_new, ranks, lams
-
-
-def _times(value: float, power: int) -> float:
-    """:func:`~vlink.solvers.scaling.scaled_number`, with 0 (no damping) taken as it is."""
-    return value if value == 0.0 else scaled_number(value, power)
 
 
 def _tiled(array: np.ndarray, copies: int) -> np.ndarray:
@@ -579,9 +574,7 @@ class PrioritySolver:
             activations=activations,
         )
         x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
-        results = tuple(
-            LevelResult.deferred(level, x) for level in levels
-        )
+        results = LevelResult.deferred_equalities(levels, x)
         return Solution(
             x=x,
             status=Status.OPTIMAL,

@@ -75,7 +75,7 @@ def scaled(array: np.ndarray, power: int) -> np.ndarray:
 
 def scaled_number(value: float, power: int) -> float:
     r"""``value`` times :math:`2^{power}` (``inf`` past the largest double, no ``OverflowError``)."""
-    if power == 0:
+    if power == 0 or value == 0.0:  # nothing to scale (a zero damping, the common case)
         return value
     with np.errstate(over="ignore", under="ignore"):
         return float(np.ldexp(value, power))
