@@ -51,6 +51,23 @@ def solve(levels: list[vlink.Level], **options) -> np.ndarray:
     return vlink.PrioritySolver(**options).solve(levels).x
 
 
+def sum_over_active_sets(levels: list[vlink.Level], **options) -> np.ndarray:
+    """The blended law by its definition: sum_P w_P v(P), every active set P of the blending rows
+    solved on its own rows alone by the plain law (no activations)."""
+    rows = [(k, i) for k, level in enumerate(levels) for i in np.flatnonzero(level.activation < 1.0)]
+    total = np.zeros(levels[0].n)
+    for code in range(2 ** len(rows)):
+        kept = [level.activation == 1.0 for level in levels]
+        weight = 1.0
+        for j, (k, i) in enumerate(rows):
+            on = bool(code >> j & 1)
+            kept[k][i] = on
+            weight *= levels[k].activation[i] if on else 1.0 - levels[k].activation[i]
+        subset = [vlink.Level(A=level.A[keep], b=level.b[keep], name=level.name) for level, keep in zip(levels, kept)]
+        total += weight * solve(subset, **options)
+    return total
+
+
 def record(levels: list[vlink.Level], weights=None):
     return recursive_priority([(level.A, level.b) for level in levels], weights=weights,
                               activations=[level.activation for level in levels])
@@ -178,19 +195,7 @@ def test_blend_is_the_weighted_sum_of_the_plain_law_on_every_active_set(seed, op
     options = dict(options)
     if options.get("weights") == "diagonal":
         options["weights"] = rng.uniform(0.5, 2.0, size=levels[0].n)
-    rows = [(k, i) for k, level in enumerate(levels) for i in np.flatnonzero(level.activation < 1.0)]
-    expected = np.zeros(levels[0].n)
-    for code in range(2 ** len(rows)):
-        on = [bool(code >> j & 1) for j in range(len(rows))]
-        weight = float(np.prod([levels[k].activation[i] if o else 1.0 - levels[k].activation[i]
-                                for (k, i), o in zip(rows, on)]))
-        kept = [level.activation == 1.0 for level in levels]
-        for (k, i), o in zip(rows, on):
-            kept[k][i] = o
-        subset = [vlink.Level(A=level.A[keep], b=level.b[keep], name=level.name) if keep.any()
-                  else vlink.Level(A=np.zeros((0, level.n)), b=np.zeros(0), name=level.name)
-                  for level, keep in zip(levels, kept)]
-        expected += weight * solve(subset, **options)
+    expected = sum_over_active_sets(levels, **options)
     x = solve(levels, **options)
     assert np.allclose(x, expected, rtol=0.0, atol=PROPERTY_TOL * max(1.0, np.abs(expected).max()))
 
@@ -206,18 +211,7 @@ def test_rows_a_branch_leaves_out_are_no_rank_even_with_rcond_zero(seed):
     levels = [vlink.Level(A=rng.normal(size=(m, n)), b=rng.normal(size=m), name=f"L{k}") for k, m in enumerate((3, 2, 2))]
     levels = blended(rng, levels, count=2)
     options = {"damping": 0.5, "damping_threshold": 0.3, "rcond": 0.0}
-    rows = [(k, i) for k, level in enumerate(levels) for i in np.flatnonzero(level.activation < 1.0)]
-    expected = np.zeros(n)
-    for code in range(2 ** len(rows)):
-        kept = [level.activation == 1.0 for level in levels]
-        weight = 1.0
-        for j, (k, i) in enumerate(rows):
-            on = bool(code >> j & 1)
-            kept[k][i] = on
-            weight *= levels[k].activation[i] if on else 1.0 - levels[k].activation[i]
-        subset = [vlink.Level(A=level.A[keep], b=level.b[keep], name=level.name) for level, keep in zip(levels, kept)]
-        expected += weight * solve(subset, **options)
-    np.testing.assert_allclose(solve(levels, **options), expected, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(solve(levels, **options), sum_over_active_sets(levels, **options), rtol=0.0, atol=1e-10)
 
 
 def test_a_blended_level_reports_the_damping_of_its_rows_not_of_a_branch_without_them():
