@@ -299,17 +299,19 @@ class Scene:
     def frame_view(self, q: Any, targets: Any = None) -> None:
         """Point the viewer's camera at the robot, the targets and the obstacles, from the side."""
         q = self.chain.check_q(q)
-        points = [self.chain.camera_pose(q, link.name).translation for link in self.chain.links]
+        cameras = [self.chain.camera_pose(q, link.name).translation for link in self.chain.links]
+        targets = self._targets(q, targets)
+        points = list(cameras)
         pin.framesForwardKinematics(self.chain.model, self.robot_viz.data, q)
         points += [self.robot_viz.data.oMi[1].translation.copy()] if self.chain.model.njoints > 1 else []
-        points += list(self._targets(q, targets))
+        points += list(targets)
         points += [_obstacle_pose(obstacle, 0.0)[:3, 3] for obstacle in self.obstacles]
         stacked = np.array(points)
         low, high = stacked.min(axis=0), stacked.max(axis=0)
         center = 0.5 * (low + high)
         extent = float(np.linalg.norm(high - low))
         distance = max(2.0, 1.0 * extent)
-        direction = _side_view(self.chain.camera_pose(q, self.chain.links[0].name).translation, self._targets(q, targets)[0])
+        direction = _side_view(cameras[0], targets[0])  # the first link's line of sight
         self.look_at(center, distance * direction)
         self.view = (center, distance * direction, high)
 
