@@ -301,18 +301,18 @@ class Controller:
                     continue
                 iq.append(joint.idx_q)
                 iv.append(joint.idx_v)
-            q_index = np.array(iq, dtype=int)
+            q_index, v_index = np.array(iq, dtype=int), np.array(iv, dtype=int)
             # The limits are the model's, fixed: read out of Pinocchio once, not every step.
             low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
             # The pseudo-joints' bounds stop VIRTUAL_LIMIT_MARGIN of their range inside the field of
             # view and the depth range: a bound reached exactly is crossed by the next measurement,
             # since the bearing moves with the robot to first order only (a bearing held at a
             # field-of-view edge lost the target on most steps of a UR5 run, issue 17, item 6c).
-            virtual_rows = np.array(iv, dtype=int) >= chain.robot_nv
+            virtual_rows = v_index >= chain.robot_nv
             with np.errstate(invalid="ignore"):
                 inset = VIRTUAL_LIMIT_MARGIN * np.where(virtual_rows & np.isfinite(high - low), high - low, 0.0)
             low, high = low + inset, high - inset
-            self._bounded_joints = (virtual, q_index, np.array(iv, dtype=int), low, high,
+            self._bounded_joints = (virtual, q_index, v_index, low, high,
                                     np.isfinite(low), np.isfinite(high))
         _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints
         if q_index.size:
