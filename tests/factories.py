@@ -138,3 +138,29 @@ def random_mixed_stack(
             kind = EQUALITY_KINDS[int(rng.integers(0, len(EQUALITY_KINDS)))]
             levels.append(equality_level(rng, n, levels, kind, name=f"L{k}:{kind}"))
     return levels
+
+
+# -- stacks at another scale (tests/test_solver_scale.py, tests/test_hqp_daqp.py) --------------
+def scaled_levels(levels: list[vlink.Level], s: float, mode: str) -> list[vlink.Level]:
+    """``levels`` with their matrices and right-hand sides (``mode="levels"``) or only
+    their right-hand sides (``mode="answer"``) times ``s``."""
+    matrix = s if mode == "levels" else 1.0
+    out = []
+    for level in levels:
+        parts = {}
+        if level.n_eq:
+            parts.update(A=level.A * matrix, b=level.b * s)
+        if level.n_in:
+            parts.update(C=level.C * matrix, d=level.d * s)
+        out.append(vlink.Level(name=level.name, **parts))
+    return out
+
+
+def scaled_bounds(bounds: tuple[np.ndarray, np.ndarray] | None, s: float, mode: str):
+    if bounds is None or mode == "levels":
+        return bounds
+    return bounds[0] * s, bounds[1] * s
+
+
+def expected_factor(s: float, mode: str) -> float:
+    return 1.0 if mode == "levels" else s

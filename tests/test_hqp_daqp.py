@@ -12,7 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from factories import random_bounds, random_equality_stack, random_mixed_stack, rng_for
+from factories import (
+    expected_factor,
+    random_bounds,
+    random_equality_stack,
+    random_mixed_stack,
+    rng_for,
+    scaled_bounds,
+    scaled_levels,
+)
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -166,18 +174,8 @@ def test_the_scale_range_of_the_solver_scale_tests(mode):
     bounds = random_bounds(rng, 10, width=20.0)
     for decade in range(-150, 151, 30):
         s = 10.0**decade
-        matrix = s if mode == "levels" else 1.0
-        scaled = []
-        for level in levels:
-            parts = {}
-            if level.n_eq:
-                parts.update(A=level.A * matrix, b=level.b * s)
-            if level.n_in:
-                parts.update(C=level.C * matrix, d=level.d * s)
-            scaled.append(vlink.Level(name=level.name, **parts))
-        b = bounds if mode == "levels" else (bounds[0] * s, bounds[1] * s)
-        cascade, daqp = _both(scaled, b)
-        factor = 1.0 if mode == "levels" else s
+        cascade, daqp = _both(scaled_levels(levels, s, mode), scaled_bounds(bounds, s, mode))
+        factor = expected_factor(s, mode)
         assert daqp.status == cascade.status, decade
         assert np.linalg.norm(daqp.x / factor - cascade.x / factor) <= EQUIVALENCE_TOL * (1.0 + np.linalg.norm(cascade.x / factor)), decade
 

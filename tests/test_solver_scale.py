@@ -25,38 +25,21 @@ from hypothesis import strategies as st
 
 import vlink
 from vlink.solvers.paper import PaperSolver
-from factories import random_bounds, random_equality_stack, random_mixed_stack, rng_for
+from factories import (
+    expected_factor,
+    random_bounds,
+    random_equality_stack,
+    random_mixed_stack,
+    rng_for,
+    scaled_bounds,
+    scaled_levels,
+)
 
 SCALE_TOL = 1e-6
 # Every 10 decades over the range the issue asks for, and the extremes.
 DECADES = tuple(range(-150, 151, 10))
 WIDE_DECADES = (-300, -250, -200, -154, 154, 200, 250, 300)
 SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
-
-def scaled_levels(levels: list[vlink.Level], s: float, mode: str) -> list[vlink.Level]:
-    """``levels`` with their matrices and right-hand sides (``mode="levels"``) or only
-    their right-hand sides (``mode="answer"``) times ``s``."""
-    matrix = s if mode == "levels" else 1.0
-    out = []
-    for level in levels:
-        parts = {}
-        if level.n_eq:
-            parts.update(A=level.A * matrix, b=level.b * s)
-        if level.n_in:
-            parts.update(C=level.C * matrix, d=level.d * s)
-        out.append(vlink.Level(name=level.name, **parts))
-    return out
-
-
-def scaled_bounds(bounds: tuple[np.ndarray, np.ndarray] | None, s: float, mode: str):
-    if bounds is None or mode == "levels":
-        return bounds
-    return bounds[0] * s, bounds[1] * s
-
-
-def expected_factor(s: float, mode: str) -> float:
-    return 1.0 if mode == "levels" else s
 
 
 def assert_scaled(reference: vlink.Solution, solution: vlink.Solution, s: float, mode: str, context) -> None:
