@@ -3,14 +3,12 @@ r"""The live viewer: a MeshCat server on 127.0.0.1 and a scene that follows the 
 from __future__ import annotations
 
 import time
-import warnings
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-with warnings.catch_warnings():
-    # meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since pyzmq 17.
-    warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
-    warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+from vlink.viz.style import meshcat_deprecations_silenced  # noqa: I001 - before MeshCat's import
+
+with meshcat_deprecations_silenced():
     import meshcat
 
 from vlink.model.virtual_link import Chain

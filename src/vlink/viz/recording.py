@@ -3,16 +3,14 @@ r"""An in-process MeshCat window that keeps what a server would keep and writes 
 from __future__ import annotations
 
 import base64
-import warnings
 from pathlib import Path
 from typing import Any
 
 import umsgpack
 
-with warnings.catch_warnings():
-    # meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since pyzmq 17.
-    warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
-    warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+from vlink.viz.style import meshcat_deprecations_silenced  # noqa: I001 - before MeshCat's import
+
+with meshcat_deprecations_silenced():
     import meshcat
     from meshcat.servers.tree import SceneTree, find_node, walk
 

@@ -3,7 +3,6 @@ r"""The MeshCat scene of a chain in a world: robot, obstacles, targets, lines of
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -11,10 +10,9 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-with warnings.catch_warnings():
-    # meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since pyzmq 17.
-    warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
-    warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+from vlink.viz.style import meshcat_deprecations_silenced  # noqa: I001 - before MeshCat's import
+
+with meshcat_deprecations_silenced():
     import meshcat
     import meshcat.geometry as mg
     from meshcat.animation import Animation

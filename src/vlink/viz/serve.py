@@ -5,14 +5,12 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
-import warnings
 from collections.abc import Sequence
 from typing import Any
 
-with warnings.catch_warnings():
-    # meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since pyzmq 17.
-    warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
-    warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+from vlink.viz.style import meshcat_deprecations_silenced  # noqa: I001 - before MeshCat's import
+
+with meshcat_deprecations_silenced():
     from meshcat.servers import zmqserver
 
 from vlink.viz.style import LOOPBACK, PARENT_POLL_PERIOD

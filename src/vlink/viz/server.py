@@ -13,15 +13,13 @@ import sys
 import tempfile
 import threading
 import time
-import warnings
 from typing import TYPE_CHECKING, Any
 
 import zmq
 
-with warnings.catch_warnings():
-    # meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since pyzmq 17.
-    warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
-    warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+from vlink.viz.style import meshcat_deprecations_silenced  # noqa: I001 - before MeshCat's import
+
+with meshcat_deprecations_silenced():
     from meshcat.visualizer import ViewerWindow
 
 if TYPE_CHECKING:  # the registry holds live viewers; live.py imports this module

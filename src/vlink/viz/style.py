@@ -2,15 +2,26 @@ r"""Colours, materials and timeouts of the viewers, and their error type."""
 
 from __future__ import annotations
 
+import contextlib
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-with warnings.catch_warnings():
-    # meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since pyzmq 17.
-    warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
-    warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+
+
+@contextlib.contextmanager
+def meshcat_deprecations_silenced() -> Iterator[None]:
+    """Import MeshCat inside this: meshcat 0.3 imports zmq.eventloop.ioloop, deprecated since
+    pyzmq 17, and the warning is MeshCat's business, not a vlink user's (every viz module's
+    MeshCat imports go through it: whichever comes first is the one that warns)."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=DeprecationWarning, module="meshcat")
+        warnings.filterwarnings("ignore", message=".*zmq.eventloop.ioloop.*", category=DeprecationWarning)
+        yield
+
+
+with meshcat_deprecations_silenced():
     import meshcat.geometry as mg
 
 from vlink.exceptions import VlinkError
