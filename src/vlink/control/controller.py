@@ -155,12 +155,16 @@ class Controller:
             raise InvalidInput("joint_limits", joint_limits, "True or False")
         self.joint_limits = joint_limits
         self.saturated_joints: tuple[int, ...] = ()
+        self._closures: tuple[Any, list[TargetClosure]] | None = None  # (the stack's levels, its closures)
         model = chain.model
         # (virtual joints included, q indices, v indices, lower and upper limits, their finiteness)
         self._bounded_joints: tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                     np.ndarray] | None = None
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
+        self.velocity_limit.setflags(write=False)  # read-only: what _scale found in it stays true
+        # (the limits array it was made from, its finite entries' mask, their values, whether any)
+        self._finite_limits: tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None = None
         # The method's solver, from the registry (vlink.solvers.solver): it says which
         # rows it takes and how the stack becomes its levels.
         self.solver: Solver = make_solver(self.method, weights=weights, damping=self.damping,
@@ -278,7 +282,7 @@ class Controller:
         if scale < 1.0:
             q_dot *= scale
             status += "+scaled"
-        q_dot = np.clip(q_dot, -self.velocity_limit, self.velocity_limit)  # round-off only
+        q_dot = np.minimum(np.maximum(q_dot, -self.velocity_limit), self.velocity_limit)  # round-off only (np.clip, leaner)
         command = Command(phi_dot, q_dot, scale, status, solution, tuple(levels), time.perf_counter() - start)
         self.last_command = command
         return command
@@ -343,15 +347,21 @@ class Controller:
 
     # -- helpers ----------------------------------------------------------------------
     def _scale(self, q_dot: np.ndarray) -> float:
-        finite = np.isfinite(self.velocity_limit)
-        if not np.any(finite):
+        limit = self.velocity_limit
+        if self._finite_limits is None or self._finite_limits[0] is not limit:  # found once per limits array
+            finite = np.isfinite(limit)
+            self._finite_limits = (limit, finite, limit[finite], bool(finite.any()))
+        _, finite, limits, any_finite = self._finite_limits
+        if not any_finite:
             return 1.0
-        ratios = np.abs(q_dot[finite]) / self.velocity_limit[finite]
-        peak = float(ratios.max(initial=0.0))
+        peak = float((np.abs(q_dot[finite]) / limits).max(initial=0.0))
         return 1.0 if peak <= 1.0 else 1.0 / peak
 
     def _set_target_velocities(self, target_velocities: Any) -> None:
-        closures = [task for task in self.stack.tasks if isinstance(task, TargetClosure)]
+        levels = self.stack.levels
+        if self._closures is None or self._closures[0] is not levels:  # found once per stack layout
+            self._closures = (levels, [task for task in self.stack.tasks if isinstance(task, TargetClosure)])
+        closures = self._closures[1]
         per_link = isinstance(target_velocities, (list, tuple)) and len(target_velocities) > 0 and np.ndim(target_velocities[0]) == 1
         array = np.zeros(0) if per_link else np.asarray(target_velocities, dtype=float)
         for task in closures:

@@ -180,6 +180,25 @@ class Level:
             return cls(A=A, b=b, name=name, activation=activation)  # type: ignore[arg-type]  # None: all ones
         return cls(A=A, b=b, C=C, d=d, name=name, activation=activation)  # type: ignore[arg-type]  # None: all ones
 
+    @classmethod
+    def from_verified(cls, A: np.ndarray, b: np.ndarray, C: np.ndarray, d: np.ndarray, name: str,
+                      activation: np.ndarray | None) -> Level:
+        """A level from read-only float arrays the caller has verified itself: agreeing shapes
+        (``A`` (m, n), ``b`` (m,), ``C`` (p, n), ``d`` (p,)), every entry finite, ``activation``
+        (m,) in [0, 1] or ``None`` (all ones). Nothing is checked or copied: the task stack's
+        assembly verifies a whole step's rows at once and hands each level views of them
+        (:meth:`vlink.TaskStack.build`); anyone else wants :meth:`from_trusted` or ``Level(...)``.
+        """
+        level = object.__new__(cls)
+        object.__setattr__(level, "A", A)
+        object.__setattr__(level, "b", b)
+        object.__setattr__(level, "C", C)
+        object.__setattr__(level, "d", d)
+        object.__setattr__(level, "name", name)
+        object.__setattr__(level, "activation", _checked_activation(name, None, A.shape[0], named=False)
+                           if activation is None else activation)
+        return level
+
     def rescaled(self, matrix_power: int, rhs_power: int) -> Level:
         r"""This level with ``A, C`` times :math:`2^{matrix\_power}` and ``b, d`` times :math:`2^{rhs\_power}` (exact).
 
@@ -295,8 +314,18 @@ def _empty_like_rows(A: np.ndarray) -> np.ndarray:
     return empty
 
 
+def identity_rows(n: int) -> np.ndarray:
+    """The n x n identity, read-only and shared (one per ``n``): the rows of the ``paper`` law's
+    joint-space levels (eqs. 12, 20), which every step would otherwise allocate anew."""
+    identity = _IDENTITIES.get(n)
+    if identity is None:
+        identity = _IDENTITIES[n] = _shared(np.eye(n))
+    return identity
+
+
 _EMPTY_ROWS: dict[int, np.ndarray] = {}
 _ONES: dict[int, np.ndarray] = {}
+_IDENTITIES: dict[int, np.ndarray] = {}
 
 
 def _is_numeric(value: Any) -> bool:

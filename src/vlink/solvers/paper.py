@@ -32,7 +32,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from vlink.exceptions import InvalidInput
-from vlink.solvers.levels import Level, LevelResult, Solution, Status
+from vlink.solvers.levels import Level, LevelResult, Solution, Status, identity_rows
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, pseudo_inverse_unchecked, weight_factor
 from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled, scaled_number, unscaled_answer
@@ -131,7 +131,7 @@ def paper_law_unchecked(
     damping_threshold = None if damping_threshold is None else scaled_number(damping_threshold, -power)
     inverse = pseudo_inverse_unchecked(J_s, L, damping, damping_threshold, rcond, None)
     exact = inverse.matrix if inverse.damping == 0.0 else pseudo_inverse_unchecked(J_s, L, 0.0, None, rcond, None).matrix
-    N = np.eye(n) - exact @ J_s  # eq. (4)
+    N = identity_rows(n) - exact @ J_s  # eq. (4)
     if unweighted:
         # W = I: N = I - J^+ J is the orthogonal projector onto J's null space, so
         # N^+ = N (symmetric, idempotent), without an SVD. The weighted N is an oblique
@@ -150,7 +150,7 @@ def paper_law_unchecked(
     # Eqs. (16)-(19): J_1 = N, so J_1^# is N^#, already computed (the same SVD of
     # the same matrix: bit for bit what a second call would give).
     J_1, J_1_pinv = N, N_pinv
-    task1_term = J_1 @ (np.eye(n) - J_1_pinv @ J_1) @ xi_2  # eq. (20): identically 0 (erratum)
+    task1_term = J_1 @ (identity_rows(n) - J_1_pinv @ J_1) @ xi_2  # eq. (20): identically 0 (erratum)
     return PaperResult(x_12 + task1_term, x_12, J_t_pinv, N, task1_term, inverse.rank)
 
 
@@ -214,8 +214,11 @@ class PaperSolver:
             raise InvalidInput("levels", len(levels), "the paper law's levels: closure, xi (eq. 12)[, xi_2 (eq. 20)]")
         closure, motion = levels[0], levels[1]
         size = closure.n
+        identity = identity_rows(size)
         for level in levels[1:]:
-            if level.A.shape != (size, size) or not np.array_equal(level.A, np.eye(size)) or level.n_in:
+            # The task stack's levels share the one read-only identity: no comparison needed.
+            if level.A is not identity and (level.A.shape != (size, size) or not np.array_equal(level.A, identity)) \
+                    or level.n_in:
                 raise InvalidInput(f"level {level.name!r}", "a general level",
                                    "I x = xi: a joint-space motion (eqs. 12, 20)")
         xi_2 = levels[2].b if len(levels) == 3 else np.zeros(size)

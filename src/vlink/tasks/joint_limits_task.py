@@ -7,7 +7,7 @@ import numpy as np
 from vlink.validation import as_float
 from vlink.model.state import State
 from vlink.model.virtual_link import Chain
-from vlink.tasks.task import Equality, Inequality, Task
+from vlink.tasks.task import Equality, Inequality, Task, rows_overridden
 
 # Limits wider than this are treated as absent (continuous joints, huge base ranges).
 NO_LIMIT = 1e6
@@ -81,6 +81,21 @@ class JointLimits(Task):
         J[np.arange(rows.size), self.v_columns[rows]] = 1.0
         goal = np.where(near_low[rows], low[rows], high[rows])
         return Equality(J, gain * (goal - values[rows]))
+
+    def joint_space_motion(self, state: State) -> np.ndarray:
+        r""":math:`J^T \dot x` of the equality form (eq. 12's term): each joint within the margin of a
+        limit pulled back at its own velocity column, zeros elsewhere."""
+        if rows_overridden(self, JointLimits):
+            return Task.joint_space_motion(self, state)
+        self.check_state(state)
+        gain = 1.0 if self.gain is None else self.gain
+        values = state.q[self.q_columns]
+        low, high = self.lower + self.margin, self.upper - self.margin
+        motion = np.zeros(state.nv)
+        # Joints inside the margins get no row: np.where's third branch leaves them 0.
+        rates = gain * (np.where(values < low, low, np.where(values > high, high, values)) - values)
+        motion[self.v_columns] = rates
+        return motion
 
     def compute_inequality(self, state: State, dt: float) -> Inequality:
         self.check_state(state)

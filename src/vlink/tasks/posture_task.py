@@ -10,7 +10,7 @@ import pinocchio as pin
 from vlink.validation import as_float
 from vlink.model.state import State
 from vlink.model.virtual_link import Chain
-from vlink.tasks.task import Equality, Task
+from vlink.tasks.task import Equality, Task, rows_overridden
 
 
 class Posture(Task):
@@ -30,6 +30,7 @@ class Posture(Task):
         super().__init__(chain, name)
         self.q_ref = chain.robot.neutral() if q_ref is None else chain.check_q_robot(q_ref)
         self.gain = as_float("gain", gain, nonnegative=True)
+        self._jacobian: np.ndarray | None = None  # constant: made once (compute_jacobian)
 
     def compute_error(self, state: State) -> np.ndarray:
         """:math:`q \\ominus q_{ref}` over the robot's velocity coordinates."""
@@ -37,10 +38,22 @@ class Posture(Task):
         return pin.difference(self.chain.robot.model, self.q_ref, q_robot)
 
     def compute_jacobian(self, state: State) -> np.ndarray:
-        J = np.zeros((self.chain.robot_nv, state.nv))
-        J[:, : self.chain.robot_nv] = np.eye(self.chain.robot_nv)
-        return J
+        """Rows of the identity at the robot's joints (a fresh copy of one made at the first call)."""
+        if self._jacobian is None or self._jacobian.shape[1] != state.nv:
+            J = np.zeros((self.chain.robot_nv, state.nv))
+            J[:, : self.chain.robot_nv] = np.eye(self.chain.robot_nv)
+            self._jacobian = J
+        return self._jacobian.copy()
 
     def compute_equality(self, state: State) -> Equality:
         self.check_state(state)
         return Equality(self.compute_jacobian(state), -self.gain * self.compute_error(state))
+
+    def joint_space_motion(self, state: State) -> np.ndarray:
+        r""":math:`J^T \dot x` (eq. 12's term): the posture's rates over the robot's joints, zeros elsewhere."""
+        if rows_overridden(self, Posture):
+            return Task.joint_space_motion(self, state)
+        self.check_state(state)
+        motion = np.zeros(state.nv)
+        motion[: self.chain.robot_nv] = -self.gain * self.compute_error(state)
+        return motion

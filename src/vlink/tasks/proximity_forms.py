@@ -76,10 +76,19 @@ class ForceForm(ProximityForm):
         return self.f_max / (1.0 + max(distance, 0.0))  # eq. (9)
 
     def joint_motion(self, pairs: Sequence[Proximity], nv: int) -> np.ndarray:
-        r"""Eq. (6), shape (nv,)."""
+        r"""Eq. (6), shape (nv,).
+
+        :math:`J_H^T F_H = f(L)\, J_H^T v`, and against a world obstacle (:math:`J_P = 0`)
+        :math:`v^T J_H` is the pair's distance-rate row, which the engine has formed: the
+        point Jacobian is built only for a pair whose obstacle is a robot link.
+        """
         motion = np.zeros(nv)
         for pair in pairs:
-            motion += pair.jacobian.T @ (self.force(pair.distance) * pair.normal)
+            force = self.force(pair.distance)
+            if pair.obstacle_on_robot:
+                motion += pair.jacobian.T @ (force * pair.normal)
+            else:
+                motion += force * pair.distance_rate_row
         return self.G * motion
 
     def equality(self, pairs: Sequence[Proximity], nv: int, influence: float, gain: float) -> Equality:
@@ -108,13 +117,15 @@ class DistanceForm(ProximityForm):
         distance = np.asarray(distance, dtype=float)
         if self.blend == 0.0:
             return np.ones_like(distance)
-        u = np.clip((self.influence - distance) / self.blend, 0.0, 1.0)
+        # np.clip's value (for numbers; a NaN stays NaN) without its Python wrapper's cost.
+        u = np.minimum(np.maximum((self.influence - distance) / self.blend, 0.0), 1.0)
         return u**3 * (u * (6.0 * u - 15.0) + 10.0)
 
     def equality(self, pairs: Sequence[Proximity], nv: int, influence: float, gain: float) -> Equality:
         J = np.array([pair.distance_rate_row for pair in pairs]).reshape(len(pairs), nv)
         xdot = np.array([gain * (influence - pair.distance) - pair.obstacle_rate for pair in pairs])
-        return Equality(J, xdot, self.activation([pair.distance for pair in pairs]).reshape(len(pairs)))
+        activation = self.activation(np.array([pair.distance for pair in pairs], dtype=float))
+        return Equality(J, xdot, activation)
 
 
 class DamperForm(ProximityForm):

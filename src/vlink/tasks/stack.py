@@ -7,12 +7,13 @@ solver consumes, so a test or benchmark can look at exactly what is solved.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from vlink.exceptions import InvalidInput, ModelMismatch, NameNotFound
-from vlink.solvers.levels import Level
+from vlink.solvers.levels import Level, identity_rows
 from vlink.model.state import State
 from vlink.tasks.closure_task import TargetClosure
 from vlink.tasks.joint_limits_task import JointLimits
@@ -87,6 +88,60 @@ class TaskStack:
         equality row's activation (:attr:`vlink.tasks.Equality.activation`, 1 when
         the task gives none) goes into :attr:`vlink.Level.activation`.
         """
+        rows = self._rows(state, dt, inequalities)
+        levels = rows.levels() if rows is not None else None
+        if levels is None:  # a task's rows are malformed or not finite: the checked path says which
+            levels = self._checked_levels(state, dt, inequalities)
+        return levels
+
+    def _rows(self, state: State, dt: float, inequalities: bool) -> _StackRows | None:
+        """Every task's rows at ``state``, gathered for :meth:`_StackRows.levels`; ``None`` when a
+        task gives something other than float arrays of its own row count over ``state.nv`` columns."""
+        nv = state.nv
+        gathered = _StackRows(nv, self.level_names())
+        for level in self.levels:
+            m = p = 0
+            weighted = False  # whether a task of the level gives activations
+            for task in level:
+                use_inequality = task.gives_inequality and (inequalities or not task.gives_equality)
+                if use_inequality and not inequalities:
+                    raise InvalidInput(
+                        f"task {task.name!r}", "an inequality task", "equality tasks for this method; use method='hqp'"
+                    )
+                if use_inequality:
+                    inequality = task.compute_inequality(state, dt)
+                    if inequality is None:
+                        continue
+                    C, d = inequality
+                    if not (type(C) is np.ndarray and type(d) is np.ndarray and C.dtype == _FLOAT
+                            and d.dtype == _FLOAT and C.ndim == 2 and C.shape[1] == nv and d.shape == (C.shape[0],)):
+                        return None
+                    gathered.C.append(C)
+                    gathered.d.append(d)
+                    p += C.shape[0]
+                else:
+                    equality = task.compute_equality(state)
+                    if equality is None:
+                        continue
+                    J, xdot, activation = equality
+                    if not (type(J) is np.ndarray and type(xdot) is np.ndarray and J.dtype == _FLOAT
+                            and xdot.dtype == _FLOAT and J.ndim == 2 and J.shape[1] == nv
+                            and xdot.shape == (J.shape[0],)):
+                        return None
+                    if activation is not None and not (type(activation) is np.ndarray and activation.dtype == _FLOAT
+                                                       and activation.shape == xdot.shape):
+                        return None
+                    gathered.A.append(J)
+                    gathered.b.append(xdot)
+                    gathered.h.append(activation)
+                    weighted = weighted or activation is not None
+                    m += J.shape[0]
+            gathered.sizes.append((m, p, weighted))
+        return gathered
+
+    def _checked_levels(self, state: State, dt: float, inequalities: bool) -> list[Level]:
+        """:meth:`build` level by level through :meth:`vlink.Level.from_trusted`, which sends anything
+        malformed or non-finite to the checked constructor and its typed error naming the level."""
         built = []
         for label, level in zip(self.level_names(), self.levels):
             A_rows, b_rows, C_rows, d_rows, h_rows = [], [], [], [], []
@@ -180,14 +235,14 @@ class TaskStack:
             if isinstance(task, Search):
                 search += task.joint_space_motion(state)
                 continue
-            equality = task.compute_equality(state)
-            if equality is None or equality.inactive:
-                continue
             if isinstance(task, TargetClosure):
+                equality = task.compute_equality(state)
+                if equality is None or equality.inactive:
+                    continue
                 J_rows.append(equality.J)
                 x_rows.append(equality.xdot)
                 continue
-            motion = _joint_space_motion(task.name, equality.J, equality.xdot)
+            motion = task.joint_space_motion(state)  # J^T xdot; a general Jacobian is refused
             if isinstance(task, VirtualCoordinateTask):
                 xi_2 += motion  # Task 1 / Task 2 through eq. (20)
             else:
@@ -197,11 +252,11 @@ class TaskStack:
         xi += _yielding(search, safety)
         J_t = np.vstack(J_rows) if J_rows else np.zeros((0, state.nv))
         xdot_t = np.concatenate(x_rows) if x_rows else np.zeros(0)
-        identity = np.eye(state.nv)
+        identity = identity_rows(state.nv)  # one shared read-only identity: the levels cannot change it
         return [
             Level.from_trusted(J_t, xdot_t, name="closure"),
             Level.from_trusted(identity, xi, name="eq12_xi"),
-            Level.from_trusted(identity.copy(), xi_2, name="eq20_xi2"),
+            Level.from_trusted(identity, xi_2, name="eq20_xi2"),
         ]
 
     def __len__(self) -> int:
@@ -210,6 +265,51 @@ class TaskStack:
     def __repr__(self) -> str:
         return f"TaskStack({self.level_names()})"
 
+
+_FLOAT = np.dtype(float)
+
+
+class _StackRows:
+    """One step's rows of every task, in stack order, and each level's row counts: stacked into
+    one array per kind (one copy, one finiteness test), each level a read-only view of its part."""
+
+    __slots__ = ("nv", "names", "A", "b", "h", "C", "d", "sizes")
+
+    def __init__(self, nv: int, names: list[str]) -> None:
+        self.nv, self.names = nv, names
+        self.A: list[np.ndarray] = []
+        self.b: list[np.ndarray] = []
+        self.h: list[np.ndarray | None] = []
+        self.C: list[np.ndarray] = []
+        self.d: list[np.ndarray] = []
+        # Per level: (equality rows, inequality rows, whether a task gave activations).
+        self.sizes: list[tuple[int, int, bool]] = []
+
+    def levels(self) -> list[Level] | None:
+        """The levels, or ``None`` when a row is not finite or an activation is outside [0, 1]."""
+        nv = self.nv
+        A = np.vstack(self.A) if self.A else np.zeros((0, nv))
+        b = np.concatenate(self.b) if self.b else np.zeros(0)
+        C = np.vstack(self.C) if self.C else np.zeros((0, nv))
+        d = np.concatenate(self.d) if self.d else np.zeros(0)
+        # One sum per array: a NaN or inf anywhere makes it non-finite (Level.from_trusted's test).
+        if not math.isfinite(float(A.sum()) + float(b.sum()) + float(C.sum()) + float(d.sum())):
+            return None
+        h = None
+        if any(given is not None for given in self.h):
+            h = np.concatenate([np.ones(J.shape[0]) if given is None else given for J, given in zip(self.A, self.h)])
+            if h.size and not (h.min() >= 0.0 and h.max() <= 1.0):  # NaN fails both
+                return None
+        for array in (A, b, C, d) if h is None else (A, b, C, d, h):
+            array.setflags(write=False)
+        built = []
+        row = column = 0
+        for name, (m, p, weighted) in zip(self.names, self.sizes):
+            activation = h[row:row + m] if weighted and h is not None else None  # None: the shared ones
+            built.append(Level.from_verified(A[row:row + m], b[row:row + m], C[column:column + p], d[column:column + p],
+                                             name, activation))
+            row, column = row + m, column + p
+        return built
 
 
 def _yielding(motion: np.ndarray, safety: list[np.ndarray]) -> np.ndarray:
@@ -222,16 +322,3 @@ def _yielding(motion: np.ndarray, safety: list[np.ndarray]) -> np.ndarray:
     U, singular, _ = np.linalg.svd(np.column_stack(active), full_matrices=False)
     basis = U[:, singular > 1e-12 * singular[0]]
     return motion - basis @ (basis.T @ motion)
-
-
-def _joint_space_motion(name: str, J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
-    r""":math:`J^T \dot x` for a task whose rows are rows of the identity (a joint-space
-    motion, as the paper's eqs. 12 and 20 take); other tasks are refused."""
-    # Rows of the identity: as many non-zero entries as rows, and each row summing to 1 (so
-    # each has exactly one non-zero, and it is 1); two passes over J instead of five.
-    is_selection = np.count_nonzero(J) == J.shape[0] and bool(np.all(J.sum(axis=1) == 1.0))
-    if not is_selection:
-        raise InvalidInput(
-            f"task {name!r}", "a task with a general Jacobian", "joint-space motions for method 'paper' (eqs. 12, 20)"
-        )
-    return J.T @ xdot

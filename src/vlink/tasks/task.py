@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vlink.exceptions import ModelMismatch
+from vlink.exceptions import InvalidInput, ModelMismatch
 from vlink.model.state import State
 from vlink.model.virtual_link import Chain
 
@@ -67,8 +67,6 @@ class Task:
 
     def __init__(self, chain: Chain, name: str) -> None:
         if not isinstance(chain, Chain):
-            from vlink.exceptions import InvalidInput
-
             raise InvalidInput("chain", type(chain).__name__, "a vlink.Chain (vlink.attach_virtual_link)")
         self.chain = chain
         self.name = name
@@ -88,8 +86,47 @@ class Task:
         r"""Rows :math:`C \dot\Phi \le d` at ``state`` for a step of ``dt`` [s]; ``None`` if none."""
         return None
 
+    def joint_space_motion(self, state: State) -> np.ndarray:
+        r"""The task as one joint-space motion :math:`J^T \dot x` (nv,), as the ``paper`` law's eqs. (12) and
+        (20) take it: defined for tasks whose rows are rows of the identity (zeros without rows).
+
+        Tasks whose Jacobian is a selection by construction (virtual coordinates, posture, joint
+        limits, the eq. (6) force) give it directly, without forming the rows; this default forms
+        them and checks that they are a selection.
+
+        Raises:
+            InvalidInput: a task with a general Jacobian (the paper's eqs. 12 and 20 take
+                joint-space motions only).
+        """
+        equality = self.compute_equality(state)
+        if equality is None or equality.inactive:
+            return np.zeros(state.nv)
+        return selection_motion(self.name, equality.J, equality.xdot)
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"
+
+
+def rows_overridden(task: Task, base: type[Task]) -> bool:
+    """Whether ``task``'s class forms its rows otherwise than ``base`` does (a subclass's own
+    ``compute_equality`` or ``compute_jacobian``): then a shortcut of ``base`` that skips the rows
+    (e.g. :meth:`Task.joint_space_motion`'s) does not apply to it."""
+    cls = type(task)
+    return any(getattr(cls, name, None) is not getattr(base, name, None)
+               for name in ("compute_equality", "compute_jacobian"))
+
+
+def selection_motion(name: str, J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
+    r""":math:`J^T \dot x` for rows ``J`` of the identity (a joint-space motion); task ``name``'s
+    other rows are refused with :class:`~vlink.InvalidInput`."""
+    # Rows of the identity: as many non-zero entries as rows, and each row summing to 1 (so
+    # each has exactly one non-zero, and it is 1); two passes over J instead of five.
+    is_selection = np.count_nonzero(J) == J.shape[0] and bool(np.all(J.sum(axis=1) == 1.0))
+    if not is_selection:
+        raise InvalidInput(
+            f"task {name!r}", "a task with a general Jacobian", "joint-space motions for method 'paper' (eqs. 12, 20)"
+        )
+    return J.T @ xdot
 
 
 def empty_equality(nv: int) -> Equality:

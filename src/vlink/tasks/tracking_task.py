@@ -10,7 +10,7 @@ from vlink.validation import as_float
 from vlink.exceptions import InvalidInput
 from vlink.model.state import State
 from vlink.model.virtual_link import Chain
-from vlink.tasks.task import Equality, Task
+from vlink.tasks.task import Equality, Task, rows_overridden
 
 
 class VirtualCoordinateTask(Task):
@@ -48,6 +48,7 @@ class VirtualCoordinateTask(Task):
         self.v_columns = self.link.v_indices[positions]
         self.q_columns = self.link.q_indices[positions]
         self.goal = np.array([goals[c] for c in self.selected], dtype=float)
+        self._jacobian: np.ndarray | None = None  # constant: made once (compute_jacobian)
 
     def selection_matrix(self) -> np.ndarray:
         r"""The diagonal :math:`S` of eq. (15) over the extended velocity (1 on selected joints)."""
@@ -60,14 +61,25 @@ class VirtualCoordinateTask(Task):
         return state.q[self.q_columns] - self.goal
 
     def compute_jacobian(self, state: State) -> np.ndarray:
-        """Rows of the identity at the selected virtual joints."""
-        J = np.zeros((len(self.selected), state.nv))
-        J[np.arange(len(self.selected)), self.v_columns] = 1.0
-        return J
+        """Rows of the identity at the selected virtual joints (a fresh copy of one made at the first call)."""
+        if self._jacobian is None or self._jacobian.shape[1] != state.nv:
+            J = np.zeros((len(self.selected), state.nv))
+            J[np.arange(len(self.selected)), self.v_columns] = 1.0
+            self._jacobian = J
+        return self._jacobian.copy()
 
     def compute_equality(self, state: State) -> Equality:
         self.check_state(state)
         return Equality(self.compute_jacobian(state), -self.gain * self.compute_error(state))
+
+    def joint_space_motion(self, state: State) -> np.ndarray:
+        r""":math:`J^T \dot x` (eq. 20's term): the rows' rates at their virtual joints, zeros elsewhere."""
+        if rows_overridden(self, VirtualCoordinateTask):  # e.g. RelativePose's roll row
+            return Task.joint_space_motion(self, state)
+        self.check_state(state)
+        motion = np.zeros(state.nv)
+        motion[self.v_columns] = -self.gain * self.compute_error(state)
+        return motion
 
 
 class Tracking(VirtualCoordinateTask):

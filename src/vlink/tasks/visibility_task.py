@@ -47,7 +47,7 @@ from vlink.model.state import State
 from vlink.model.virtual_link import Chain
 from vlink.tasks.proximity_forms import DamperForm, DistanceForm, ForceForm, ProximityForm, blend_width
 from vlink.vocabulary import PROXIMITY_FORMS
-from vlink.tasks.task import Equality, Inequality, Task
+from vlink.tasks.task import Equality, Inequality, Task, rows_overridden
 
 
 # A line-of-sight pair whose nearest point H lies at the camera end of the segment
@@ -173,6 +173,14 @@ class ProximityTask(Task):
     def compute_inequality(self, state: State, dt: float) -> Inequality | None:
         self.check_state(state)
         return self.form_model.inequality(self.active_pairs(state), state.nv, self.safety, self.gain)
+
+    def joint_space_motion(self, state: State) -> np.ndarray:
+        r"""Eq. (6)'s :math:`\sum J_H^T F_H` for the ``"force"`` form (the ``paper`` law's term of eq. 12),
+        without the identity rows its equality carries; other forms as :meth:`Task.joint_space_motion`."""
+        if self.form != "force" or rows_overridden(self, ProximityTask):
+            return super().joint_space_motion(state)
+        self.check_state(state)
+        return self.force_form.joint_motion(self.active_pairs(state), state.nv)
 
 
 class Visibility(ProximityTask):
