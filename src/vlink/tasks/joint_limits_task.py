@@ -64,6 +64,7 @@ class JointLimits(Task):
         self.v_columns = np.array([c[1] for c in columns], dtype=int)
         self.lower = np.array([c[2] for c in columns])
         self.upper = np.array([c[3] for c in columns])
+        self._rows: np.ndarray | None = None  # the inequality form's C (compute_inequality)
 
     def compute_violation(self, q: np.ndarray) -> float:
         """Largest excursion beyond a limit ([rad] or [m]; 0 inside)."""
@@ -103,9 +104,12 @@ class JointLimits(Task):
         gain = 1.0 / dt if self.gain is None else min(self.gain, 1.0 / dt)
         values = state.q[self.q_columns]
         n = self.v_columns.size
-        C = np.zeros((2 * n, state.nv))
-        C[np.arange(n), self.v_columns] = 1.0
-        C[n + np.arange(n), self.v_columns] = -1.0
+        if self._rows is None or self._rows.shape[1] != state.nv:  # constant: made once, handed out as copies
+            C = np.zeros((2 * n, state.nv))
+            C[np.arange(n), self.v_columns] = 1.0
+            C[n + np.arange(n), self.v_columns] = -1.0
+            self._rows = C
+        C = self._rows.copy()
         # Outside a limit already: allow no further motion outward (d = 0), not a jump back.
         d = np.concatenate([gain * np.maximum(self.upper - values, 0.0), gain * np.maximum(values - self.lower, 0.0)])
         return Inequality(C, d)
