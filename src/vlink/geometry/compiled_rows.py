@@ -110,43 +110,53 @@ class RowBuilder:
         if not close:
             return []
         count, nv, body_joints = len(close), self.nv, self.body_joints
-        weights, others, joints, sides, points, obstacle_points, normals = [], [], [], [], [], [], []
+        joints: list[int] = []
+        sides: list[int] = []
+        # Flat lists of floats: numpy makes an array of them several times faster than of tuples.
+        weights: list[float] = []
+        others: list[float] = []
+        points: list[float] = []
+        obstacle_points: list[float] = []
+        normals: list[float] = []
         for n, (k, i, j, robot, (_, point, obstacle_point, normal)) in enumerate(close):
-            points.append(point)
-            obstacle_points.append(obstacle_point)
-            normals.append(normal)
+            points.extend(point)
+            obstacle_points.extend(obstacle_point)
+            normals.extend(normal)
             (hx, hy, hz), (px, py, pz), (vx, vy, vz) = point, obstacle_point, normal
-            weights.append((vx, vy, vz, hy * vz - hz * vy, hz * vx - hx * vz, hx * vy - hy * vx))
+            weights += vx, vy, vz, hy * vz - hz * vy, hz * vx - hx * vz, hx * vy - hy * vx
             joints.append(body_joints[i] if k is None else self.link_joints[k])
             if robot:  # P's side of a self-occlusion pair, after every pair's H
                 sides.append(n)
-                others.append((vx, vy, vz, py * vz - pz * vy, pz * vx - px * vz, px * vy - py * vx))
+                others += vx, vy, vz, py * vz - pz * vy, pz * vx - px * vz, px * vy - py * vx
         joints += [body_joints[close[n][2]] for n in sides]
         # A copy: data.J is the kinematics' own buffer, and the point Jacobians are built later.
         world = data.J.copy()
-        products = np.array(weights + others) @ world
-        products *= self.supports[np.array(joints)]
+        products = np.array(weights + others).reshape(-1, 6) @ world
+        products *= self.supports.take(joints, axis=0)  # (take: cheaper than fancy indexing on small arrays)
         rows = products[:count]
         for m, n in enumerate(sides):
             rows[n] -= products[count + m]
-        stacked = np.array(points + obstacle_points + normals)
+        stacked = np.array(points + obstacle_points + normals).reshape(-1, 3)
         proximities = []
         m = count
+        lines, radius = placement.lines, placement.radius
+        link_terms: dict[int, tuple[float, ...]] = {}
         for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
             vx, vy, vz = normal
-            row = rows[n]
             joint = joints[n]
             if k is None:
                 body, obstacle, column, fraction = self.body_names[i], self.obstacle_names[j], None, None
             else:
                 body = self.link_names[k]
                 obstacle = self.body_names[j] if robot else self.obstacle_names[j]
-                # The range column (docs/design.md section 2): dH/dr = c u.
-                coefficient, fraction = range_terms(placement, k, point_body, vx, vy, vz)
-                ax, ay, az = placement.lines[k][2]
+                terms = link_terms.get(k)
+                if terms is None:
+                    terms = link_terms[k] = _link_terms(lines[k], radius)
+                coefficient, fraction = _range_terms(terms, radius, point_body, vx, vy, vz)
+                ax, ay, az = terms[1:4]
                 index = self.range_columns[k]
                 column = (index, (coefficient * ax, coefficient * ay, coefficient * az))
-                row[index] += coefficient * (vx * ax + vy * ay + vz * az)
+                rows[n, index] += coefficient * (vx * ax + vy * ay + vz * az)
             if robot:
                 rate, other = 0.0, joints[m]
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column,
@@ -159,7 +169,7 @@ class RowBuilder:
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column, None, None,
                                            self.supports[joint])
             proximities.append(Proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
-                                         stacked[n], stacked[count + n], stacked[2 * count + n], row, rate, robot,
+                                         stacked[n], stacked[count + n], stacked[2 * count + n], rows[n], rate, robot,
                                          fraction, jacobians))
         return proximities
 
@@ -168,15 +178,24 @@ def range_terms(placement: Placement, k: int, point: Sequence[float], vx: float,
                 vz: float) -> tuple[float, float]:
     """The reference's ``DistanceQuery._los_range_terms`` on floats: ``(c, fraction)``, ``dH/dr = c u``
     and where H lies along the segment (0 at the camera, 1 at the target)."""
-    r, _, (ax, ay, az), _, (sx, sy, sz), *_ = placement.lines[k]
+    return _range_terms(_link_terms(placement.lines[k], placement.radius), placement.radius, point, vx, vy, vz)
+
+
+def _link_terms(line: tuple[Any, ...], radius: float) -> tuple[float, ...]:
+    """What :func:`range_terms` reads of one line of sight: ``(r, u, start, near, d near / d r)``."""
+    r, _, (ax, ay, az), _, (sx, sy, sz), *_ = line
+    near = min(radius, 0.5 * r)
+    return r, ax, ay, az, sx, sy, sz, near, 0.5 if radius > 0.5 * r else 0.0
+
+
+def _range_terms(terms: tuple[float, ...], radius: float, point: Sequence[float], vx: float, vy: float,
+                 vz: float) -> tuple[float, float]:
+    r, ax, ay, az, sx, sy, sz, near, d_near = terms
     if r <= 0.0:
         return 0.0, 0.0
     hx, hy, hz = point
     along = (hx - sx) * ax + (hy - sy) * ay + (hz - sz) * az
-    radius = placement.radius
-    near = min(radius, 0.5 * r)
     # lambda is that of the segment's point under H (H - radius v: on a cap, H itself projects inside).
     on_segment = (hx - radius * vx - sx) * ax + (hy - radius * vy - sy) * ay + (hz - radius * vz - sz) * az
     parameter = min(max((on_segment - near) / (r - near), 0.0), 1.0) if r > near else 1.0
-    d_near = 0.5 if radius > 0.5 * r else 0.0
     return (1.0 - parameter) * d_near + parameter, min(max(along / r, 0.0), 1.0)
