@@ -27,6 +27,7 @@ from vlink.geometry.proximity import PointJacobians, Proximity
 
 # A pair's (L, H, P, v), the points and the normal as float triples.
 Found = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
+_EMPTY = np.zeros(0)
 # A close pair: (link or None, body or link index, obstacle or robot-shape index, on the robot, found).
 Close = tuple[int | None, int, int, bool, Found]
 
@@ -37,7 +38,7 @@ class Placement:
 
     __slots__ = ("t", "key", "radius", "poses", "lines", "centers", "axes", "half_lengths", "radii", "columns",
                  "gaps", "shown", "obstacle_centers", "obstacle_positions", "row_lists", "row_params", "obstacle_lists",
-                 "pose_lists", "made", "influence")
+                 "pose_lists", "made", "influence", "pairs")
 
     t: float
     key: bytes  # the configuration's bytes
@@ -55,14 +56,19 @@ class Placement:
     shown: np.ndarray | None  # the columns that may hold a pair (a large world's near obstacles), None: all
     obstacle_centers: np.ndarray
     obstacle_positions: np.ndarray
-    # Poses as nested lists (4 x 4; a line of sight's as capsule_solid reads it): per row, per
-    # obstacle and per robot shape; and per row its shape's parameters.
+    # Poses as nested lists (4 x 4; a line of sight's as capsule_solid reads it): per line of
+    # sight, per obstacle and per robot shape (None until a closed form asks for it); and per
+    # row its shape's parameters.
     row_lists: list[Any]
     row_params: list[tuple[float, ...]]
     obstacle_lists: list[Any]
     pose_lists: list[Any]
     made: dict[tuple[str, int], Any]
     influence: float  # the engine's when placed: a large world's shown columns depend on it
+    # A small world's pairs (the matrix's, row-major): their AABB gaps, the offsets from the
+    # row's AABB centre to the column's, and the sums of their bounding radii (set by the engine;
+    # empty in a large world, whose pairs are those of `shown`).
+    pairs: tuple[np.ndarray, np.ndarray, np.ndarray]
 
     def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, lines: list[tuple[Any, ...]],
                  centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray, radii: np.ndarray,
@@ -77,6 +83,7 @@ class Placement:
             pose_lists
         self.made = {}
         self.influence = math.inf  # set by the engine when it places (GeometryModelQuery.place)
+        self.pairs = (_EMPTY, _EMPTY, _EMPTY)
 
 
 class RowBuilder:

@@ -131,10 +131,15 @@ class GeometryModelQuery(DistanceQuery):
         blocked[:, :obstacles] = 0.0
         blocked[bodies:, obstacles:][self._los_mask] = 0.0
         self._blocked = blocked
+        # The pairs of the matrix (row-major, the order np.nonzero gives): a small world's culls
+        # run over this list of pairs, not over the matrix (fewer and cheaper numpy calls).
+        self._pair_rows, self._pair_columns = np.nonzero(blocked == 0.0)
+        self._pair_cells = self._pair_rows * (obstacles + bodies) + self._pair_columns
         self._column_halves = np.concatenate([self._obstacle_halves, np.zeros((bodies, 3))])
         self._body_columns = np.arange(obstacles, obstacles + bodies)
-        # (the lines of sight's radius, the sums of the rows' and columns' bounding radii)
-        self._row_radii: tuple[float, np.ndarray] = (math.nan, np.zeros((0, 0)))
+        # (the lines of sight's radius, the sums of the rows' and columns' bounding radii, and
+        # those of the pairs)
+        self._row_radii: tuple[float, np.ndarray, np.ndarray] = (math.nan, np.zeros((0, 0)), np.zeros(0))
         self._column_radii = np.concatenate([self._obstacle_radii, self._body_radii])
         self._centered = not np.any(self._body_aabb_centers)
         # Per row x column: 1 = the row is a capsule and the column a box or cylinder (the
@@ -244,8 +249,10 @@ class GeometryModelQuery(DistanceQuery):
         bodies, obstacles, links = len(self._bodies), len(self._obstacles), len(self.chain.links)
         geometry = self.geometry_data
         pin.updateGeometryPlacements(self.model, data, self.geometry_model, geometry)
-        oMg = geometry.oMg  # once: each attribute access wraps the vector anew
-        poses = np.array([oMg[i].homogeneous for i in range(bodies)]) if bodies else np.zeros((0, 4, 4))
+        # oMg once (each attribute access wraps the vector anew), its poses stacked through
+        # their bytes (several times cheaper than np.array of the arrays; read-only).
+        poses = np.frombuffer(b"".join([pose.homogeneous for pose in geometry.oMg.tolist()[:bodies]])).reshape(
+            bodies, 4, 4) if bodies else np.zeros((0, 4, 4))
         rows = bodies + links
         centers, halves = np.empty((rows, 3)), np.empty((rows, 3))
         rotations = poses[:, :3, :3]
@@ -279,15 +286,45 @@ class GeometryModelQuery(DistanceQuery):
         else:
             obstacle_centers, positions = self._obstacle_centers0, self._obstacle_positions
         columns = np.concatenate((obstacle_centers, centers[:bodies]))
-        gaps, shown = self._cull_gaps(centers, halves, obstacle_centers, columns)
         if self._row_radii[0] != radius:  # the lines of sight's radius, set since the last placement
             row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
-            self._row_radii = (radius, row_radii[:, None] + self._column_radii[None, :])
-        pose_lists = poses.tolist()
+            radii = row_radii[:, None] + self._column_radii[None, :]
+            self._row_radii = (radius, radii, radii.ravel().take(self._pair_cells))
         obstacle_lists = [self._moved(j, positions) for j in range(obstacles)] if moving else self._static_obstacles
-        return Placement(t, key, radius, poses, lines, centers, axes, half_lengths, self._row_radii[1], columns, gaps,
-                         shown, obstacle_centers, positions, pose_lists + [line[6] for line in lines],
-                         self._body_params + [(radius, line[1]) for line in lines], obstacle_lists, pose_lists)
+        column_halves = self._column_halves  # the obstacles' are fixed
+        column_halves[obstacles:] = halves[:bodies]
+        if obstacles < _FEW or not len(centers):
+            gaps, shown = np.full(self._blocked.shape, np.inf), None
+            pair_gaps, offsets = self._pair_gaps(centers, halves, columns, column_halves)
+            gaps.put(self._pair_cells, pair_gaps)  # inf where no pair is
+        else:
+            gaps, shown = self._cull_gaps(centers, halves, obstacle_centers, columns, column_halves)
+        placement = Placement(t, key, radius, poses, lines, centers, axes, half_lengths, self._row_radii[1], columns,
+                              gaps, shown, obstacle_centers, positions, [line[6] for line in lines],
+                              self._body_params + [(radius, line[1]) for line in lines], obstacle_lists,
+                              [None] * bodies)
+        if shown is None:
+            placement.pairs = (pair_gaps, offsets, self._row_radii[2])
+        return placement
+
+    def _pair_gaps(self, centers: np.ndarray, halves: np.ndarray, columns: np.ndarray,
+                   column_halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The AABB gaps of the matrix's pairs (narrow_phase.aabb_gaps' operations, pair by pair) and
+        the offsets from the row's centre to the column's (the bounding-sphere cull's)."""
+        rows, others = self._pair_rows, self._pair_columns
+        offsets = columns.take(others, axis=0) - centers.take(rows, axis=0)
+        gap = np.abs(offsets)  # |a - b| = |b - a| exactly
+        gap -= halves.take(rows, axis=0)
+        gap -= column_halves.take(others, axis=0)
+        np.maximum(gap, 0.0, out=gap)
+        return np.sqrt(np.einsum("ij,ij->i", gap, gap)), offsets
+
+    def _pose_list(self, placement: Placement, i: int) -> list[list[float]]:
+        """Robot shape ``i``'s pose as a nested list (made when a closed form first asks for it)."""
+        pose = placement.pose_lists[i]
+        if pose is None:
+            pose = placement.pose_lists[i] = placement.poses[i].tolist()
+        return pose
 
     def _moved(self, j: int, positions: np.ndarray) -> list[list[float]]:
         if j not in self._moving:
@@ -295,21 +332,15 @@ class GeometryModelQuery(DistanceQuery):
         return pin.SE3(self._obstacle_rotations[j], positions[j]).homogeneous.tolist()
 
     def _cull_gaps(self, centers: np.ndarray, halves: np.ndarray, obstacle_centers: np.ndarray,
-                   columns: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-        """AABB gaps of every row to every column (inf where no pair is), and the columns that
-        may hold a pair (None: all).
+                   columns: np.ndarray, column_halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A large world's AABB gaps of every row to every column (inf where no pair is), and the
+        columns that may hold a pair.
 
-        One broadcast for a small world. In a large one, an obstacle beyond the influence
-        distance of the box around every shape gets its gap to that box (a lower bound of
-        every pair's, one subtraction per obstacle), and only the others are paired one by one.
+        An obstacle beyond the influence distance of the box around every shape gets its gap to
+        that box (a lower bound of every pair's, one subtraction per obstacle), and only the
+        others are paired one by one.
         """
         bodies, obstacles = len(self._bodies), len(self._obstacles)
-        column_halves = self._column_halves  # the obstacles' are fixed
-        column_halves[obstacles:] = halves[:bodies]
-        if obstacles < _FEW or not len(centers):
-            gaps = aabb_gaps(centers, halves, columns, column_halves)
-            gaps += self._blocked  # inf where no pair is, 0 elsewhere
-            return gaps, None
         low, high = (centers - halves).min(axis=0), (centers + halves).max(axis=0)
         outside = np.maximum(np.abs(obstacle_centers - 0.5 * (low + high)) - 0.5 * (high - low)
                              - self._obstacle_halves, 0.0)
@@ -388,9 +419,9 @@ class GeometryModelQuery(DistanceQuery):
         refine = self._refine[row][column]
         if refine:
             kind, params = self._column_shapes[column]
-            row_pose = placement.row_lists[row]
+            row_pose = placement.row_lists[row - bodies] if row >= bodies else self._pose_list(placement, row)
             column_pose = placement.obstacle_lists[column] if column < obstacles else \
-                placement.pose_lists[column - obstacles]
+                self._pose_list(placement, column - obstacles)
             if refine > 0:  # the row is the capsule
                 radius, half = placement.row_params[row]
                 found = capsule_solid(radius, half, row_pose, kind, params, column_pose) if refine == 1 else \
@@ -448,26 +479,33 @@ class GeometryModelQuery(DistanceQuery):
         limit, bodies, obstacles, placement = self.influence, len(self._bodies), len(self._obstacles), self._at
         first = 0 if self.robot_pairs else bodies
         last = len(placement.centers) if self.line_of_sight_pairs else bodies
-        if placement.shown is None:
-            rows, columns = np.nonzero(placement.gaps[first:last] < limit)
+        # The reference's second cull, by bounding spheres, for every pair at once: the distance
+        # of a column's centre to a row's segment (a robot shape's is its centre), minus both
+        # radii, is a lower bound of the pair's distance. (take: cheaper than fancy indexing on
+        # small arrays.)
+        if placement.shown is None:  # a small world: the matrix's pairs, in its row-major order
+            pair_gaps, offsets, radii = placement.pairs
+            near = pair_gaps < limit
+            if first or last < len(placement.centers):
+                near &= (self._pair_rows >= first) & (self._pair_rows < last)
+            index = np.flatnonzero(near)
+            rows, columns = self._pair_rows.take(index), self._pair_columns.take(index)
+            offsets, radii = offsets.take(index, axis=0), radii.take(index)
         else:  # a large world: the far obstacles' gaps are at least the influence distance
             rows, columns = np.nonzero(placement.gaps[first:last, placement.shown] < limit)
             columns = placement.shown[columns]
+            if first:
+                rows += first
+            offsets, radii = placement.columns[columns] - placement.centers[rows], placement.radii[rows, columns]
         close: list[Close] = []
         robot_count = 0
         if rows.size:
-            if first:
-                rows += first
-            # The reference's second cull, by bounding spheres, for every row at once: the
-            # distance of a column's centre to a row's segment (a robot shape's is its centre),
-            # minus both radii, is a lower bound of the pair's distance.
-            offsets = placement.columns[columns] - placement.centers[rows]
-            axes, halves = placement.axes[rows], placement.half_lengths[rows]
+            axes, halves = placement.axes.take(rows, axis=0), placement.half_lengths.take(rows)
             along = np.minimum(np.maximum(np.einsum("ij,ij->i", offsets, axes), -halves), halves)  # np.clip, cheaper
             offsets -= along[:, None] * axes
             # Both radii at once (their sum, per line-of-sight radius): rounded differently from
             # the reference's two subtractions, well inside CULL_MARGIN.
-            bounds = np.sqrt(np.einsum("ij,ij->i", offsets, offsets)) - placement.radii[rows, columns]
+            bounds = np.sqrt(np.einsum("ij,ij->i", offsets, offsets)) - radii
             keep = bounds < limit + CULL_MARGIN
             rows, columns = rows[keep], columns[keep]
             if len(self.chain.links) > 1:  # the reference's order: line of sight x obstacle pairs first
