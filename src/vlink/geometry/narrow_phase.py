@@ -166,8 +166,8 @@ def _segment_to_solid(
     positive, with :math:`g'(t) = (p - \pi_S(p))^T d / g`. The sign of
     :math:`h(t) = (p - \pi_S(p))^T d` brackets the minimiser; Illinois' regula falsi
     on :math:`h` finds it to round-off. Plain floats throughout, the projection inlined
-    and the points formed once, at the minimiser: numpy's per-call overhead on
-    3-vectors (and Python's on small tuples) is larger than the search itself.
+    and the points those of the last evaluation (the minimiser's): numpy's per-call
+    overhead on 3-vectors (and Python's on small tuples) is larger than the search itself.
 
     Returns:
         ``(g, point_on_segment, point_on_solid, t)`` (points as float triples), or
@@ -191,8 +191,8 @@ def _segment_floats(
     else:
         radius, hz = params
 
-    def evaluate(t: float) -> tuple[float, float]:
-        """``(h(t), g(t))``."""
+    def evaluate(t: float) -> tuple[float, float, tuple[float, float, float], tuple[float, float, float]]:
+        """``(h(t), g(t), p(t), pi_S(p(t)))``."""
         px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
         if box:
             qx, qy, qz = min(max(px, -hx), hx), min(max(py, -hy), hy), min(max(pz, -hz), hz)
@@ -205,47 +205,45 @@ def _segment_floats(
                 scale = radius / rho
                 qx, qy = px * scale, py * scale
         wx, wy, wz = px - qx, py - qy, pz - qz
-        return wx * dx + wy * dy + wz * dz, math.sqrt(wx * wx + wy * wy + wz * wz)
+        return wx * dx + wy * dy + wz * dz, math.sqrt(wx * wx + wy * wy + wz * wz), (px, py, pz), (qx, qy, qz)
 
-    h_low, g_low = evaluate(0.0)
+    h_low, g_low, point, nearest = evaluate(0.0)
     if g_low <= REFINE_CONTACT:
         return None
     if h_low >= 0.0:
-        best, t = g_low, 0.0
-    else:
-        h_high, g_high = evaluate(1.0)
-        if g_high <= REFINE_CONTACT:
+        return g_low, point, nearest, 0.0
+    h_high, g_high, point, nearest = evaluate(1.0)
+    if g_high <= REFINE_CONTACT:
+        return None
+    if h_high <= 0.0:
+        return g_high, point, nearest, 1.0
+    if lateral and not box and (side_found := _lateral(ax, ay, az, dx, dy, dz, radius, hz)) is not None:
+        best, t = side_found
+        px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
+        return best, (px, py, pz), _project(kind, params, px, py, pz), t
+    low, high, side, t = 0.0, 1.0, 0, 0.0
+    for _ in range(200):
+        previous = t
+        t = (low * h_high - high * h_low) / (h_high - h_low)
+        if not low < t < high:  # round-off at the bracket's end
+            t = 0.5 * (low + high)
+        h_t, best, point, nearest = evaluate(t)
+        if best <= REFINE_CONTACT:
             return None
-        if h_high <= 0.0:
-            best, t = g_high, 1.0
-        elif lateral and not box and (side_found := _lateral(ax, ay, az, dx, dy, dz, radius, hz)) is not None:
-            best, t = side_found
+        if h_t == 0.0 or abs(t - previous) <= 4e-16 or high - low <= 4e-16:
+            break
+        if h_t < 0.0:
+            low, h_low = t, h_t
+            if side == -1:
+                h_high *= 0.5
+            side = -1
         else:
-            low, high, side, t = 0.0, 1.0, 0, 0.0
-            best = g_low
-            for _ in range(200):
-                previous = t
-                t = (low * h_high - high * h_low) / (h_high - h_low)
-                if not low < t < high:  # round-off at the bracket's end
-                    t = 0.5 * (low + high)
-                h_t, best = evaluate(t)
-                if best <= REFINE_CONTACT:
-                    return None
-                if h_t == 0.0 or abs(t - previous) <= 4e-16 or high - low <= 4e-16:
-                    break
-                if h_t < 0.0:
-                    low, h_low = t, h_t
-                    if side == -1:
-                        h_high *= 0.5
-                    side = -1
-                else:
-                    high, h_high = t, h_t
-                    if side == 1:
-                        h_low *= 0.5
-                    side = 1
-    # The points at the minimiser, by the same operations evaluate() made.
-    px, py, pz = ax + t * dx, ay + t * dy, az + t * dz
-    return best, (px, py, pz), _project(kind, params, px, py, pz), t
+            high, h_high = t, h_t
+            if side == 1:
+                h_low *= 0.5
+            side = 1
+    # The points at the minimiser: those evaluate() made at the last t.
+    return best, point, nearest, t
 
 
 def capsule_solid(
