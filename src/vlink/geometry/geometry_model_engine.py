@@ -18,8 +18,10 @@ narrow phase and Jacobians take the compiled path:
   cost about what 16 do;
 - a placement is one ``pin.updateGeometryPlacements``; the robot's shape poses are read
   once from ``oMg`` (:class:`~vlink.geometry.compiled_rows.Placement`), and the two culls
-  (AABB gaps, then bounding spheres and segments) are one broadcast each over a matrix of
-  rows (robot shapes, lines of sight) and columns (obstacles, robot shapes);
+  (AABB gaps, then bounding spheres and segments) are one pass each over the pairs of a
+  matrix of rows (robot shapes, lines of sight) and columns (obstacles, robot shapes): in a
+  small world over the fixed list of its pairs (``ndarray.take``, no broadcast or fancy
+  indexing: on arrays this small those cost more than the arithmetic);
 - a close pair's rate row comes from the world-frame joint Jacobians,
   :math:`v^T J_H = [v; H \times v]^T J` (eq. 7, :class:`~vlink.geometry.compiled_rows.RowBuilder`),
   plus the line of sight's range column :math:`c\, v^T u` (the reference's
