@@ -112,7 +112,7 @@ class TaskStack:
                     inequality = task.compute_inequality(state, dt)
                     if inequality is None:
                         continue
-                    C, d = inequality
+                    C, d = inequality.C, inequality.d
                     if not (type(C) is np.ndarray and type(d) is np.ndarray and C.dtype == _FLOAT
                             and d.dtype == _FLOAT and C.ndim == 2 and C.shape[1] == nv and d.shape == (C.shape[0],)):
                         return None
@@ -123,7 +123,7 @@ class TaskStack:
                     equality = task.compute_equality(state)
                     if equality is None:
                         continue
-                    J, xdot, activation = equality
+                    J, xdot, activation = equality.J, equality.xdot, equality.activation
                     if not (type(J) is np.ndarray and type(xdot) is np.ndarray and J.dtype == _FLOAT
                             and xdot.dtype == _FLOAT and J.ndim == 2 and J.shape[1] == nv
                             and xdot.shape == (J.shape[0],)):
