@@ -159,6 +159,8 @@ class Controller:
         # (virtual joints included, q indices, v indices, lower and upper limits, their finiteness)
         self._bounded_joints: tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                     np.ndarray] | None = None
+        self._all_limited = False  # every bounded joint has both limits finite (with _bounded_joints)
+        self._limits = np.zeros((2, 0))  # their lower and upper limits, stacked
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
         # The method's solver, from the registry (vlink.solvers.solver): it says which
@@ -234,16 +236,19 @@ class Controller:
             return levels, solution
         fixed: dict[int, float] = {}
         base = levels
+        held = np.zeros(v_index.size, dtype=bool)  # the box's entries fixed so far
         for _ in range(v_index.size):
             x = np.asarray(solution.x, dtype=float)[v_index]
             if not np.isfinite(x).all():
                 break
-            tolerance = SATURATION_TOL * (1.0 + np.maximum(np.abs(lower), np.abs(upper)))
             excess = np.maximum(x - upper, lower - x)
-            excess[[k for k, i in enumerate(v_index) if int(i) in fixed]] = -np.inf
+            if fixed:
+                excess[held] = -np.inf
             worst = int(np.argmax(excess))
-            if not excess[worst] > tolerance[worst]:
+            # The tolerance SATURATION_TOL (1 + max(|lower|, |upper|)) of the worst entry (lower <= 0 <= upper).
+            if not excess[worst] > SATURATION_TOL * (1.0 + max(-float(lower[worst]), float(upper[worst]))):
                 break
+            held[worst] = True
             fixed[int(v_index[worst])] = float(np.clip(x[worst], lower[worst], upper[worst]))
             levels = self.solver.saturated(base, list(fixed), list(fixed.values()))
             solution = self.solver.solve(levels, n=state.nv)
@@ -252,16 +257,36 @@ class Controller:
 
     def _position_box(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The one-coordinate joints with finite limits: velocity bounds that keep them inside
-        their position limits over one step, and their velocity indices. With
+        their position limits over one step, and their velocity indices (ascending). With
         ``bound_virtual_joints`` and a solver that ``keeps_field_of_view`` (``priority``; not
         ``paper``, kept as printed so its erratum shows) the pseudo-joints are in it too, as
         ``hqp``'s bounds have them: a bearing held at the edge of the field of view keeps the target in view, and
         the robot's joints take over the rest of the closure."""
         virtual = self.bound_virtual_joints and self.solver.keeps_field_of_view
-        bounds_lower, bounds_upper = self._position_bounds(q, virtual=virtual)
-        finite = np.isfinite(bounds_lower) | np.isfinite(bounds_upper)
-        v_index = np.flatnonzero(finite)
-        return bounds_lower[v_index], bounds_upper[v_index], v_index
+        _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints_of(virtual)
+        if self._all_limited:  # both limits finite everywhere: the bounds without np.where
+            values = np.asarray(q, dtype=float)[q_index]
+            with np.errstate(invalid="ignore", over="ignore"):
+                steps = (self._limits - values) / self.dt  # (2, k): lower limits, upper limits
+            lower, upper = np.minimum(steps[0], 0.0), np.maximum(steps[1], 0.0)
+            if np.isfinite(steps).all():
+                return lower, upper, v_index
+        else:
+            lower, upper = self._joint_bounds(q, q_index, low, high, finite_low, finite_high)
+        finite = np.isfinite(lower) | np.isfinite(upper)
+        if finite.all():
+            return lower, upper, v_index
+        return lower[finite], upper[finite], v_index[finite]
+
+    def _joint_bounds(self, q: np.ndarray, q_index: np.ndarray, low: np.ndarray, high: np.ndarray,
+                      finite_low: np.ndarray, finite_high: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The velocity bounds of the joints at ``q_index`` over one step (``-inf``/``+inf`` where unlimited)."""
+        values = np.asarray(q, dtype=float)[q_index]
+        dt = self.dt
+        with np.errstate(invalid="ignore", over="ignore"):
+            lower = np.where(finite_low, np.minimum((low - values) / dt, 0.0), -np.inf)
+            upper = np.where(finite_high, np.maximum((high - values) / dt, 0.0), np.inf)
+        return lower, upper
 
     def _command(self, state: State, levels: list[Level], solution: Solution, start: float,
                  status: str | None = None) -> Command:
@@ -286,41 +311,47 @@ class Controller:
     def _position_bounds(self, q: np.ndarray, virtual: bool) -> tuple[np.ndarray, np.ndarray]:
         """Velocity bounds that keep every one-coordinate joint (the pseudo-joints too when
         ``virtual``) inside its position limits over one step; +-inf where none."""
-        chain, model, dt = self.chain, self.chain.model, self.dt
-        nv = int(model.nv)
+        nv = int(self.chain.model.nv)
         lower, upper = np.full(nv, -np.inf), np.full(nv, np.inf)
-        # The one-coordinate joints' indices are fixed by the model: found once.
-        if self._bounded_joints is None or self._bounded_joints[0] != virtual:
-            iq: list[int] = []
-            iv: list[int] = []
-            for joint_id in range(1, model.njoints):
-                joint = model.joints[joint_id]
-                if joint.nq != 1 or joint.nv != 1:
-                    continue
-                if joint.idx_v >= chain.robot_nv and not virtual:
-                    continue
-                iq.append(joint.idx_q)
-                iv.append(joint.idx_v)
-            q_index, v_index = np.array(iq, dtype=int), np.array(iv, dtype=int)
-            # The limits are the model's, fixed: read out of Pinocchio once, not every step.
-            low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
-            # The pseudo-joints' bounds stop VIRTUAL_LIMIT_MARGIN of their range inside the field of
-            # view and the depth range: a bound reached exactly is crossed by the next measurement,
-            # since the bearing moves with the robot to first order only (a bearing held at a
-            # field-of-view edge lost the target on most steps of a UR5 run, issue 17, item 6c).
-            virtual_rows = v_index >= chain.robot_nv
-            with np.errstate(invalid="ignore"):
-                inset = VIRTUAL_LIMIT_MARGIN * np.where(virtual_rows & np.isfinite(high - low), high - low, 0.0)
-            low, high = low + inset, high - inset
-            self._bounded_joints = (virtual, q_index, v_index, low, high,
-                                    np.isfinite(low), np.isfinite(high))
-        _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints
+        _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints_of(virtual)
         if q_index.size:
-            values = np.asarray(q, dtype=float)[q_index]
-            with np.errstate(invalid="ignore", over="ignore"):
-                lower[v_index] = np.where(finite_low, np.minimum((low - values) / dt, 0.0), -np.inf)
-                upper[v_index] = np.where(finite_high, np.maximum((high - values) / dt, 0.0), np.inf)
+            lower[v_index], upper[v_index] = self._joint_bounds(q, q_index, low, high, finite_low, finite_high)
         return lower, upper
+
+    def _bounded_joints_of(self, virtual: bool) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                         np.ndarray, np.ndarray]:
+        """The one-coordinate joints (the pseudo-joints too when ``virtual``), in ascending
+        velocity index: ``(virtual, q indices, v indices, lower and upper position limits,
+        their finiteness)``. Fixed by the model: found once (again only if ``virtual`` changes)."""
+        if self._bounded_joints is not None and self._bounded_joints[0] == virtual:
+            return self._bounded_joints
+        chain, model = self.chain, self.chain.model
+        iq: list[int] = []
+        iv: list[int] = []
+        for joint_id in range(1, model.njoints):
+            joint = model.joints[joint_id]
+            if joint.nq != 1 or joint.nv != 1:
+                continue
+            if joint.idx_v >= chain.robot_nv and not virtual:
+                continue
+            iq.append(joint.idx_q)
+            iv.append(joint.idx_v)
+        order = np.argsort(np.array(iv, dtype=int), kind="stable")
+        q_index, v_index = np.array(iq, dtype=int)[order], np.array(iv, dtype=int)[order]
+        # The limits are the model's, fixed: read out of Pinocchio once, not every step.
+        low, high = np.asarray(model.lowerPositionLimit)[q_index], np.asarray(model.upperPositionLimit)[q_index]
+        # The pseudo-joints' bounds stop VIRTUAL_LIMIT_MARGIN of their range inside the field of
+        # view and the depth range: a bound reached exactly is crossed by the next measurement,
+        # since the bearing moves with the robot to first order only (a bearing held at a
+        # field-of-view edge lost the target on most steps of a UR5 run, issue 17, item 6c).
+        virtual_rows = v_index >= chain.robot_nv
+        with np.errstate(invalid="ignore"):
+            inset = VIRTUAL_LIMIT_MARGIN * np.where(virtual_rows & np.isfinite(high - low), high - low, 0.0)
+        low, high = low + inset, high - inset
+        self._bounded_joints = (virtual, q_index, v_index, low, high, np.isfinite(low), np.isfinite(high))
+        self._all_limited = bool(np.isfinite(low).all() and np.isfinite(high).all())
+        self._limits = np.stack((low, high))
+        return self._bounded_joints
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r"""Hard bounds of ``hqp`` on :math:`\dot\Phi` at ``q``.
