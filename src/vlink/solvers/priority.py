@@ -140,6 +140,7 @@ def _recursion(
             dampings.append(lam)
     return PriorityResult(v, tuple(steps), tuple(projectors), tuple(ranks), tuple(dampings))
 
+
 def _as_rows(name: str, J: Any, cols: int | None = None) -> np.ndarray:
     """``J`` as a finite 2-D array; a 1-D array is one row."""
     try:

@@ -63,6 +63,7 @@ from vlink.solvers.priority_level import PriorityResult, plain_level
 from vlink.solvers.pseudo_inverse import batched_inverted_singular_values
 from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled, scaled_number
 
+
 # Most rows blended at once over the whole stack (0 < h < 1): the sum has 2^t active
 # sets, each one plain recursion (16 here). 10 (1024 recursions) made a 3-link samm
 # step's p95 ~90 ms; a control loop needs a bounded step, so past 4 the lowest-priority
@@ -74,6 +75,7 @@ _NONE = np.zeros(0, dtype=int)
 
 # For t <= MAX_BLENDING_ROWS blending rows, (2^t, t): subset s has row i on if bit i of s is set.
 _SUBSETS = tuple(((np.arange(2**t)[:, None] >> np.arange(t)) & 1).astype(bool) for t in range(MAX_BLENDING_ROWS + 1))
+
 
 def blended_recursion(
     tasks: Sequence[tuple[np.ndarray, np.ndarray]],
@@ -140,6 +142,7 @@ def blended_recursion(
             ranks.append(rank)
             dampings.append(lam_max)
     return PriorityResult(weights @ V, tuple(steps), tuple(projectors), tuple(ranks), tuple(dampings))
+
 
 def branched_level(
     J: np.ndarray,
@@ -211,9 +214,11 @@ def branched_level(
             lams = np.ldexp(lams, power)  # back in task units, as scaled_number does one by one
     return V_new, N_new, ranks, lams
 
+
 def tiled(array: np.ndarray, copies: int) -> np.ndarray:
     """``np.tile(array, (copies, 1, ...))`` along the first axis (``array`` itself for one copy)."""
     return array if copies == 1 else np.concatenate((array,) * copies)
+
 
 def capped(activations: Sequence[np.ndarray | None], rows: Sequence[int]) -> list[np.ndarray | None]:
     """At most :data:`MAX_BLENDING_ROWS` activations strictly inside (0, 1): past it the

@@ -33,6 +33,7 @@ class PriorityResult(NamedTuple):
     ranks: tuple[int, ...]
     dampings: tuple[float, ...]
 
+
 def plain_level(
     J: np.ndarray,
     xdot: np.ndarray,
@@ -85,6 +86,7 @@ def plain_level(
     v = v + correction @ (xdot - J @ v)
     N = (np.eye(n) if N is None else N) - exact @ JN
     return v, N, rank, lam
+
 
 def inverse_from_svd(L: np.ndarray | None, U: np.ndarray, Vt: np.ndarray, inverse: np.ndarray) -> np.ndarray:
     r""":math:`L V \Sigma^\# U^T` (as :func:`~vlink.solvers.pseudo_inverse.compute_pseudo_inverse` forms it)."""
