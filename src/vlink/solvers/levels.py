@@ -354,19 +354,17 @@ class LevelResult:
         and the active set of ``normalized`` at ``y``. ``copy=False`` when ``x`` and
         ``y`` are read-only already (one shared copy for every level of a solution).
         """
-        result = cls(level.name, math.nan, 0.0 if normalized is None else math.nan, _NO_ROWS, status)
         if copy:
             x = np.array(x, dtype=float)  # a copy: x may change later
             y = None if y is None else np.array(y, dtype=float)
-        object.__setattr__(result, "_deferred", (level, x, normalized, y))
-        return result
+        return _deferred_result(cls, level, x, normalized, y, status)
 
     @classmethod
     def deferred_equalities(cls, levels: Sequence[Level], x: np.ndarray) -> tuple[LevelResult, ...]:
         """:meth:`deferred` results of equality ``levels`` at ``x``, all reading one read-only copy of it."""
         kept = np.array(x, dtype=float)
         kept.setflags(write=False)
-        return tuple(cls.deferred(level, kept, copy=False) for level in levels)
+        return tuple(_deferred_result(cls, level, kept, None, None, Status.OPTIMAL) for level in levels)
 
     def _evaluate(self) -> None:
         deferred = self._deferred
@@ -416,6 +414,27 @@ class LevelResult:
         :math:`\sqrt{\|A x - b\|^2 + \|\max(0, C x - d)\|^2}`."""
         return float(np.hypot(self.equality_residual, self.inequality_violation))
 
+
+
+# The slots' own setters (LevelResult refuses setattr): a deferred result is made by a
+# solver for every level of every step, so it is filled slot by slot, not through __init__.
+_SET_NAME, _SET_RESIDUAL, _SET_VIOLATION, _SET_ACTIVE, _SET_STATUS, _SET_ITERATIONS, _SET_DEFERRED = (
+    getattr(LevelResult, slot).__set__ for slot in (
+        "name", "_equality_residual", "_inequality_violation", "_active_set", "status", "iterations", "_deferred"))
+
+
+def _deferred_result(cls: type[LevelResult], level: Level, x: np.ndarray, normalized: Level | None,
+                     y: np.ndarray | None, status: Status) -> LevelResult:
+    """What ``cls(level.name, nan, 0 or nan, no rows, status)`` and its ``_deferred`` give, without ``__init__``."""
+    result = object.__new__(cls)
+    _SET_NAME(result, level.name)
+    _SET_RESIDUAL(result, math.nan)
+    _SET_VIOLATION(result, 0.0 if normalized is None else math.nan)
+    _SET_ACTIVE(result, _NO_ROWS)
+    _SET_STATUS(result, status)
+    _SET_ITERATIONS(result, 0)
+    _SET_DEFERRED(result, (level, x, normalized, y))
+    return result
 
 @dataclass(frozen=True)
 class Solution:
