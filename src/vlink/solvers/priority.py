@@ -115,7 +115,8 @@ def _recursion(
     :math:`J_k L` (for its own scale, docs/design.md section 3) and :math:`J_k N_{k-1} L`
     (for the inverse), both the same shape: one call instead of two. The damped and
     the exact inverse come from the same SVD. Without ``record`` only the command is
-    kept (no copies of every :math:`v_k` and :math:`N_k`). ``activations``: per level
+    kept (no copies of every :math:`v_k` and :math:`N_k`, and no :math:`N_K` of the
+    last level with rows, which no level reads). ``activations``: per level
     ``None`` or checked :math:`h`: binary activations drop the rows with
     :math:`h = 0` (all ones is the plain step, bit for bit); any :math:`0 < h < 1`
     sends the stack to :func:`blended_recursion`.
@@ -128,11 +129,13 @@ def _recursion(
     projectors: list[np.ndarray] = []
     ranks: list[int] = []
     dampings: list[float] = []
+    # Without record the last level with rows needs no projector (no level below reads it).
+    last = -1 if record else max((k for k, (J, _) in enumerate(tasks) if J.shape[0]), default=-1)
     for index, (J, xdot) in enumerate(tasks):
         h = None if activations is None else activations[index]
         if h is not None and not np.all(h == 1.0):  # binary: the rows with h = 0 are not there
             J, xdot = J[h == 1.0], xdot[h == 1.0]
-        v, N, rank, lam = plain_level(J, xdot, v, N, n, L, damping, damping_threshold, rcond)
+        v, N, rank, lam = plain_level(J, xdot, v, N, n, L, damping, damping_threshold, rcond, index != last)
         if record:
             steps.append(v.copy())
             projectors.append(np.eye(n) if N is None else N.copy())
@@ -258,8 +261,9 @@ class PrioritySolver:
         if bounds is not None:
             raise InvalidInput("bounds", "given", "None for method 'priority'; use method='hqp' for bounds")
         # A fully active level is given as None (the same law: every row in every active set).
-        given: list[np.ndarray | None] = [None if (level.activation == 1.0).all() else level.activation
-                                          for level in levels]
+        # (A Level's activations lie in [0, 1]: all ones is a least value of 1, one reduction.)
+        given: list[np.ndarray | None] = [None if h.size == 0 or h.min() == 1.0 else h
+                                          for h in (level.activation for level in levels)]
         activations = None if all(h is None for h in given) else given
         # A Level's arrays are checked finite float arrays of `size` columns already.
         result = _recursion(

@@ -107,6 +107,8 @@ def blended_recursion(
     N: np.ndarray | None = None
     full = 0
     steps, projectors, ranks, dampings = [], [], [], []
+    # Without record the last level with rows needs no projector (no level below reads it).
+    last = -1 if record else max((k for k, (J, _) in enumerate(tasks) if J.shape[0]), default=-1)
     for index, (J, xdot) in enumerate(tasks):
         h = activations[index]
         if h is None:
@@ -120,7 +122,7 @@ def blended_recursion(
         if J.shape[0] and not blending.size and weights.size == 1:
             # Above the first blending row: one branch, the plain level (shared by all below).
             v, N_1, rank, lam_max = plain_level(J, xdot, V[0], None if N is None else N[0], n, L, damping,
-                                                 damping_threshold, rcond)
+                                                 damping_threshold, rcond, index != last)
             V, N = v[None, :], None if N_1 is None else N_1[None]
         elif J.shape[0]:  # a level without rows leaves every branch as it is
             masks = None
@@ -133,7 +135,8 @@ def blended_recursion(
                 subset_weights = np.where(chosen, blend, 1.0 - blend).prod(axis=1)
                 weights = (weights[:, None] * subset_weights).ravel()
                 full = (full + 1) * chosen.shape[0] - 1  # branch-major; the last subset has every row on
-            V, N, branch_ranks, lams = branched_level(J, xdot, masks, V, N, n, L, damping, damping_threshold, rcond)
+            V, N, branch_ranks, lams = branched_level(J, xdot, masks, V, N, n, L, damping, damping_threshold, rcond,
+                                                      index != last)
             if record:
                 rank, lam_max = int(branch_ranks[full]), float(lams.max())
         if record:
@@ -155,7 +158,8 @@ def branched_level(
     damping: float,
     damping_threshold: float | None,
     rcond: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    projector: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
     r""":func:`plain_level` for every branch (``V``: ``(B, n)``, ``N``: ``(B, n, n)`` or
     ``None`` for all :math:`I`) and every row subset (``masks``: ``(S, m)``; ``None``
     for the one subset of every row) at once.
@@ -167,7 +171,9 @@ def branched_level(
     to round-off. The level is scaled once by the power of two of its largest entry
     (exact: the same numbers as scaling each subset by its own). One SVD call takes
     every subset's :math:`J_P L` (its scale) and every branch's :math:`J_P N L`.
-    Returns ``(V, N, ranks, dampings)`` of the ``B * S`` new branches, branch-major.
+    Returns ``(V, N, ranks, dampings)`` of the ``B * S`` new branches, branch-major;
+    without ``projector`` (the last level of a stack whose projectors are not kept)
+    the new ``N`` is not formed (``None``).
     """
     power = exponent(largest(J))
     if power:
@@ -204,11 +210,13 @@ def branched_level(
     residual = tiled(targets, branches) - np.einsum("smn,bn->bsm", rows, V).reshape(count, m)
     V_new = (V if subsets == 1 else V.repeat(subsets, axis=0)) + np.einsum(
         "cnr,cr->cn", VtT, inverse * np.einsum("crm,cm->cr", Ut, residual))
-    if lams.any():  # the projector always takes the undamped inverse (lams >= 0)
-        inverse = np.zeros_like(sigma)
-        np.divide(sigma, sigma**2, out=inverse, where=keep)
-    N_old = np.eye(n)[None] if N is None else (N if subsets == 1 else N.repeat(subsets, axis=0))
-    N_new = N_old - (VtT * inverse[:, None, :]) @ (Ut @ JN)
+    N_new = None
+    if projector:
+        if lams.any():  # the projector always takes the undamped inverse (lams >= 0)
+            inverse = np.zeros_like(sigma)
+            np.divide(sigma, sigma**2, out=inverse, where=keep)
+        N_old = np.eye(n)[None] if N is None else (N if subsets == 1 else N.repeat(subsets, axis=0))
+        N_new = N_old - (VtT * inverse[:, None, :]) @ (Ut @ JN)
     if power and lams.any():
         with np.errstate(over="ignore", under="ignore"):
             lams = np.ldexp(lams, power)  # back in task units, as scaled_number does one by one

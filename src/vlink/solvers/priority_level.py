@@ -44,8 +44,12 @@ def plain_level(
     damping: float,
     damping_threshold: float | None,
     rcond: float,
+    projector: bool = True,
 ) -> tuple[np.ndarray, np.ndarray | None, int, float]:
     r"""One level of the plain recursion: the new :math:`v_k`, :math:`N_k`, rank, damping.
+
+    Without ``projector`` (the last level of a stack whose projectors are not kept)
+    :math:`N_k` is not formed: ``N`` comes back as it was given.
 
     The level is first divided by :math:`s = 2^p`, the power of two of its largest
     entry (:mod:`vlink.solvers.scaling`): :math:`(J/s, \dot x/s)` asks the same
@@ -64,7 +68,7 @@ def plain_level(
             raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of 2^{exponent(largest(xdot)) - power}")
         v, N, rank, lam = plain_level(
             scaled(J, -power), target, v, N, n, L, scaled_number(damping, -power),
-            None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond,
+            None if damping_threshold is None else scaled_number(damping_threshold, -power), rcond, projector,
         )
         return v, N, rank, scaled_number(lam, power)
     JN = J if N is None else J @ N
@@ -78,12 +82,14 @@ def plain_level(
         U, sigma, Vt = U[1], sigma[1], Vt[1]
     inverse, keep, rank, lam = inverted_singular_values(sigma, scale, rcond, damping, damping_threshold)
     correction = inverse_from_svd(L, U, Vt, inverse)
+    v = v + correction @ (xdot - J @ v)
+    if not projector:
+        return v, N, rank, lam
     if lam > 0.0:  # the projector always takes the undamped inverse
         inverse[keep] = sigma[keep] / (sigma[keep] ** 2)
         exact = inverse_from_svd(L, U, Vt, inverse)
     else:
         exact = correction
-    v = v + correction @ (xdot - J @ v)
     N = (np.eye(n) if N is None else N) - exact @ JN
     return v, N, rank, lam
 

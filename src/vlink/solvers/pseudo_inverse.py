@@ -286,28 +286,35 @@ def batched_inverted_singular_values(
     Returns:
         ``(inverse, keep, rank, lam)``, each with a leading axis ``K``.
     """
-    reference = np.asarray(reference, dtype=float)[:, None]
-    keep = sigma > rcond * reference
-    keep &= reference != 0.0
+    reference = np.asarray(reference, dtype=float)
+    keep = sigma > (rcond * reference)[:, None]
+    if not reference.all():
+        keep &= (reference != 0.0)[:, None]
     if rows is not None:
         rows = np.asarray(rows)
         keep &= np.arange(sigma.shape[1]) < rows[:, None]
     rank = keep.sum(axis=1)
+    inverse = np.zeros(sigma.shape)
     if damping_threshold is None and damping == 0.0:  # undamped: sigma / (sigma^2 + 0) is sigma / sigma^2
-        inverse = np.zeros(sigma.shape)
         np.divide(sigma, sigma**2, out=inverse, where=keep)
         return inverse, keep, rank, np.zeros(sigma.shape[0])
     if damping_threshold is None:
         lam = np.full(sigma.shape[0], float(damping))
     else:
-        # The smallest kept value of each row (0 where none is kept), then adaptive_damping's formula.
-        last = np.maximum(rank - 1, 0)
-        smallest = np.where(rank > 0, sigma[np.arange(sigma.shape[0]), last], 0.0)
+        # The smallest kept value of each row (0 where none is kept; keep is a prefix of the
+        # descending values), then adaptive_damping's formula.
+        smallest = sigma[:, -1] if keep.all() else sigma[np.arange(sigma.shape[0]), np.maximum(rank - 1, 0)]
+        undamped = smallest >= damping_threshold
+        # No row is damped (the common case away from singularities: each row's smallest kept
+        # value reaches the threshold, or the row has no real row at all): sigma^2 + 0 is sigma^2.
+        if undamped.all() if rank.all() else (rows is not None and np.where(rank > 0, undamped, rows == 0).all()):
+            np.divide(sigma, sigma**2, out=inverse, where=keep)
+            return inverse, keep, rank, np.zeros(sigma.shape[0])
+        smallest = np.where(rank > 0, smallest, 0.0)
         ratio = np.minimum(smallest / damping_threshold, 1.0)
         lam = np.where(smallest >= damping_threshold, 0.0, damping * np.sqrt(1.0 - ratio**2))
     if rows is not None:
         lam = np.where(rows > 0, lam, 0.0)
-    inverse = np.zeros_like(sigma)
     safe = lam <= _SAFE_DAMPING
     if safe.all():
         np.divide(sigma, sigma**2 + (lam**2)[:, None], out=inverse, where=keep)
