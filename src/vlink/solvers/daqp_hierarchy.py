@@ -23,7 +23,12 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
   multipliers are unique, so one Householder QR of those rows in priority
   order (:math:`J = L Q`) gives every level's multipliers; a row that depends on
   earlier ones is given multiplier 0 (the rows left span the same space, so a
-  balance found without it is a balance).
+  balance found without it is a balance). With dependent rows the multipliers are
+  not unique: where those of the kept rows have a wrong sign, the level looks for
+  others over every held row, its inequality rows of a wrong sign at 0 in turn
+  (:func:`_signed_balance`; any multipliers that balance with the right signs
+  are a certificate). A posture level holding every joint under an active
+  inequality row is such a stack: it was 16 % of samm-visibility's.
   This is a sufficient optimality condition (the problem of each level is convex),
   so it covers what DAQP is known to get wrong on its own: it weighs a soft row's
   slack by :math:`1/\|a_i\|^2` (it scales every row to unit norm), so a conflicting
@@ -376,6 +381,7 @@ def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | Non
     kept, L, Q = _independent_rows(J, size)
     if kept is None:
         return False
+    every_row, every_sign, every_end = J, sign, ends  # with the dependent rows, for another choice of multipliers
     J, sign = J[kept], sign[kept]
     ends = np.searchsorted(kept, ends)
     # Level k is balanced by the rows of the levels above it, J_p with p = ends[k].
@@ -389,11 +395,42 @@ def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | Non
         multipliers = -(np.linalg.inv(L).T @ np.where(prefix, Q @ G, 0.0))
         balance = G + J.T @ multipliers
         size_of = 1.0 + np.abs(G).max(axis=0) + np.abs(multipliers).max(axis=0)
-        if (sign[:, None] & (multipliers < -SIGN_TOL * size_of)).any():  # past p a multiplier is 0
+        balanced = np.abs(balance).max(axis=0) <= BALANCE_TOL * size_of
+        if not balanced.all():
             return False
-    else:
-        balance, size_of = G, 1.0 + np.abs(G).max(axis=0)
+        wrong = (sign[:, None] & (multipliers < -SIGN_TOL * size_of)).any(axis=0)  # past p a multiplier is 0
+        # With dependent rows the multipliers are not unique, and those of the kept rows
+        # (the dependent ones at 0) may have a wrong sign where others have none: a level
+        # whose rows above span more than the kept ones can reach looks again.
+        return not wrong.any() or all(_signed_balance(every_row[:every_end[k]], every_sign[:every_end[k]], G[:, k])
+                                      for k in wrong.nonzero()[0])
+    balance, size_of = G, 1.0 + np.abs(G).max(axis=0)
     return bool((np.abs(balance).max(axis=0) <= BALANCE_TOL * size_of).all())
+
+
+def _signed_balance(J: np.ndarray, sign: np.ndarray, g: np.ndarray) -> bool:
+    r"""Whether some multipliers balance ``g`` by the unit rows ``J`` (``g + J^T \lambda = 0``)
+    with :math:`\lambda_i \ge 0` where ``sign``: the same test as :func:`certified`'s, for
+    one level, on every held row (dependent ones included).
+
+    The least-squares multipliers of the rows left (singular values below
+    :data:`INDEPENDENT` of the largest cut, so none is made of round-off), then the
+    rows of a wrong sign are given multiplier 0 and the rest solved again, until
+    every sign is right (a certificate: balanced, signs right) or the gradient is not
+    balanced any more (no certificate found: the cascade decides). Each round drops a
+    row, so at most one round per row.
+    """
+    active = np.ones(J.shape[0], dtype=bool)
+    while True:
+        rows = J[active]
+        multipliers = np.linalg.lstsq(rows.T, -g, rcond=INDEPENDENT)[0]
+        size_of = 1.0 + float(np.abs(g).max(initial=0.0)) + float(np.abs(multipliers).max(initial=0.0))
+        if np.abs(g + rows.T @ multipliers).max(initial=0.0) > BALANCE_TOL * size_of:
+            return False
+        negative = sign[active] & (multipliers < -SIGN_TOL * size_of)
+        if not negative.any():
+            return True
+        active[active.nonzero()[0][negative]] = False
 
 
 def _independent_rows(J: np.ndarray, size: int) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
