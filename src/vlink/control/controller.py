@@ -264,15 +264,7 @@ class Controller:
         the robot's joints take over the rest of the closure."""
         virtual = self.bound_virtual_joints and self.solver.keeps_field_of_view
         _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints_of(virtual)
-        if self._all_limited:  # both limits finite everywhere: the bounds without np.where
-            values = np.asarray(q, dtype=float)[q_index]
-            with np.errstate(invalid="ignore", over="ignore"):
-                steps = (self._limits - values) / self.dt  # (2, k): lower limits, upper limits
-            lower, upper = np.minimum(steps[0], 0.0), np.maximum(steps[1], 0.0)
-            if np.isfinite(steps).all():
-                return lower, upper, v_index
-        else:
-            lower, upper = self._joint_bounds(q, q_index, low, high, finite_low, finite_high)
+        lower, upper = self._joint_bounds(q, q_index, low, high, finite_low, finite_high)
         finite = np.isfinite(lower) | np.isfinite(upper)
         if finite.all():
             return lower, upper, v_index
@@ -284,6 +276,9 @@ class Controller:
         values = np.asarray(q, dtype=float)[q_index]
         dt = self.dt
         with np.errstate(invalid="ignore", over="ignore"):
+            if self._all_limited:  # both limits finite everywhere (np.where would take every step): no np.where
+                steps = (self._limits - values) / dt  # (2, k): from the lower limits, from the upper ones
+                return np.minimum(steps[0], 0.0), np.maximum(steps[1], 0.0)
             lower = np.where(finite_low, np.minimum((low - values) / dt, 0.0), -np.inf)
             upper = np.where(finite_high, np.maximum((high - values) / dt, 0.0), np.inf)
         return lower, upper
