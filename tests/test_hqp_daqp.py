@@ -248,3 +248,85 @@ def test_a_fallback_counts_the_daqp_calls_that_ran() -> None:
     assert solution.qp_solves == cascade.qp_solves + 2
     assert solution.backend_time is not None and solution.backend_time > 0.0
     np.testing.assert_allclose(solution.x, cascade.x, atol=1e-9)
+
+
+@pytest.mark.parametrize(("name", "steps", "most"), [("samm-visibility", 620, 0), ("planar-visibility", 1200, 36)])
+def test_the_visibility_loops_stay_on_the_fast_path(name: str, steps: int, most: int) -> None:
+    """The closed loops whose stacks fell back most (samm-visibility: 228 of its 1400 steps, all
+    within its first 620; planar-visibility: 511 of 1200) are certified on DAQP's answer: the
+    kept rows' multipliers of a wrong sign where others balance (dependent rows), a line of
+    sight held by a lower level's optimum (a free multiplier below it), and DAQP's exit flag 3
+    (a success) no longer refuse them. At most ``most`` steps fall back (18 of planar's do, its
+    answers 1e-9 apart from the cascade's, past the certificate's tolerance)."""
+    from vlink.scenario import bundled_scenario
+    from vlink.scenario.build import build
+
+    built = build(bundled_scenario(name).with_overrides(duration=0.01 * (steps + 2)), "hqp")
+    assert built.controller.solver.backend == "daqp"
+    paths = []
+    for k in range(steps):
+        built.simulation.step(k)
+        paths.append(built.controller.last_command.solution.backend)
+    assert sum(path == FALLBACK for path in paths) <= most
+
+
+def test_the_certificate_refuses_an_answer_moved_off_the_optimum() -> None:
+    """The certificate is a proof: the cascade's answer moved by 1e-3 (in the normalized
+    units, relative) is no lexicographic optimum (the minimum norm makes the optimum unique),
+    and is never certified, whichever way the multipliers are looked for."""
+    from vlink.solvers.daqp_hierarchy import certified
+
+    cascade = vlink.HierarchicalQP("proxsuite")
+    checked = certified_optima = 0
+    for seed in range(80):
+        rng = rng_for(40_000 + seed)
+        levels = random_mixed_stack(rng, independent=bool(seed % 2))
+        n = levels[0].n
+        bounds = random_bounds(rng, n, width=float(rng.uniform(0.05, 2.0))) if seed % 3 else None
+        prepared = cascade.prepare(levels, bounds=bounds)
+        solution = cascade.solve_prepared(prepared, start=0.0)
+        if solution.status != "optimal":
+            continue
+        y = np.ldexp(solution.x, -prepared.variable)
+        certified_optima += certified(prepared, y)
+        for _ in range(3):
+            step = rng.normal(size=n)
+            moved = y + 1e-3 * (1.0 + np.abs(y).max()) * step / np.linalg.norm(step)
+            assert not certified(prepared, moved), seed
+            checked += 1
+    assert checked > 100 and certified_optima > 0
+
+
+def test_the_certificate_refuses_the_optimum_of_a_row_held_that_should_not_be() -> None:
+    """Balanced but not optimal: an inequality row inactive at the optimum, forced to hold
+    (made an equality of its level), gives an answer whose gradients the rows above
+    balance, with a multiplier of the wrong sign on that row. Neither another choice of
+    multipliers (dependent rows) nor a row freed by a level above (held by that level's
+    optimum) may certify it: the answer is not the optimum, which is unique."""
+    from vlink.solvers.daqp_hierarchy import certified
+
+    cascade = vlink.HierarchicalQP("proxsuite")
+    refused = 0
+    for seed in range(120):
+        rng = rng_for(40_000 + seed)
+        levels = random_mixed_stack(rng, independent=bool(seed % 2))
+        bounds = random_bounds(rng, levels[0].n, width=float(rng.uniform(0.05, 2.0))) if seed % 3 else None
+        prepared = cascade.prepare(levels, bounds=bounds)
+        optimum = cascade.solve_prepared(prepared, start=0.0)
+        if optimum.status != "optimal":
+            continue
+        for k, level in enumerate(levels):
+            slack = level.C @ optimum.x - level.d if level.n_in else np.zeros(0)
+            inactive = np.flatnonzero(slack < -1e-3 * (1.0 + np.abs(level.d)))
+            if not inactive.size:
+                continue
+            i, rest = inactive[0], np.arange(level.n_in) != inactive[0]
+            forced = vlink.Level(A=np.vstack([level.A, level.C[i:i + 1]]), b=np.append(level.b, level.d[i]),
+                                 C=level.C[rest] if rest.any() else None, d=level.d[rest] if rest.any() else None)
+            other = cascade.solve([*levels[:k], forced, *levels[k + 1:]], bounds=bounds)
+            if other.status != "optimal" or _relative_error(other.x, optimum.x) < 1e-6:
+                continue
+            assert not certified(prepared, np.ldexp(other.x, -prepared.variable)), (seed, k)
+            refused += 1
+            break
+    assert refused > 50

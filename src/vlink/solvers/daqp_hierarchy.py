@@ -23,18 +23,23 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
   multipliers are unique, so one Householder QR of those rows in priority
   order (:math:`J = L Q`) gives every level's multipliers; a row that depends on
   earlier ones is given multiplier 0 (the rows left span the same space, so a
-  balance found without it is a balance). With dependent rows the multipliers are
-  not unique: where those of the kept rows have a wrong sign, the level looks for
-  others over every held row, its inequality rows of a wrong sign at 0 in turn
-  (:func:`_signed_balance`; any multipliers that balance with the right signs
-  are a certificate). A posture level holding every joint under an active
-  inequality row is such a stack: it was 16 % of samm-visibility's.
+  balance found without it is a balance). Where a multiplier of the kept rows has
+  a wrong sign (:func:`_signs_held`): a row held with a clearly positive multiplier
+  by a level is active on that level's whole optimal set, so the levels below
+  hold it as an equality, multiplier free (the cascade's own rule); and with
+  dependent rows the multipliers are not unique, so the level looks for others
+  over every held row, its inequality rows of a wrong sign at 0 in turn
+  (:func:`_signed_balance`). Any multipliers that balance with the right signs
+  are a certificate. A posture level holding every joint under an active line
+  of sight was such a stack (16 % of samm-visibility's), a tracking level
+  holding the line of sight another (planar-visibility's).
   This is a sufficient optimality condition (the problem of each level is convex),
   so it covers what DAQP is known to get wrong on its own: it weighs a soft row's
   slack by :math:`1/\|a_i\|^2` (it scales every row to unit norm), so a conflicting
   level of unequal row norms gets another least-squares answer; and a soft row that
   repeats a higher one can end its hierarchy early.
-- **Fallback.** When DAQP fails, or the certificate does (a gradient not balanced,
+- **Fallback.** When DAQP fails (a negative exit flag: its positive ones are
+  successes, the certificate decides), or the certificate does (a gradient not balanced,
   a multiplier of the wrong sign, rows too close to dependent to decide, weights
   :math:`W \ne I`), the stack is solved by the cascade with ProxSuite. The
   :class:`~vlink.Solution` says which path ran: ``backend`` is ``"daqp"`` or
@@ -54,7 +59,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from vlink.exceptions import BackendNotFound, InvalidInput
-from vlink.solvers.bounds import FEASIBILITY_TOL
+from vlink.solvers.bounds import FEASIBILITY_TOL, STRONG_TOL
 from vlink.solvers.hqp import HierarchicalQP, PreparedStack, raise_for_status
 from vlink.solvers.levels import Level, Solution, Status
 from vlink.solvers.pseudo_inverse import RCOND
@@ -66,8 +71,6 @@ INF = 1e30
 # DAQP's primal tolerance on the normalized stack (rows of largest entry in [1, 2),
 # y of order one): tight, as the certificate below is.
 PRIMAL_TOL = 1e-12
-# DAQP's exit flags: 1 optimal, 2 optimal with soft rows violated (a conflicting level).
-_SOLVED = (1, 2)
 # A bound or an inequality row within this (times 1 + |bound|) of its bound counts
 # as active at the answer (it may then hold the lower levels, with a multiplier >= 0).
 ACTIVE_TOL = 1e-9
@@ -213,7 +216,10 @@ class DaqpHierarchicalQP:
                 return None, iterations, calls, backend_time
             iterations += int(info.get("iterations", 0))
             backend_time += float(info.get("solve_time", 0.0)) + float(info.get("setup_time", 0.0))
-            if flag not in _SOLVED:
+            # DAQP's exit flags: > 0 a success (1 optimal, 2 optimal with soft rows violated, a
+            # conflicting level; daqp 0.11 also gives 3 on some planar-visibility stacks, whose
+            # answers the certificate then proves), < 0 a failure. The certificate decides.
+            if not flag > 0:
                 return None, iterations, calls, backend_time
             step = np.asarray(step, dtype=float)
             if not np.isfinite(step).all():
@@ -398,14 +404,44 @@ def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | Non
         balanced = np.abs(balance).max(axis=0) <= BALANCE_TOL * size_of
         if not balanced.all():
             return False
-        wrong = (sign[:, None] & (multipliers < -SIGN_TOL * size_of)).any(axis=0)  # past p a multiplier is 0
-        # With dependent rows the multipliers are not unique, and those of the kept rows
-        # (the dependent ones at 0) may have a wrong sign where others have none: a level
-        # whose rows above span more than the kept ones can reach looks again.
-        return not wrong.any() or all(_signed_balance(every_row[:every_end[k]], every_sign[:every_end[k]], G[:, k])
-                                      for k in wrong.nonzero()[0])
+        if not (sign[:, None] & (multipliers < -SIGN_TOL * size_of)).any():  # past p a multiplier is 0
+            return True
+        return _signs_held(multipliers, sign, size_of, kept, every_row, every_sign, every_end, G)
     balance, size_of = G, 1.0 + np.abs(G).max(axis=0)
     return bool((np.abs(balance).max(axis=0) <= BALANCE_TOL * size_of).all())
+
+
+def _signs_held(multipliers: np.ndarray, sign: np.ndarray, size_of: np.ndarray, kept: np.ndarray,
+                every_row: np.ndarray, every_sign: np.ndarray, every_end: np.ndarray, G: np.ndarray) -> bool:
+    r""":func:`certified`'s sign test, level by level, where a multiplier of the kept rows has a wrong sign.
+
+    Two facts make a wrong sign no refusal yet:
+
+    - A row held with a clearly positive multiplier (above :data:`STRONG_TOL` of the
+      level's scale, a certified level's) is active on that level's whole optimal set:
+      for any :math:`y'` of it, convexity gives :math:`g \cdot (y' - y) \le 0`, i.e.
+      :math:`\sum_i \lambda_i a_i \cdot (y' - y) \ge 0`, each term
+      :math:`\le 0` (equalities 0, held inequalities and bounds cannot move out), so each
+      is 0. The levels below then hold it as an equality: its multiplier is free
+      there (the cascade's own rule, the same tolerance).
+    - With dependent rows the multipliers are not unique, and those of the kept rows
+      (the dependent ones at 0) may have a wrong sign where others have none: such a
+      level looks again over every held row above it (:func:`_signed_balance`), its
+      freed rows' signs free.
+    """
+    free = np.zeros(sign.size, dtype=bool)  # kept rows active on the optimal set of a level above
+    for k in range(multipliers.shape[1]):
+        constrained = sign & ~free
+        tolerance = SIGN_TOL * size_of[k]
+        if (constrained & (multipliers[:, k] < -tolerance)).any():
+            freed = np.zeros(every_sign.size, dtype=bool)
+            freed[kept] = free
+            end = every_end[k]
+            if not _signed_balance(every_row[:end], (every_sign & ~freed)[:end], G[:, k]):
+                return False
+            continue  # other multipliers balance it: none of this level's frees a row
+        free |= constrained & (multipliers[:, k] > STRONG_TOL * size_of[k])
+    return True
 
 
 def _signed_balance(J: np.ndarray, sign: np.ndarray, g: np.ndarray) -> bool:
