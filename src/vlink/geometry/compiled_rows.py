@@ -38,7 +38,7 @@ class Placement:
 
     __slots__ = ("t", "key", "radius", "poses", "lines", "centers", "axes", "half_lengths", "radii", "columns",
                  "gaps", "shown", "obstacle_centers", "obstacle_positions", "row_lists", "row_params", "obstacle_lists",
-                 "pose_lists", "made", "influence", "pairs")
+                 "pose_lists", "made", "influence", "pairs", "found", "answers")
 
     t: float
     key: bytes  # the configuration's bytes
@@ -69,6 +69,10 @@ class Placement:
     # row's AABB centre to the column's, and the sums of their bounding radii (set by the engine;
     # empty in a large world, whose pairs are those of `shown`).
     pairs: tuple[np.ndarray, np.ndarray, np.ndarray]
+    # What the engine answered at this placement, for the next asker: each pair's (L, H, P, v) by
+    # (row, column), and the clearances and occlusion tests by what was asked.
+    found: dict[tuple[int, int], Found]
+    answers: dict[tuple[Any, ...], Any]
 
     def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, lines: list[tuple[Any, ...]],
                  centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray, radii: np.ndarray,
@@ -84,6 +88,7 @@ class Placement:
         self.made = {}
         self.influence = math.inf  # set by the engine when it places (GeometryModelQuery.place)
         self.pairs = (_EMPTY, _EMPTY, _EMPTY)
+        self.found, self.answers = {}, {}
 
 
 class RowBuilder:

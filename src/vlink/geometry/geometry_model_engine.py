@@ -50,8 +50,8 @@ import pinocchio as pin
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
 from vlink.geometry.compiled_rows import Close, Found, Placement, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
-from vlink.geometry.narrow_phase import (NarrowPair, aabb_gaps, capsule_solid, capsule_sphere, checked, configure,
-                                         pair_distance)
+from vlink.geometry.narrow_phase import (NarrowPair, aabb_gaps, branch_and_bound, capsule_solid, capsule_sphere,
+                                         checked, configure, pair_distance)
 from vlink.geometry.obstacles import World
 from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo
@@ -412,12 +412,23 @@ class GeometryModelQuery(DistanceQuery):
     def _pair(self, row: int, column: int) -> Found:
         """``(L, H, P, v)`` of one pair of the cull's matrix, H on the row's shape, v from P to H.
 
-        A capsule against a box or cylinder takes the closed form (module docstring), every
-        other pair ``pin.computeDistance``; the reference's narrow phase when either fails.
+        Evaluated once per placement (a pair depends on the placement alone): the camera's
+        occlusion test, the update and the log's clearances ask for the same pairs in a step.
+        While recording, every ask is an evaluation and a record, as in the reference.
         """
-        bodies, obstacles, placement = len(self._bodies), len(self._obstacles), self._at
         if self.record_pairs:
             self.recorded_pairs.append(NarrowPair.of(*self._shape(row, True), *self._shape(column, False)))
+            return self._evaluate(row, column)
+        found = self._at.found
+        result = found.get((row, column))
+        if result is None:
+            result = found[row, column] = self._evaluate(row, column)
+        return result
+
+    def _evaluate(self, row: int, column: int) -> Found:
+        """One pair's narrow phase: a capsule against a box or cylinder takes the closed form (module
+        docstring), every other pair ``pin.computeDistance``; the reference's when either fails."""
+        bodies, obstacles, placement = len(self._bodies), len(self._obstacles), self._at
         refine = self._refine[row][column]
         if refine:
             kind, params = self._column_shapes[column]
@@ -473,6 +484,34 @@ class GeometryModelQuery(DistanceQuery):
 
     def _narrow_los(self, k: int, index: int, on_robot: bool) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         return _arrays(self._pair(len(self._bodies) + k, len(self._obstacles) + index if on_robot else index))
+
+    # -- clearances: the reference's, each answered once per placement --------------------
+    def line_of_sight_clearance(self, link: int | str = 0, obstacles: bool = True, robot: bool = True) -> float:
+        self._require_placed()
+        key = ("line_of_sight", self._link_index(link), bool(obstacles), bool(robot))
+        return self._answer(key, lambda: super(GeometryModelQuery, self).line_of_sight_clearance(link, obstacles, robot))
+
+    def robot_clearance(self) -> float:
+        """:meth:`DistanceQuery.robot_clearance`: its branch and bound, on the pairs' distances alone."""
+        self._require_placed()
+        count = max(len(self._obstacles), 1)
+        bounds = self._gap_robot.ravel()
+        return self._answer(("robot",), lambda: branch_and_bound(
+            bounds, lambda index: self._pair(index // count, index % count)[0]))
+
+    def is_occluded(self, link: int | str | None = None) -> bool:
+        self._require_placed()
+        key = ("occluded", None if link is None else self._link_index(link))
+        return self._answer(key, lambda: super(GeometryModelQuery, self).is_occluded(link))
+
+    def _answer(self, key: tuple[Any, ...], compute: Any) -> Any:
+        """A clearance or occlusion test of this placement: computed once (each time while recording)."""
+        if self.record_pairs:
+            return compute()
+        answers = self._at.answers
+        if key not in answers:
+            answers[key] = compute()
+        return answers[key]
 
     # -- update ---------------------------------------------------------------------
     def update(self, q: Any, t: float = 0.0, data: pin.Data | None = None) -> tuple[Proximity, ...]:
