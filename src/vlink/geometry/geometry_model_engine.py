@@ -170,10 +170,11 @@ class GeometryModelQuery(DistanceQuery):
         self._rows = RowBuilder(self.model, [body.joint for body in self._bodies], self.body_names,
                                 [shape.name for shape in self._obstacles], self._obstacle_velocities, self._los_joint,
                                 self._los_names, self._los_range_v)
-        # What geometry_data holds: the placement whose robot poses are in oMg, and the one
-        # whose lines of sight (sizes and poses) and moving obstacles are.
+        # What geometry_data holds: the placements whose robot poses, moving obstacles and lines
+        # of sight (sizes and poses) are in oMg.
         self._held_robot: Any = None
-        self._held_rest: Any = None
+        self._held_obstacles: Any = None
+        self._held_lines: Any = None
         self._placement: Placement | None = None
         self._q_shape = (int(self.model.nq),)
         self._before: Placement | None = None
@@ -226,7 +227,7 @@ class GeometryModelQuery(DistanceQuery):
         self._apply(placement)
         # updateGeometryPlacements put this placement's robot poses in geometry_data, and
         # the lines of sight and the obstacles at their (moving: t = 0) placements.
-        self._held_robot, self._held_rest = placement, None
+        self._held_robot, self._held_obstacles, self._held_lines = placement, None, None
         self._placed = True
 
     def _apply(self, placement: Placement) -> None:
@@ -381,23 +382,27 @@ class GeometryModelQuery(DistanceQuery):
         return shape
 
     # -- geometry_data and the pairs -----------------------------------------------------
-    def _sync(self) -> None:
-        """Put this placement's poses in :attr:`geometry_data`: the robot's (already there unless
-        the placement was restored from the one before), the moving obstacles' and the lines of
-        sight's (resized to the range), before the first compiled pair of the placement."""
+    def _sync(self, row: int, column: int) -> None:
+        """Put in :attr:`geometry_data` what a compiled pair of this placement reads, before the
+        first pair that reads it: the robot's poses (already there unless the placement was
+        restored from the one before), the moving obstacles' and the lines of sight's (resized to
+        the range; a world whose line-of-sight pairs all take the closed forms never needs them)."""
         placement, oMg = self._at, self.geometry_data.oMg
-        if self._held_robot is not placement:
-            for i in range(len(self._bodies)):
+        bodies, obstacles = len(self._bodies), len(self._obstacles)
+        if (row < bodies or column >= obstacles) and self._held_robot is not placement:
+            for i in range(bodies):
                 oMg[i] = pin.SE3(placement.poses[i])
             self._held_robot = placement
-        if self._held_rest is not placement:
+        if column < obstacles and self._held_obstacles is not placement:
             for j in self._moving:
                 oMg[self._first_obstacle + j] = self._obstacle_pose(j)
+            self._held_obstacles = placement
+        if row >= bodies and self._held_lines is not placement:
             for k, capsule in enumerate(self._los_capsules):
                 capsule.radius, capsule.halfLength = placement.radius, placement.lines[k][1]
                 self._los_checks[k].params = (placement.radius, placement.lines[k][1])
                 oMg[self._first_los + k] = self._los_pose(k)
-            self._held_rest = placement
+            self._held_lines = placement
 
     def _shape(self, index: int, row: bool) -> tuple[ShapeInfo, pin.SE3]:
         """A row's or column's shape (a fresh one for a line of sight, as the reference's) and pose."""
@@ -449,8 +454,7 @@ class GeometryModelQuery(DistanceQuery):
                 if found is not None:
                     return found[0], found[4:7], found[1:4], (-found[7], -found[8], -found[9])
             return self._reference_pair(row, column)
-        if self._held_robot is not placement or self._held_rest is not placement:
-            self._sync()
+        self._sync(row, column)
         if row < bodies:
             a, rotation_a, translation_a = self._bodies[row].shape, placement.poses[row, :3, :3], \
                 placement.poses[row, :3, 3]
@@ -492,12 +496,28 @@ class GeometryModelQuery(DistanceQuery):
         return self._answer(key, lambda: super(GeometryModelQuery, self).line_of_sight_clearance(link, obstacles, robot))
 
     def robot_clearance(self) -> float:
-        """:meth:`DistanceQuery.robot_clearance`: its branch and bound, on the pairs' distances alone."""
+        """:meth:`DistanceQuery.robot_clearance`: its branch and bound, on the pairs' distances alone.
+
+        In a small world each pair's bound is also the gap of the robot shape's bounding sphere to
+        the obstacle's AABB (less :data:`CULL_MARGIN` for round-off), tighter for slanted links: the
+        same minimum (every pair left out has a distance above it) from about half the pairs.
+        """
         self._require_placed()
         count = max(len(self._obstacles), 1)
-        bounds = self._gap_robot.ravel()
         return self._answer(("robot",), lambda: branch_and_bound(
-            bounds, lambda index: self._pair(index // count, index % count)[0]))
+            self._robot_bounds(), lambda index: self._pair(index // count, index % count)[0]))
+
+    def _robot_bounds(self) -> np.ndarray:
+        """Lower bounds of the robot x obstacle pairs' distances, flat (robot_clearance's)."""
+        bounds = self._gap_robot.ravel()
+        placement, bodies = self._at, len(self._bodies)
+        if placement.shown is None and bodies and self._obstacles:
+            outside = np.abs(placement.obstacle_centers[None, :, :] - placement.centers[:bodies, None, :])
+            outside -= self._obstacle_halves[None, :, :]
+            np.maximum(outside, 0.0, out=outside)
+            spheres = np.sqrt(np.einsum("ijk,ijk->ij", outside, outside)) - (self._body_radii + CULL_MARGIN)[:, None]
+            bounds = np.maximum(bounds, spheres.ravel())
+        return bounds
 
     def is_occluded(self, link: int | str | None = None) -> bool:
         self._require_placed()
