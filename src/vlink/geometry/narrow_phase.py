@@ -130,7 +130,15 @@ def _gap_to_solid(shape: ShapeInfo, rotation: np.ndarray, translation: np.ndarra
 
     Only primitives can be checked this way; other shapes return 0.
     """
-    x, y, z = ((point - translation) @ rotation).tolist()  # R^T (p - t)
+    if shape.kind not in ("sphere", "capsule", "box", "cylinder"):
+        return 0.0
+    # R^T (p - t) on floats (numpy's per-call overhead on 3-vectors is most of the cost; this
+    # feeds only the check against WITNESS_TOLERANCE, never a result).
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation.tolist()
+    px, py, pz = point.tolist()
+    tx, ty, tz = translation.tolist()
+    dx, dy, dz = px - tx, py - ty, pz - tz
+    x, y, z = dx * r00 + dy * r10 + dz * r20, dx * r01 + dy * r11 + dz * r21, dx * r02 + dy * r12 + dz * r22
     if shape.kind == "sphere":
         return max(math.sqrt(x * x + y * y + z * z) - shape.params[0], 0.0)
     if shape.kind == "capsule":
