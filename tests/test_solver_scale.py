@@ -372,3 +372,45 @@ def test_stack_exponents_are_each_levels_largest_entry_and_the_size_asked_of_x(s
         assert variable == min(max(asked), exponent(max(top(lower), top(upper))))
     else:
         assert variable == 0  # nothing asked and the bounds hold 0
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_normalized_stack_is_the_level_by_level_normalization_bit_for_bit(seed):
+    """One stacked ldexp (issue 15) gives the exponents and normalized levels of the level-by-level path, exactly."""
+    from vlink.solvers.scaling import normalized_levels, normalized_stack, stack_exponents
+
+    rng = np.random.default_rng(900 + seed)
+    n = int(rng.integers(1, 6))
+    levels = []
+    for _ in range(int(rng.integers(1, 6))):
+        parts = {}
+        if rng.random() < 0.7:
+            parts.update(A=rng.standard_normal((int(rng.integers(1, 4)), n)) * 10.0 ** rng.uniform(-300, 300) * (rng.random() < 0.9),
+                         b=None)
+            parts["b"] = rng.standard_normal(parts["A"].shape[0]) * 10.0 ** rng.uniform(-300, 300) * (rng.random() < 0.8)
+        if rng.random() < 0.5 or not parts:
+            parts.update(C=rng.standard_normal((int(rng.integers(1, 4)), n)) * 10.0 ** rng.uniform(-300, 300), d=None)
+            parts["d"] = rng.standard_normal(parts["C"].shape[0]) * 10.0 ** rng.uniform(-300, 300)
+        levels.append(vlink.Level(**parts))
+    if seed % 2:
+        lower, upper = -10.0 ** rng.uniform(-3, 3, n), 10.0 ** rng.uniform(-3, 3, n)
+    else:
+        lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
+    powers, variable = stack_exponents(levels, lower, upper)
+    try:
+        expected = normalized_levels(levels, powers, variable)
+    except vlink.InvalidInput:  # a right-hand side past the largest double in the units of x
+        with pytest.raises(vlink.InvalidInput):
+            normalized_stack(levels, lower, upper)
+        return
+    stacked = normalized_stack(levels, lower, upper)
+    assert (stacked.powers, stacked.variable) == (powers, variable)
+    for got, want in zip(stacked.levels, expected, strict=True):
+        for key in "AbCd":
+            assert getattr(got, key).shape == getattr(want, key).shape
+            assert np.array_equal(getattr(got, key), getattr(want, key)), (seed, key)
+            assert not getattr(got, key).flags.writeable
+        assert got.name == want.name and got.activation is want.activation
+    if stacked.rows is not None:
+        rows = [a for level in stacked.levels for a in (level.A, level.C) if a.shape[0]]
+        assert np.array_equal(stacked.rows, np.vstack(rows))

@@ -50,9 +50,11 @@ def check_bounds(bounds: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
             array = np.full(n, float(array))
         if array.shape != (n,):
             raise InvalidInput(name, f"array of shape {array.shape}", f"a vector of length {n}")
-        if np.isnan(array).any():  # the ndarray methods: np.any's result without its wrapper
-            raise InvalidInput(name, value, "numbers or +-inf, no NaN")
-        if (array == -default).any():
+        # One comparison for both tests (NaN and the wrong infinity fail it), every solve; the
+        # two tests only when it fails, for the error that names what is wrong.
+        if not (array < np.inf if default < 0.0 else array > -np.inf).all():
+            if np.isnan(array).any():  # the ndarray methods: np.any's result without its wrapper
+                raise InvalidInput(name, value, "numbers or +-inf, no NaN")
             raise InvalidInput(name, value, f"no {-default} in the {side} bound")
         vectors.append(array.copy())
     return vectors[0], vectors[1]

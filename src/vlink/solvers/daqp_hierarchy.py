@@ -272,6 +272,8 @@ class StackedRows(NamedTuple):
             if len(_LAYOUTS) >= MAX_LAYOUTS:  # a long run of ever new shapes: start over, not grow
                 _LAYOUTS.clear()
             layout = _LAYOUTS[shape] = _layout(prepared.size, [(level.n_eq, level.n_in) for level in levels])
+        if prepared.rows is not None and prepared.rhs is not None:  # stacked already (prepare)
+            return cls(prepared.rows, prepared.rhs, layout)
         matrices, vectors = [], []
         for level in levels:
             if level.n_eq:

@@ -50,9 +50,7 @@ from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import (
     level_exponent,
     normalized_level,
-    normalized_levels,
-    scaled,
-    stack_exponents,
+    normalized_stack,
     unscaled_answer,
 )
 from vlink.validation import as_float
@@ -83,6 +81,10 @@ class PreparedStack(NamedTuple):
         finite_upper: ``isfinite(upper)``.
         lower_scale: ``1 + |lower|`` where finite, else 1 (the scale of the tests at the bounds).
         upper_scale: ``1 + |upper|`` where finite, else 1.
+        rows: Every normalized level's matrices stacked in priority order (each level: ``A``,
+            then ``C``), read-only, the normalized levels' arrays views of it; or ``None``
+            (:class:`vlink.solvers.scaling.NormalizedStack`).
+        rhs: Their right-hand sides likewise (``b``, then ``d``), or ``None``.
     """
 
     size: int
@@ -100,6 +102,8 @@ class PreparedStack(NamedTuple):
     finite_upper: np.ndarray
     lower_scale: np.ndarray
     upper_scale: np.ndarray
+    rows: np.ndarray | None = None
+    rhs: np.ndarray | None = None
 
 
 class HierarchicalQP:
@@ -326,16 +330,19 @@ class HierarchicalQP:
         # matrix entry), x = 2^e_x y. Everything below, tolerances and status tests
         # included, is on the normalized stack; x, residuals and violations are given
         # back in the caller's units.
-        powers, variable = stack_exponents(levels, lower, upper)
-        normalized = normalized_levels(levels, powers, variable)
-        lower, upper = scaled(lower, -variable), scaled(upper, -variable)
+        # One stacked array of every level's rows, normalized by one ldexp (the same values
+        # as level by level), the normalized levels views of it.
+        _, variable, normalized, rows, rhs = normalized_stack(levels, lower, upper)
+        if variable:  # scaled() of each, under one errstate
+            with np.errstate(over="ignore", under="ignore"):
+                lower, upper = np.ldexp(lower, -variable), np.ldexp(upper, -variable)
         finite_lower, finite_upper = np.isfinite(lower), np.isfinite(upper)
         # relative_to_scale of each, from the masks just made.
         lower_scale = 1.0 + np.where(finite_lower, np.abs(lower), 0.0)
         upper_scale = 1.0 + np.where(finite_upper, np.abs(upper), 0.0)
         return PreparedStack(size, list(levels), normalized, [*normalized, minimum_norm], lower, upper, variable,
                              status, bounds, given_lower, given_upper, finite_lower, finite_upper, lower_scale,
-                             upper_scale)
+                             upper_scale, rows, rhs)
 
     def finish(self, prepared: PreparedStack, y: np.ndarray, level_status: Sequence[Status], *, backend: str,
                start: float, iterations: int = 0, qp_solves: int = 0,

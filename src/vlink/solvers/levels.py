@@ -190,13 +190,11 @@ class Level:
         (:meth:`vlink.TaskStack.build`); anyone else wants :meth:`from_trusted` or ``Level(...)``.
         """
         level = object.__new__(cls)
-        object.__setattr__(level, "A", A)
-        object.__setattr__(level, "b", b)
-        object.__setattr__(level, "C", C)
-        object.__setattr__(level, "d", d)
-        object.__setattr__(level, "name", name)
-        object.__setattr__(level, "activation", _checked_activation(name, None, A.shape[0], named=False)
-                           if activation is None else activation)
+        # The instance dict in one update: what six object.__setattr__ calls store (the fields
+        # of a frozen dataclass without slots live there), at half the cost (every level of every step).
+        level.__dict__.update(A=A, b=b, C=C, d=d, name=name,
+                              activation=_checked_activation(name, None, A.shape[0], named=False)
+                              if activation is None else activation)
         return level
 
     def rescaled(self, matrix_power: int, rhs_power: int) -> Level:

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -126,26 +127,40 @@ def stack_exponents(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarra
     tops: list[float] = []
     if parts:
         tops = np.maximum.reduceat(np.abs(np.concatenate(parts)), starts).tolist()
-    powers = []
-    asked = 0
-    found = False
     index = 0
+    found: list[list[tuple[float, float]]] = []
     for level in levels:
-        top_level = 0.0
+        own = []
         for matrix, vector in ((level.A, level.b), (level.C, level.d)):
             if not matrix.size:
                 continue
             top = tops[index]
             index += 1
-            top_level = max(top_level, top)
+            size = 0.0
             if vector.size:
                 size = tops[index]
                 index += 1
-                if top > 0.0 and size > 0.0:
-                    # |b| / |A| as a power of two, without forming a quotient that may overflow.
-                    candidate = exponent(size) - exponent(top)
-                    asked = candidate if not found else max(asked, candidate)
-                    found = True
+            own.append((top, size))
+        found.append(own)
+    return exponents_of(found, lower, upper)
+
+
+def exponents_of(tops: Sequence[Sequence[tuple[float, float]]], lower: np.ndarray,
+                 upper: np.ndarray) -> tuple[list[int], int]:
+    """:func:`stack_exponents` from the largest entries: per level, ``(largest |matrix entry|, largest
+    |right-hand side|)`` of each of its non-empty matrices (``A``, then ``C``)."""
+    powers = []
+    asked = 0
+    found = False
+    for own in tops:
+        top_level = 0.0
+        for top, size in own:
+            top_level = max(top_level, top)
+            if top > 0.0 and size > 0.0:
+                # |b| / |A| as a power of two, without forming a quotient that may overflow.
+                candidate = exponent(size) - exponent(top)
+                asked = candidate if not found else max(asked, candidate)
+                found = True
         powers.append(exponent(top_level))
     if not found:
         # Nothing asked: x is 0 unless the bounds keep it away from 0.
@@ -157,6 +172,130 @@ def stack_exponents(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarra
         if reach > 0.0:
             asked = min(asked, exponent(reach))
     return powers, min(max(asked, -MAX_EXPONENT), MAX_EXPONENT)
+
+
+class NormalizedStack(NamedTuple):
+    """:func:`normalized_stack`'s answer.
+
+    Attributes:
+        powers: :func:`level_exponent` of each level.
+        variable: :func:`variable_exponent` of the stack.
+        levels: :func:`normalized_levels` of the levels (the same values, bit for bit).
+        rows: Every normalized level's non-empty matrices stacked in priority order (each
+            level: ``A``, then ``C``), read-only; the normalized levels' arrays are views of it
+            (``None`` when they are not: an empty stack, a stack of no rows or no columns, or
+            a product past the largest double).
+        rhs: Their right-hand sides (``b``, then ``d``) likewise, or ``None``.
+    """
+
+    powers: list[int]
+    variable: int
+    levels: list[Level]
+    rows: np.ndarray | None
+    rhs: np.ndarray | None
+
+
+class _Plan(NamedTuple):
+    """What :func:`normalized_stack` needs of a stack's shape (per level ``(m, p)``): kept, a loop's stacks have a few."""
+
+    owner: list[int]  # per non-empty part (each level: A, then C), its level
+    row_part: np.ndarray  # per row, its part
+    starts: np.ndarray  # per part, its first row
+    views: list[tuple[int, int, int]]  # per level: its first row, its first C row, its end
+
+
+_PLANS: dict[tuple[tuple[int, int], ...], _Plan] = {}
+MAX_PLANS = 256
+
+
+def _plan(counts: tuple[tuple[int, int], ...]) -> _Plan:
+    plan = _PLANS.get(counts)
+    if plan is None:
+        if len(_PLANS) >= MAX_PLANS:  # a long run of ever new shapes: start over, not grow
+            _PLANS.clear()
+        owner = [k for k, (m, p) in enumerate(counts) for rows in (m, p) if rows]
+        rows = [rows for m, p in counts for rows in (m, p) if rows]
+        ends = np.cumsum(rows, dtype=np.intp)
+        views = []
+        row = 0
+        for m, p in counts:
+            views.append((row, row + m, row + m + p))
+            row += m + p
+        plan = _PLANS[counts] = _Plan(owner, np.repeat(np.arange(len(rows)), rows), ends - np.array(rows, dtype=np.intp),
+                                      views)
+    return plan
+
+
+def normalized_stack(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarray) -> NormalizedStack:
+    r""":func:`stack_exponents` and :func:`normalized_levels` in one pass over one stacked array.
+
+    Every level's rows are stacked once (each level: ``A``, then ``C``); the largest
+    entries come from that array's row maxima, and the normalization is one
+    ``ldexp`` of it by a per-row power of two (and one of the right-hand sides):
+    the same exact products as level by level, so the same values bit for bit. The
+    normalized levels are read-only views of it (a level whose powers are both 0 is
+    the caller's own object, as :func:`normalized_levels` gives it).
+    """
+    size = levels[0].n if levels else 0
+    matrices: list[np.ndarray] = []
+    vectors: list[np.ndarray] = []
+    counts = []
+    for level in levels:
+        A, C = level.A, level.C
+        m, p = A.shape[0], C.shape[0]
+        if m:
+            matrices.append(A)
+            vectors.append(level.b)
+        if p:
+            matrices.append(C)
+            vectors.append(level.d)
+        counts.append((m, p))
+    if not size or not matrices:
+        powers, variable = stack_exponents(levels, lower, upper)
+        return NormalizedStack(powers, variable, normalized_levels(levels, powers, variable), None, None)
+    plan = _plan(tuple(counts))
+    J = np.concatenate(matrices)
+    rhs = np.concatenate(vectors)
+    matrix_tops = np.maximum.reduceat(np.abs(J).max(axis=1), plan.starts).tolist()
+    vector_tops = np.maximum.reduceat(np.abs(rhs), plan.starts).tolist()
+    # exponents_of's rule, on these parts (every entry finite: a non-zero top is a normal
+    # or subnormal double, exponent(top) = frexp(top)[1] - 1).
+    frexp = math.frexp
+    level_tops = [0.0] * len(counts)
+    asked: int | None = None
+    for k, top, top_rhs in zip(plan.owner, matrix_tops, vector_tops):
+        if top > level_tops[k]:
+            level_tops[k] = top
+        if top > 0.0 and top_rhs > 0.0:
+            candidate = frexp(top_rhs)[1] - frexp(top)[1]
+            if asked is None or candidate > asked:
+                asked = candidate
+    powers = [frexp(top)[1] - 1 if top > 0.0 else 0 for top in level_tops]
+    if asked is None:
+        variable = exponents_of([], lower, upper)[1]  # nothing asked: the bounds' rule
+    else:
+        if lower.size:
+            reach = max(largest(lower), largest(upper))
+            if 0.0 < reach < math.inf:  # every bound finite (no NaN in bounds)
+                asked = min(asked, exponent(reach))
+        variable = min(max(asked, -MAX_EXPONENT), MAX_EXPONENT)
+    shifts = [-powers[k] for k in plan.owner]
+    if variable or any(shifts):
+        row_shift = np.array(shifts, dtype=np.int64)[plan.row_part]
+        with np.errstate(over="ignore", under="ignore"):  # callers check what must be finite
+            if any(shifts):
+                J = np.ldexp(J, row_shift[:, None])
+            rhs = np.ldexp(rhs, row_shift - variable)
+        if (max(shifts) > 0 or max(shifts) - variable > 0) and not (np.isfinite(J).all() and np.isfinite(rhs).all()):
+            # Past the largest double: level by level, as normalized_levels does (and raises).
+            return NormalizedStack(powers, variable, normalized_levels(levels, powers, variable), None, None)
+    J.setflags(write=False)
+    rhs.setflags(write=False)
+    verified = Level.from_verified
+    normalized = [level if power == 0 and variable == 0 else
+                  verified(J[row:middle], rhs[row:middle], J[middle:end], rhs[middle:end], level.name, level.activation)
+                  for level, power, (row, middle, end) in zip(levels, powers, plan.views)]
+    return NormalizedStack(powers, variable, normalized, J, rhs)
 
 
 def normalized_level(level: Level, power: int, variable: int) -> Level:
