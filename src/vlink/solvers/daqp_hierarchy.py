@@ -376,9 +376,8 @@ def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | Non
     else:
         J, sign = stacked.J[held_index], is_in[held_index]
     # ends[k]: the rows of the levels above level k (the bounds are level "-1"); the minimum norm has all.
-    held_before = np.zeros(held.size + 1, dtype=np.intp)
-    held.cumsum(out=held_before[1:])
-    ends = bound.size + held_before[layout.starts]
+    # (The held rows before each level's first row: one search of the sorted held_index.)
+    ends = bound.size + held_index.searchsorted(layout.starts)
     norms = np.sqrt((J * J).sum(axis=1))  # np.linalg.norm(J, axis=1), without its wrapper
     nonzero = norms > 0.0
     if not nonzero.all():  # a zero row holds nothing: multiplier 0
@@ -390,8 +389,9 @@ def certified(prepared: PreparedStack, y: np.ndarray, stacked: StackedRows | Non
     if kept is None:
         return False
     every_row, every_sign, every_end = J, sign, ends  # with the dependent rows, for another choice of multipliers
-    J, sign = J[kept], sign[kept]
-    ends = np.searchsorted(kept, ends)
+    if kept.size < J.shape[0]:  # rows dropped (else kept is every row, in order: nothing to re-index)
+        J, sign = J[kept], sign[kept]
+        ends = kept.searchsorted(ends)
     # Level k is balanced by the rows of the levels above it, J_p with p = ends[k].
     # Least squares over J_p = L_p Q_p: lambda = -L_p^-T Q_p g, and the leading block of
     # L^-1 is the inverse of L's leading block (L is triangular), so with each level's
