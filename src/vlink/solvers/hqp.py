@@ -372,20 +372,18 @@ class HierarchicalQP:
         seen_x, seen_y = x.copy(), y
         seen_x.setflags(write=False)
         seen_y.setflags(write=False)
-        results = []
-        for k, (level, scaled_level) in enumerate(zip(levels, normalized)):
-            own = level_status[k]
+        statuses = list(level_status[: len(levels)])
+        for k, scaled_level in enumerate(normalized):
             # Feasibility relative to the level's scale: in normalized units. The
             # violation ||max(0, C y - d)|| is 0 exactly when no row is past its bound,
             # so it is only formed when one is.
-            if own == Status.OPTIMAL and scaled_level.n_in:
+            if scaled_level.n_in and statuses[k] == Status.OPTIMAL:
                 excess = scaled_level.C @ y - scaled_level.d
                 if excess.max() > 0.0 and float(np.linalg.norm(np.maximum(excess, 0.0))) > self.tolerance:
-                    own = Status.LEVEL_INFEASIBLE
-            results.append(LevelResult.deferred(level, seen_x, normalized=scaled_level, y=seen_y, status=own,
-                                                copy=False))
+                    statuses[k] = Status.LEVEL_INFEASIBLE
+        results = LevelResult.deferred_levels(levels, seen_x, normalized, seen_y, statuses)
         if status == Status.OPTIMAL:
-            present = {*level_status[: len(levels) + 1], *(r.status for r in results)}
+            present = {*level_status[: len(levels) + 1], *statuses}
             for candidate in (Status.SOLVER_FAILED, Status.MAX_ITER, Status.LEVEL_INFEASIBLE):
                 if candidate in present:
                     status = candidate
@@ -397,7 +395,7 @@ class HierarchicalQP:
             x=x,
             status=status,
             method=self.method,
-            levels=tuple(results),
+            levels=results,
             solve_time=time.perf_counter() - start,
             iterations=iterations,
             backend=backend,

@@ -387,6 +387,14 @@ class LevelResult:
         return _deferred_result(cls, level, x, normalized, y, status)
 
     @classmethod
+    def deferred_levels(cls, levels: Sequence[Level], x: np.ndarray, normalized: Sequence[Level], y: np.ndarray,
+                        statuses: Sequence[Status]) -> tuple[LevelResult, ...]:
+        """:meth:`deferred` results (``copy=False``: ``x`` and ``y`` read-only already) of each level with its
+        normalized level and status, in one call (a solver's every level, every solve)."""
+        return tuple(_deferred_result(cls, level, x, scaled, y, status)
+                     for level, scaled, status in zip(levels, normalized, statuses))
+
+    @classmethod
     def deferred_equalities(cls, levels: Sequence[Level], x: np.ndarray) -> tuple[LevelResult, ...]:
         """:meth:`deferred` results of equality ``levels`` at ``x``, all reading one read-only copy of it."""
         kept = np.array(x, dtype=float)
