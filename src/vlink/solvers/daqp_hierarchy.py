@@ -192,7 +192,7 @@ class DaqpHierarchicalQP:
         layout = stacked.layout
         # The levels' rows, then the minimum norm y = 0 (W = I); the bounds are DAQP's simple bounds.
         # A fresh array either way: DAQP takes writable buffers only.
-        A = np.vstack([stacked.J, _identity(size)]) if stacked.J.shape[0] else np.eye(size)
+        A = np.concatenate([stacked.J, _identity(size)]) if stacked.J.shape[0] else np.eye(size)  # vstack's copy
         zeros = np.zeros(size)
         b_upper = np.concatenate([np.minimum(upper, INF), stacked.rhs, zeros])
         b_lower = np.concatenate([np.maximum(lower, -INF), np.where(layout.is_in, -INF, stacked.rhs), zeros])
@@ -266,7 +266,7 @@ class StackedRows(NamedTuple):
     @classmethod
     def of(cls, prepared: PreparedStack) -> StackedRows:
         levels = prepared.normalized
-        shape = (prepared.size, *((level.n_eq, level.n_in) for level in levels))
+        shape = (prepared.size, *[(level.A.shape[0], level.C.shape[0]) for level in levels])  # (n_eq, n_in) each
         layout = _LAYOUTS.get(shape)
         if layout is None:
             if len(_LAYOUTS) >= MAX_LAYOUTS:  # a long run of ever new shapes: start over, not grow
