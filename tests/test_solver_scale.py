@@ -398,9 +398,11 @@ def test_normalized_stack_is_the_level_by_level_normalization_bit_for_bit(seed):
         lower, upper = np.full(n, -np.inf), np.full(n, np.inf)
     powers, variable = stack_exponents(levels, lower, upper)
     try:
-        expected = normalized_levels(levels, powers, variable)
+        # (Level.rescaled's overflow test sums an array holding +inf and -inf: numpy's "invalid" warning.)
+        with np.errstate(invalid="ignore"):
+            expected = normalized_levels(levels, powers, variable)
     except vlink.InvalidInput:  # a right-hand side past the largest double in the units of x
-        with pytest.raises(vlink.InvalidInput):
+        with pytest.raises(vlink.InvalidInput), np.errstate(invalid="ignore"):
             normalized_stack(levels, lower, upper)
         return
     stacked = normalized_stack(levels, lower, upper)
