@@ -402,7 +402,7 @@ class HierarchicalQP:
             qp_solves=qp_solves,
             backend_time=backend_time,
             bounds_violation=bounds_violation,
-            active_bounds=np.flatnonzero(at_bound),
+            active_bounds=at_bound.nonzero()[0],  # np.flatnonzero of the 1-D mask, without its wrapper
         )
 
     def _solve_level(

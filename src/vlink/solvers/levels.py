@@ -540,7 +540,7 @@ def check_levels(levels: Sequence[Level], n: int | None) -> int:
     for k, level in enumerate(levels):
         if not isinstance(level, Level):
             raise InvalidInput(f"levels[{k}]", type(level).__name__, "a vlink.Level")
-        sizes.add(level.n)
+        sizes.add(level.A.shape[1])  # level.n without the property (every solve, every level)
     if n is not None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise InvalidInput("n", n, "a non-negative integer")
