@@ -30,9 +30,11 @@ narrow phase and Jacobians take the compiled path:
 
 One refinement stays in Python: a capsule (a robot link's or a line of sight) against a box
 or cylinder takes its witness points from the closed form of :mod:`vlink.geometry.narrow_phase`
-(``capsule_solid``, on the poses' floats). Coal's GJK gives that pair's distance to ~1e-11
-but its normal only to ~sqrt(tolerance x L) (up to 1e-5 measured on random poses: a distance
-error of 1e-11 is second order in the normal's), and the rate row of eq. 7 is made of the normal.
+(``capsule_solid``, on the poses' floats). Against a cylinder Coal's GJK stops at its tolerance
+on a curved support, so its normal is off by up to ~1e-3 (random poses, default request; a
+distance error is second order in the normal's), and the rate row of eq. 7 is made of the
+normal. Against a box GJK ends on the exact simplex (normals within 1e-14 of the closed form on
+460 random poses), but the closed form costs less than the call and its read-back.
 A capsule against a sphere, which Coal solves in closed form too, is solved in Python
 (``capsule_sphere``): a few float operations cost less than one call.
 """
