@@ -90,6 +90,11 @@ class Placement:
         self.pairs = (_EMPTY, _EMPTY, _EMPTY)
         self.found, self.answers = {}, {}
 
+    @property
+    def at(self) -> tuple[float, float, bytes, float]:
+        """What the placement depends on: ``(t, radius, key, influence)`` (placed again only when one changes)."""
+        return self.t, self.radius, self.key, self.influence
+
 
 class RowBuilder:
     """The :class:`Proximity` records of an update's close pairs (module docstring).

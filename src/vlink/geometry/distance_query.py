@@ -248,18 +248,7 @@ class DistanceQuery:
                 self._data_step = None
             self._previous = current
         self.t = t
-        if data is None:
-            if jacobians:
-                data = self._data
-                pin.computeJointJacobians(self.model, data, q)
-            elif not same:
-                data = self._data
-                pin.forwardKinematics(self.model, data, q)
-            else:
-                data = self._data_step  # kinematics of this q already; no Jacobian is read
-        self._data_step = data
-        self._q = q
-        self._jacobian_cache: dict[int, np.ndarray] = {}
+        data = self._step_kinematics(q, data, jacobians, same)
         if same:
             return
         if data is None:  # a new placement always has kinematics (computed above when not given)
@@ -554,6 +543,18 @@ class DistanceQuery:
         names += [self._bodies[int(i)].shape.name for i in np.nonzero(self._gap_self[k] <= 0.0)[0]
                   if self._narrow_los(k, int(i), on_robot=True)[0] <= 0.0]
         return names
+
+    def _step_kinematics(self, q: np.ndarray, data: pin.Data | None, jacobians: bool, same: bool) -> pin.Data | None:
+        """The kinematics of this placement's Jacobians, kept with ``q``: ``data`` if given, else the
+        joint Jacobians when asked for, forward kinematics for a new placement, or those at hand."""
+        if data is None and (jacobians or not same):
+            data = self._data
+            (pin.computeJointJacobians if jacobians else pin.forwardKinematics)(self.model, data, q)
+        elif data is None:
+            data = self._data_step  # of this q already; no Jacobian is read
+        self._data_step, self._q = data, q
+        self._jacobian_cache: dict[int, np.ndarray] = {}
+        return data
 
     def _require_placed(self) -> None:
         if not self._placed:

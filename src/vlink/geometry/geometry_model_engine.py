@@ -198,28 +198,16 @@ class GeometryModelQuery(DistanceQuery):
         # log), or at the one before (the controller at the measured q between the two, the
         # reference's rule), only the kinematics the Jacobians come from are brought up to date.
         key, radius, influence = q.tobytes(), self.line_of_sight_radius, self.influence
-        same = (current is not None and current.t == t and current.radius == radius and current.key == key
-                and current.influence == influence)
+        at = (t, radius, key, influence)
+        same = current is not None and current.at == at
         if not same and current is not None:
             self._before = current
-            if (before is not None and before.t == t and before.radius == radius and before.key == key
-                    and before.influence == influence):
+            if before is not None and before.at == at:
                 self._apply(before)
                 same = True
                 self._data_step = None  # the kinematics at hand are of the other q
         self.t = t
-        if data is None:
-            if jacobians:
-                data = self._data
-                pin.computeJointJacobians(self.model, data, q)
-            elif not same:
-                data = self._data
-                pin.forwardKinematics(self.model, data, q)
-            else:
-                data = self._data_step
-        self._data_step = data
-        self._q = q
-        self._jacobian_cache: dict[int, np.ndarray] = {}
+        data = self._step_kinematics(q, data, jacobians, same)
         if same:
             return
         if data is None:
