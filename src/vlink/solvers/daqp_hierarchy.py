@@ -61,7 +61,7 @@ import numpy as np
 from vlink.exceptions import BackendNotFound, InvalidInput
 from vlink.solvers.bounds import FEASIBILITY_TOL, STRONG_TOL
 from vlink.solvers.hqp import HierarchicalQP, PreparedStack, raise_for_status
-from vlink.solvers.levels import Level, Solution, Status
+from vlink.solvers.levels import Level, Solution, Status, identity_rows
 from vlink.solvers.pseudo_inverse import RCOND
 
 NAME = "daqp"
@@ -192,7 +192,7 @@ class DaqpHierarchicalQP:
         layout = stacked.layout
         # The levels' rows, then the minimum norm y = 0 (W = I); the bounds are DAQP's simple bounds.
         # A fresh array either way: DAQP takes writable buffers only.
-        A = np.concatenate([stacked.J, _identity(size)]) if stacked.J.shape[0] else np.eye(size)  # vstack's copy
+        A = np.concatenate([stacked.J, identity_rows(size)]) if stacked.J.shape[0] else np.eye(size)  # vstack's copy
         zeros = np.zeros(size)
         b_upper = np.concatenate([np.minimum(upper, INF), stacked.rhs, zeros])
         b_lower = np.concatenate([np.maximum(lower, -INF), np.where(layout.is_in, -INF, stacked.rhs), zeros])
@@ -302,17 +302,6 @@ def _layout(size: int, counts: list[tuple[int, int]]) -> Layout:
 # (its close pairs come and go); at most MAX_LAYOUTS are kept.
 MAX_LAYOUTS = 256
 _LAYOUTS: dict[tuple[Any, ...], Layout] = {}
-_IDENTITY: dict[int, np.ndarray] = {}
-
-
-def _identity(size: int) -> np.ndarray:
-    eye = _IDENTITY.get(size)
-    if eye is None:
-        eye = _IDENTITY[size] = np.eye(size)
-        eye.setflags(write=False)
-    return eye
-
-
 _SIGNED: dict[int, np.ndarray] = {}
 
 

@@ -44,7 +44,7 @@ from vlink.exceptions import InfeasibleProblem, InvalidInput, SolverError
 from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, make_backend
 from vlink.solvers.bounds import FEASIBILITY_TOL, check_bounds
 from vlink.solvers.level_qp import LevelOutcome, meets_hard_rows, solve_level_qp
-from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
+from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels, identity_rows
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import (
@@ -167,7 +167,6 @@ class HierarchicalQP:
         # sigma_max of the minimum-norm level's A (a constant of the cached level: its
         # rank test needs it every solve); keyed by the level object.
         self._minimum_norm_scale: tuple[Level, float] | None = None
-        self._identity: dict[int, np.ndarray] = {}
 
     @property
     def backend_options(self) -> dict[str, Any] | None:
@@ -209,21 +208,13 @@ class HierarchicalQP:
         if cached is not None and cached[0] == key:
             return cached[1]
         L = weight_factor(weights, size)
-        level = Level(A=np.linalg.solve(L, self._eye(size)), b=np.zeros(size), name="minimum norm")
+        level = Level(A=np.linalg.solve(L, identity_rows(size)), b=np.zeros(size), name="minimum norm")
         level = normalized_level(level, level_exponent(level), 0)  # W's scale does not change the minimizer
         if key[1] is not False:
             self._minimum_norm = (key, level)
             # Its ||A||_2, as the rank test would compute it every solve (_rank).
             self._minimum_norm_scale = (level, float(np.linalg.svd(level.A, compute_uv=False)[0]))
         return level
-
-    def _eye(self, size: int) -> np.ndarray:
-        """The ``size`` identity, read-only, built once (x-space rows of the bounds, the first level's basis)."""
-        eye = self._identity.get(size)
-        if eye is None:
-            eye = self._identity[size] = np.eye(size)
-            eye.setflags(write=False)
-        return eye
 
     def _backend(self, k: int) -> QPBackend:
         while len(self._backends) <= k:
@@ -450,9 +441,9 @@ class HierarchicalQP:
         if meets_hard_rows(x_free, x0, level, G, h, lower, upper):
             return LevelOutcome(x_free, Z if basis is None else basis[:, rank:], Status.OPTIMAL, 0)
         if basis is None:
-            basis = self._eye(x0.size) if Z is None else Z
+            basis = identity_rows(x0.size) if Z is None else Z
         return solve_level_qp(self._backend(k), level, x0, basis, rank, sigma, U, G, h, lower, upper,
-                              rcond=self.rcond, eye=self._eye(x0.size))
+                              rcond=self.rcond, eye=identity_rows(x0.size))
 
     def _rank(self, sigma: np.ndarray, A: np.ndarray, scale: float | None) -> int:
         r"""The rank of :math:`M = A Z` by its singular values ``sigma``, against the level's own :math:`\|A\|_2`.

@@ -313,8 +313,9 @@ def _empty_like_rows(A: np.ndarray) -> np.ndarray:
 
 
 def identity_rows(n: int) -> np.ndarray:
-    """The n x n identity, read-only and shared (one per ``n``): the rows of the ``paper`` law's
-    joint-space levels (eqs. 12, 20), which every step would otherwise allocate anew."""
+    """The n x n identity, read-only and shared (one per ``n``), for what every step would otherwise
+    allocate anew: the ``paper`` law's joint-space levels (eqs. 12, 20), hqp's bound rows and first
+    basis, DAQP's minimum-norm rows."""
     identity = _IDENTITIES.get(n)
     if identity is None:
         identity = _IDENTITIES[n] = _shared(np.eye(n))
