@@ -12,6 +12,7 @@ model (TIAGo, 15 DOF with an omnidirectional base).
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import re
@@ -69,6 +70,24 @@ def write_section(path: Path, title: str, body: str) -> None:
     else:
         text = text.rstrip("\n") + "\n\n" + section
     path.write_text(text)
+
+
+def output_paths(out: Path | None, readme: Path | None) -> tuple[Path, Path]:
+    """A script's ``--out`` and ``--readme``: the folder for its tables and data (made if missing;
+    default benchmarks/results) and the markdown file whose section it rewrites (default
+    benchmarks/README.md, or OUT/README.md with ``--out``)."""
+    here = Path(__file__).resolve().parent
+    folder = out or here / "results"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder, readme or (folder / "README.md" if out else here / "README.md")
+
+
+def publish(out: Path, readme: Path, stem: str, title: str, text: str, data: Any, **json_options: Any) -> None:
+    """A script's results: ``stem.md`` (the section ``title``) and ``stem.json`` (``data``) in ``out``,
+    and the section in ``readme`` (:func:`write_section`)."""
+    (out / f"{stem}.md").write_text(f"{title}\n\n{text}")
+    (out / f"{stem}.json").write_text(json.dumps(data, indent=1, **json_options))
+    write_section(readme, title, text)
 
 
 def relative_path(path: Path, base: Path) -> str:
@@ -455,6 +474,6 @@ def instrumented(built: Built, steps: int, warmup: int = 3) -> tuple[dict[str, f
 
 __all__ = [
     "METHODS", "RANGE_GOAL", "Instrument", "breakdown_us", "build_links", "floor_us", "fmt", "instrumented", "machine",
-    "markdown_table", "obstacles_around", "planar_scene", "run_alternating", "spatial_scene", "stats_us",
+    "markdown_table", "obstacles_around", "output_paths", "publish", "planar_scene", "run_alternating", "spatial_scene", "stats_us",
     "write_section",
 ]

@@ -18,7 +18,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -33,7 +32,6 @@ from vlink.scenario import bundled_scenario  # noqa: E402
 from vlink.scenario.build import build  # noqa: E402
 from vlink.solvers.solver import make_solver  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
 SECTION = "## hqp backends: the ProxSuite cascade and DAQP's hierarchy"
 BACKENDS = ("proxsuite", "daqp")
 REPEATS = 3
@@ -130,15 +128,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--readme", type=Path, help="markdown file whose section to (re)write (default "
                         "benchmarks/README.md, or OUT/README.md with --out)")
     args = parser.parse_args(argv)
-    out = args.out or HERE / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    readme = args.readme or (out / "README.md" if args.out else HERE / "README.md")
+    out, readme = common.output_paths(args.out, args.readme)
     result = run(10) if args.short else run(None, every=4)  # the whole run: 350 of its 1400 stacks
     text = report(result, args.short)
     print(text)
-    (out / "hqp_backends.md").write_text(f"{SECTION}\n\n{text}")
-    (out / "hqp_backends.json").write_text(json.dumps(result, indent=1))
-    common.write_section(readme, SECTION, text)
+    common.publish(out, readme, "hqp_backends", SECTION, text, result)
     return 0
 
 

@@ -63,7 +63,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import time
@@ -499,18 +498,14 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         print('peers.py needs Pink and mink: pip install "vlink[bench,interop]"', file=sys.stderr)
         return 2
-    out = args.out or HERE / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    readme = args.readme or (out / "README.md" if args.out else HERE / "README.md")
+    out, readme = common.output_paths(args.out, args.readme)
     before = machine_load()
     result = run(args.short)
     load = f"{before} at the start, {machine_load()} at the end"
     result["load"] = load
     text = report(result, load)
     print(text)
-    (out / "peers.md").write_text(f"{SECTION}\n\n{text}")
-    (out / "peers.json").write_text(json.dumps(result, indent=1))
-    common.write_section(readme, SECTION, text)
+    common.publish(out, readme, "peers", SECTION, text, result)
     return 0
 
 

@@ -21,7 +21,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -37,7 +36,6 @@ from vlink.bench.config import RunSpec
 from vlink.bench.summary import plot_summary
 from vlink.bench.engine import run_specs
 
-HERE = Path(__file__).resolve().parent
 SECTION = "## Quality on random obstacle fields"
 METRICS = ("visible_fraction", "min_los_clearance", "min_robot_clearance", "range_rms_error", "bearing_rms",
            "max_joint_limit_violation", "collisions", "command_roughness")
@@ -139,9 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="LocalCluster workers (default 2)")
     parser.add_argument("--fresh", action="store_true", help="ignore rows of an earlier run (else resume)")
     args = parser.parse_args(argv)
-    out = args.out or HERE / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    readme = args.readme or (out / "README.md" if args.out else HERE / "README.md")
+    out, readme = common.output_paths(args.out, args.readme)
     seeds = args.seeds or (2 if args.short else 100)
     duration = args.duration or (0.3 if args.short else 6.0)
     folder = out / "quality"
@@ -170,9 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         f"![quality box plots]({common.relative_path(combined, readme.parent)})",
         "",
     ])
-    (out / "quality.md").write_text(f"{SECTION}\n\n{text}")
-    (out / "quality.json").write_text(json.dumps(rows, indent=1, default=str))
-    common.write_section(readme, SECTION, text)
+    common.publish(out, readme, "quality", SECTION, text, rows, default=str)
     print(text)
     _ = plots
     return 0

@@ -40,7 +40,6 @@ import _common as common  # noqa: E402
 
 from vlink.scenario.build import build  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
 SECTION = "## Per-step cost of the three laws"
 OBSTACLES = (1, 4, 16, 64, 256, 1024)
 LINKS = (1, 2, 3, 4)
@@ -205,9 +204,7 @@ def main(argv: list[str] | None = None) -> int:
                              "OUT/README.md with --out)")
     parser.add_argument("--steps", type=int, help="timed steps per scene (default 300; short 6)")
     args = parser.parse_args(argv)
-    out = args.out or HERE / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    readme = args.readme or (out / "README.md" if args.out else HERE / "README.md")
+    out, readme = common.output_paths(args.out, args.readme)
     steps = args.steps or (6 if args.short else 300)
     warmup = 2 if args.short else 10
     start = time.perf_counter()

@@ -45,7 +45,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -62,7 +61,6 @@ from vlink.scenario.build import build  # noqa: E402
 from vlink.scenario import bundled_scenario, target_trajectory  # noqa: E402
 from vlink.timing import PhaseTimer  # noqa: E402
 
-HERE = Path(__file__).resolve().parent
 SECTION = "## vlink against Pink"
 RANGE_GOAL = 1.6  # [m], samm-visibility's
 D_MIN = 0.05  # [m], Pink barrier's minimum distance: samm-visibility's robot safety distance
@@ -326,15 +324,11 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         print('vs_pink.py needs Pink: pip install "vlink[bench]" (or pip install pin-pink)', file=sys.stderr)
         return 2
-    out = args.out or HERE / "results"
-    out.mkdir(parents=True, exist_ok=True)
-    readme = args.readme or (out / "README.md" if args.out else HERE / "README.md")
+    out, readme = common.output_paths(args.out, args.readme)
     result = run(8 if args.short else None, 2 if args.short else 10)
     text = report(result, args.short)
     print(text)
-    (out / "vs_pink.md").write_text(f"{SECTION}\n\n{text}")
-    (out / "vs_pink.json").write_text(json.dumps(result, indent=1))
-    common.write_section(readme, SECTION, text)
+    common.publish(out, readme, "vs_pink", SECTION, text, result)
     return 0
 
 
