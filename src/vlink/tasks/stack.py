@@ -103,11 +103,7 @@ class TaskStack:
             m = p = 0
             weighted = False  # whether a task of the level gives activations
             for task in level:
-                use_inequality = task.gives_inequality and (inequalities or not task.gives_equality)
-                if use_inequality and not inequalities:
-                    raise InvalidInput(
-                        f"task {task.name!r}", "an inequality task", "equality tasks for this method; use method='hqp'"
-                    )
+                use_inequality = _uses_inequality(task, inequalities)
                 if use_inequality:
                     inequality = task.compute_inequality(state, dt)
                     if inequality is None:
@@ -146,11 +142,7 @@ class TaskStack:
         for label, level in zip(self.level_names(), self.levels):
             A_rows, b_rows, C_rows, d_rows, h_rows = [], [], [], [], []
             for task in level:
-                use_inequality = task.gives_inequality and (inequalities or not task.gives_equality)
-                if use_inequality and not inequalities:
-                    raise InvalidInput(
-                        f"task {task.name!r}", "an inequality task", "equality tasks for this method; use method='hqp'"
-                    )
+                use_inequality = _uses_inequality(task, inequalities)
                 equality = None if use_inequality else task.compute_equality(state)
                 inequality = task.compute_inequality(state, dt) if use_inequality else None
                 if equality is not None:
@@ -267,6 +259,17 @@ class TaskStack:
 
 
 _FLOAT = np.dtype(float)
+
+
+def _uses_inequality(task: Task, inequalities: bool) -> bool:
+    """Whether ``task`` gives its inequality to a solver that takes them (``inequalities``) or not: a
+    task with both forms gives its inequality when allowed; an inequality-only task without them is refused."""
+    use_inequality = task.gives_inequality and (inequalities or not task.gives_equality)
+    if use_inequality and not inequalities:
+        raise InvalidInput(
+            f"task {task.name!r}", "an inequality task", "equality tasks for this method; use method='hqp'"
+        )
+    return use_inequality
 
 
 class _StackRows:
