@@ -19,7 +19,7 @@ import vlink
 PACKAGE = Path(vlink.__file__).resolve().parent
 # Lowest first. A module's layer is its subpackage, or its own name for top-level modules.
 LAYERS = (
-    ("exceptions", "validation", "vocabulary", "timing", "outputs", "version"),
+    ("exceptions", "validation", "vocabulary", "timing", "outputs", "version", "compiled"),
     ("solvers",),
     ("model",),
     ("geometry",),

@@ -1,0 +1,37 @@
+"""Compiled kernels: numba's ``njit`` with the project's settings, in one place.
+
+A control step on a 12-variable stack is mostly numpy's per-call overhead around small
+arrays (README "Performance"): dozens of calls of a microsecond or more, each on a
+handful of numbers. A kernel compiled by numba does the same arithmetic in one call.
+vlink keeps its decompositions (SVD, QR) in numpy's LAPACK, outside the kernels: numba's
+own ``np.linalg`` would import SciPy, which a control step does not need
+(tests/test_import_cost.py); the kernels are the glue between them.
+
+Settings, the same for every kernel:
+
+- ``cache=True``: compiled once per machine and kept beside the module (or in numba's
+  user cache when the package is read-only); a new process loads it in milliseconds.
+- ``error_model="numpy"``: a division by zero gives inf or nan as numpy's does, not
+  a Python exception (the kernels' callers check what they need: finite answers).
+- no ``fastmath``: IEEE arithmetic, the operations in the order written.
+
+numba is imported by the modules that define kernels, and those are imported by the
+code that first runs one (a solver's construction, a distance engine's), so
+``import vlink`` and ``vlink --help`` never pay for it. ``NUMBA_DISABLE_JIT=1`` runs the
+same kernels as plain Python (slow, for debugging).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def kernel(function: F) -> F:
+    """``function`` compiled by numba with the settings above (lazily, at its first call)."""
+    import numba
+
+    compiled: F = numba.njit(cache=True, error_model="numpy", nogil=True)(function)
+    return compiled
