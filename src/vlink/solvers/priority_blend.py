@@ -175,6 +175,10 @@ def branched_level(
     without ``projector`` (the last level of a stack whose projectors are not kept)
     the new ``N`` is not formed (``None``).
     """
+    if L is None:  # W = I: the compiled level (vlink.solvers.priority_kernels), the same formulas
+        from vlink.solvers.priority_kernels import compiled_level
+
+        return compiled_level(J, xdot, masks, V, N, damping, damping_threshold, rcond, projector)
     power = exponent(largest(J))
     if power:
         given = xdot

@@ -61,6 +61,12 @@ def plain_level(
     """
     if J.shape[0] == 0:  # no rows: v and N stay (what a zero-size inverse gives)
         return v, N, 0, 0.0
+    if L is None:  # W = I: the compiled level (vlink.solvers.priority_kernels), the same formulas
+        from vlink.solvers.priority_kernels import compiled_level
+
+        V, N_new, ranks, dampings = compiled_level(J, xdot, None, v[None], None if N is None else N[None], damping,
+                                                   damping_threshold, rcond, projector)
+        return V[0], N if N_new is None else N_new[0], int(ranks[0]), float(dampings[0])
     power = exponent(largest(J))
     if power:
         target = scaled(xdot, -power)

@@ -1,0 +1,222 @@
+r"""The ``priority`` law's level, compiled: everything around its one SVD (:mod:`vlink.compiled`).
+
+A level of the recursion (:func:`~vlink.solvers.priority_level.plain_level`, and every
+branch and row subset of a blended one, :func:`~vlink.solvers.priority_blend.branched_level`)
+is, with :math:`W = I`:
+
+1. :func:`projected_rows`: the level divided by :math:`s = 2^p`, the power of two of its
+   largest entry (:mod:`vlink.solvers.scaling`), each subset's rows (the rows it leaves
+   out zero), and each branch's :math:`J_P N_b`: the matrices of the SVD;
+2. numpy's batched SVD of those (LAPACK; kept out of the kernels, whose ``np.linalg``
+   would import SciPy);
+3. :func:`level_update`: the rank decision and the (damped) inverse of the singular values
+   (:func:`~vlink.solvers.pseudo_inverse.batched_inverted_singular_values`' formulas, row by
+   row), :math:`v + V \Sigma^\# U^T (\dot x_P - J_P v)` and
+   :math:`N - V \Sigma^+ U^T J_P N` with the undamped inverse.
+
+The formulas are those of the numpy path, which the weighted law (:math:`W \ne I`) keeps;
+the sums run in another order than BLAS's, so the numbers agree to round-off
+(tests/test_priority_kernels.py). A kept singular value is one above ``rcond`` times the
+subset's :math:`\|J_P\|_2` (and, in a subset, among its real rows' count): the kept ones
+are a prefix of the descending values, so the loops stop at the rank.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vlink.compiled import kernel
+from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled_number
+
+# pseudo_inverse._SAFE_DAMPING: past it lambda^2 would overflow, and the inverse takes the
+# overflow-free form (pseudo_inverse.damped_inverse).
+SAFE_DAMPING = 1e100
+
+
+@kernel
+def projected_rows(J: np.ndarray, xdot: np.ndarray, masks: np.ndarray, N: np.ndarray,
+                   branches: int) -> tuple[np.ndarray, np.ndarray, int, bool]:
+    r"""``(matrices, targets, p, finite)`` of one level (module docstring, step 1).
+
+    ``masks`` ``(S, m)``: the rows each subset keeps; ``N`` ``(B, n, n)``, or ``(0, n, n)``
+    when every branch's projector is the identity. ``matrices`` holds the subsets' scaled
+    rows ``J_P / s``, then (when ``N`` is given) each branch's ``J_P N_b / s``, branch-major
+    (branch ``b``'s subset ``s`` at ``S + b S + s``); ``targets`` the subsets' ``xdot_P / s``;
+    ``finite`` whether those are (``xdot / s`` may pass the largest double when ``J`` is tiny).
+    """
+    m, n = J.shape
+    subsets = masks.shape[0]
+    top = 0.0
+    for i in range(m):
+        for j in range(n):
+            a = abs(J[i, j])
+            if a > top:
+                top = a
+    power = 0
+    if top != 0.0 and math.isfinite(top):  # scaling.exponent: 2^p <= top < 2^(p+1)
+        power = math.frexp(top)[1] - 1
+    projected = N.shape[0] > 0
+    count = branches * subsets
+    matrices = np.empty((subsets + (count if projected else 0), m, n))
+    targets = np.empty((subsets, m))
+    finite = True
+    for s in range(subsets):
+        for i in range(m):
+            on = 1.0 if masks[s, i] else 0.0  # a left-out row is J's times 0, as J * mask gives it
+            target = math.ldexp(xdot[i], -power) * on if power else xdot[i] * on
+            targets[s, i] = target
+            if not math.isfinite(target):
+                finite = False
+            for j in range(n):
+                matrices[s, i, j] = (math.ldexp(J[i, j], -power) if power else J[i, j]) * on
+    if projected:
+        for b in range(branches):
+            for s in range(subsets):
+                out = subsets + b * subsets + s
+                for i in range(m):
+                    for j in range(n):
+                        total = 0.0
+                        for k in range(n):
+                            total += matrices[s, i, k] * N[b, k, j]
+                        matrices[out, i, j] = total
+    return matrices, targets, power, finite
+
+
+@kernel
+def level_update(matrices: np.ndarray, targets: np.ndarray, real: np.ndarray, U: np.ndarray, sigma: np.ndarray,
+                 Vt: np.ndarray, V: np.ndarray, N: np.ndarray, damping: float, threshold: float, rcond: float,
+                 projector: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    r"""``(V, N, ranks, dampings)`` of the level's ``B * S`` new branches (module docstring, step 3).
+
+    ``matrices``, ``targets``: :func:`projected_rows`'; ``real`` ``(S,)``: each subset's
+    count of real rows; ``U, sigma, Vt``: the SVD of ``matrices``; ``V`` ``(B, n)`` and ``N``
+    (``(B, n, n)``, or ``(0, n, n)`` for identities) the branches so far. ``damping`` and
+    ``threshold`` (NaN: none, a constant damping) are in the scaled level's units, and so are
+    the dampings returned. Without ``projector`` the new ``N`` is ``(0, n, n)``.
+    """
+    subsets, m = targets.shape
+    branches, n = V.shape
+    rank_max = sigma.shape[1]
+    projected = N.shape[0] > 0
+    count = branches * subsets
+    V_new = np.empty((count, n))
+    N_new = np.empty((count if projector else 0, n, n))
+    ranks = np.zeros(count, dtype=np.int64)
+    dampings = np.zeros(count)
+    inverse = np.zeros(rank_max)
+    exact = np.zeros(rank_max)
+    coefficients = np.zeros(rank_max)
+    residual = np.zeros(m)
+    spans = np.zeros((rank_max, n))
+    for b in range(branches):
+        for s in range(subsets):
+            c = b * subsets + s
+            k = subsets + c if projected else s  # the SVD of this branch's J_P N (J_P itself for N = I)
+            reference = sigma[s, 0]  # ||J_P||_2, the subset's own scale
+            rank = 0
+            if reference != 0.0:
+                while rank < rank_max and rank < real[s] and sigma[k, rank] > rcond * reference:
+                    rank += 1
+            # The damping: constant, or singular-value dependent (pseudo_inverse.adaptive_damping);
+            # a subset without real rows gets none (as a level without rows).
+            lam = damping
+            if not math.isnan(threshold):
+                smallest = sigma[k, rank - 1] if rank > 0 else 0.0
+                if smallest >= threshold:
+                    lam = 0.0
+                else:
+                    ratio = min(smallest / threshold, 1.0)
+                    lam = damping * math.sqrt(1.0 - ratio * ratio)
+            if real[s] == 0:
+                lam = 0.0
+            ranks[c], dampings[c] = rank, lam
+            for i in range(rank):
+                value = sigma[k, i]
+                exact[i] = value / (value * value)
+                if lam <= SAFE_DAMPING:
+                    inverse[i] = value / (value * value + lam * lam)
+                elif value >= lam:  # pseudo_inverse.damped_inverse: no square formed
+                    ratio = lam / value
+                    inverse[i] = 1.0 / (value * (1.0 + ratio * ratio))
+                else:
+                    ratio = value / lam
+                    inverse[i] = (ratio / lam) / (1.0 + ratio * ratio)
+            # v + V Sigma^# U^T (xdot_P - J_P v): the residual against the subset's own rows.
+            for i in range(m):
+                total = 0.0
+                for j in range(n):
+                    total += matrices[s, i, j] * V[b, j]
+                residual[i] = targets[s, i] - total
+            for l in range(rank):
+                total = 0.0
+                for i in range(m):
+                    total += U[k, i, l] * residual[i]
+                coefficients[l] = inverse[l] * total
+            for j in range(n):
+                total = V[b, j]
+                for l in range(rank):
+                    total += Vt[k, l, j] * coefficients[l]
+                V_new[c, j] = total
+            if not projector:
+                continue
+            # N - V Sigma^+ U^T (J_P N), the undamped inverse: U^T (J_P N) first (rank x n).
+            for l in range(rank):
+                for j in range(n):
+                    total = 0.0
+                    for i in range(m):
+                        total += U[k, i, l] * matrices[k, i, j]
+                    spans[l, j] = exact[l] * total
+            for p in range(n):
+                for q in range(n):
+                    total = 0.0
+                    for l in range(rank):
+                        total += Vt[k, l, p] * spans[l, q]
+                    before = N[b, p, q] if projected else (1.0 if p == q else 0.0)
+                    N_new[c, p, q] = before - total
+    return V_new, N_new, ranks, dampings
+
+
+# Per row count m: every row kept, (1, m) (the plain level's one subset); per n: the
+# (0, n, n) that stands for every branch's N = I.
+_EVERY_ROW: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+_IDENTITIES: dict[int, np.ndarray] = {}
+
+
+def compiled_level(J: np.ndarray, xdot: np.ndarray, masks: np.ndarray | None, V: np.ndarray, N: np.ndarray | None,
+                   damping: float, damping_threshold: float | None, rcond: float,
+                   projector: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+    r"""One level with :math:`W = I` for every branch (``V`` ``(B, n)``, ``N`` ``(B, n, n)`` or
+    ``None``: all :math:`I`) and row subset (``masks`` ``(S, m)``, ``None``: every row): the
+    ``(V, N, ranks, dampings)`` of the ``B * S`` new branches, branch-major, the dampings in
+    task units (:func:`~vlink.solvers.priority_blend.branched_level`'s return; ``N`` is
+    ``None`` without ``projector``).
+
+    Raises:
+        InvalidInput: ``xdot / s`` beyond the doubles (a level of tiny ``J`` asking a huge ``x``).
+    """
+    m, n = J.shape
+    if masks is None:
+        every = _EVERY_ROW.get(m)
+        if every is None:
+            every = _EVERY_ROW[m] = (np.ones((1, m), dtype=bool), np.array([m]))
+        masks, real = every
+    else:
+        real = masks.sum(axis=1)
+    identities = _IDENTITIES.get(n)
+    if identities is None:
+        identities = _IDENTITIES[n] = np.zeros((0, n, n))
+    projectors = identities if N is None else N
+    matrices, targets, power, finite = projected_rows(J, xdot, masks, projectors, V.shape[0])
+    if not finite:  # xdot / s ~ x beyond the doubles (J near 1e-300, xdot near 1)
+        raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of "
+                                 f"2^{exponent(largest(xdot)) - power}")
+    U, sigma, Vt = np.linalg.svd(matrices, full_matrices=False)
+    threshold = math.nan if damping_threshold is None else scaled_number(damping_threshold, -power)
+    V_new, N_new, ranks, dampings = level_update(matrices, targets, real, U, sigma, Vt, V, projectors,
+                                                 scaled_number(damping, -power), threshold, rcond, projector)
+    if power and dampings.any():
+        with np.errstate(over="ignore", under="ignore"):
+            dampings = np.ldexp(dampings, power)  # back in task units, as scaled_number does one by one
+    return V_new, N_new if projector else None, ranks, dampings
