@@ -120,3 +120,45 @@ def test_a_subset_keeps_at_most_its_real_rows_even_with_rcond_zero(seed):
     assert (compiled[2] <= masks.sum(axis=1)).all()
     np.testing.assert_array_equal(compiled[2], reference[2])
     _close(compiled[0], reference[0])
+
+
+def _random_stack(rng: np.random.Generator, blending: int) -> tuple[list, list]:
+    """A stack of 1-4 levels with activations: some rows off (h = 0), `blending` rows strictly inside (0, 1)."""
+    tasks, activations = [], []
+    for _ in range(int(rng.integers(1, 5))):
+        m = int(rng.integers(0, 5))
+        J = random_rows(rng, m, N_VARS, rank=int(rng.integers(1, m + 1))) if m else np.zeros((0, N_VARS))
+        tasks.append((J, rng.standard_normal(m)))
+        activations.append(None if rng.random() < 0.3 else rng.choice([0.0, 1.0], size=m))
+    rows = [(k, i) for k, h in enumerate(activations) if h is not None for i in range(h.size)]
+    for index in rng.permutation(len(rows))[:blending]:
+        k, i = rows[index]
+        activations[k][i] = rng.uniform(0.05, 0.95)
+    return tasks, activations
+
+
+@pytest.mark.parametrize("seed", range(40))
+@pytest.mark.parametrize("damping, threshold", DAMPINGS[:3])
+def test_the_compiled_recursion_equals_the_numpy_one(seed, damping, threshold):
+    """The whole stack in one call (the solver's path) against the numpy levels (W = I as L = I)
+    and against the recorded per-level path: blending rows (up to past the cap of 4), rows
+    with h = 0, levels without rows."""
+    from vlink.solvers.priority import _recursion
+
+    rng = rng_for(500 + seed)
+    tasks, activations = _random_stack(rng, blending=seed % 7)
+    args = (N_VARS,)
+    compiled = _recursion(tasks, *args, None, damping, threshold, 1e-9, record=False, activations=activations).x
+    numpy_path = _recursion(tasks, *args, np.eye(N_VARS), damping, threshold, 1e-9, record=False,
+                            activations=activations).x
+    recorded = _recursion(tasks, *args, None, damping, threshold, 1e-9, record=True, activations=activations).x
+    _close(compiled, numpy_path)
+    _close(compiled, recorded)
+
+
+def test_the_compiled_recursion_refuses_a_level_beyond_the_doubles():
+    from vlink.solvers.priority import _recursion
+
+    tasks = [(np.eye(2, N_VARS), np.ones(2)), (np.full((1, N_VARS), 1e-300), np.array([1e300]))]
+    with pytest.raises(InvalidInput, match="largest entry 2\\^-997"):
+        _recursion(tasks, N_VARS, None, 0.0, None, 1e-9, record=False)

@@ -3,9 +3,11 @@
 A control step on a 12-variable stack is mostly numpy's per-call overhead around small
 arrays (README "Performance"): dozens of calls of a microsecond or more, each on a
 handful of numbers. A kernel compiled by numba does the same arithmetic in one call.
-vlink keeps its decompositions (SVD, QR) in numpy's LAPACK, outside the kernels: numba's
-own ``np.linalg`` would import SciPy, which a control step does not need
-(tests/test_import_cost.py); the kernels are the glue between them.
+A kernel that decomposes (``np.linalg.svd`` inside numba) takes LAPACK through SciPy,
+which numba then imports: only the ``priority`` law's recursion does (one call for the
+whole stack, SVDs included); the others keep their decompositions in numpy and compile
+the glue around them, so an ``hqp`` step still loads no SciPy (tests/test_import_cost.py).
+Products are written as loops (numba's ``@`` would take BLAS through SciPy too).
 
 Settings, the same for every kernel:
 

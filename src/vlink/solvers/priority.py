@@ -121,6 +121,12 @@ def _recursion(
     :math:`h = 0` (all ones is the plain step, bit for bit); any :math:`0 < h < 1`
     sends the stack to :func:`blended_recursion`.
     """
+    if L is None and not record:  # W = I, the command alone: one compiled call (vlink.solvers.priority_kernels)
+        from vlink.solvers.priority_kernels import compiled_recursion
+
+        x = compiled_recursion(list(tasks), n, damping, damping_threshold, rcond,
+                               None if activations is None else list(activations))
+        return PriorityResult(x, (), (), (), ())
     if activations is not None and not all(h is None or ((h == 0.0) | (h == 1.0)).all() for h in activations):
         return blended_recursion(tasks, n, L, damping, damping_threshold, rcond, record, activations)
     v = np.zeros(n)

@@ -220,3 +220,141 @@ def compiled_level(J: np.ndarray, xdot: np.ndarray, masks: np.ndarray | None, V:
         with np.errstate(over="ignore", under="ignore"):
             dampings = np.ldexp(dampings, power)  # back in task units, as scaled_number does one by one
     return V_new, N_new if projector else None, ranks, dampings
+
+
+@kernel
+def svd_each(matrices: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """numpy's batched ``svd(matrices, full_matrices=False)``, matrix by matrix (the same LAPACK routine)."""
+    count, m, n = matrices.shape
+    r = min(m, n)
+    U, sigma, Vt = np.empty((count, m, r)), np.empty((count, r)), np.empty((count, r, n))
+    for c in range(count):
+        u, values, vt = np.linalg.svd(matrices[c], full_matrices=False)
+        U[c], sigma[c], Vt[c] = u, values, vt
+    return U, sigma, Vt
+
+
+@kernel
+def recursion(J: np.ndarray, xdot: np.ndarray, starts: np.ndarray, h: np.ndarray, damping: float, threshold: float,
+              rcond: float, last: int) -> tuple[np.ndarray, int, int]:
+    r"""The whole recursion with :math:`W = I`, blended or not: ``(x, level, p)``.
+
+    ``J`` ``(M, n)``, ``xdot`` ``(M,)``: every level's rows, level ``k`` at ``starts[k]:starts[k + 1]``;
+    ``h`` ``(M,)`` their activations (1 where none; at most
+    :data:`~vlink.solvers.priority_blend.MAX_BLENDING_ROWS` strictly inside (0, 1), capped by the
+    caller); ``last``: the last level with rows, which forms no projector. The steps of
+    :func:`~vlink.solvers.priority_blend.blended_recursion` without its record: a row of
+    :math:`h = 0` is not there, each level's :math:`t` blending rows split every branch in
+    :math:`2^t` subsets of weight :math:`\prod h \prod (1 - h)`, and each level is
+    :func:`projected_rows`, one SVD per matrix, :func:`level_update`. ``level`` is -1, or the
+    level whose ``xdot / s`` passes the largest double (then ``p`` is its power and ``x`` void).
+    """
+    n = J.shape[1]
+    weights = np.ones(1)
+    V = np.zeros((1, n))
+    N = np.zeros((0, n, n))  # every branch's N is I
+    for k in range(starts.size - 1):
+        begin, end = starts[k], starts[k + 1]
+        m = 0
+        for i in range(begin, end):
+            if h[i] > 0.0:
+                m += 1
+        if m == 0:  # a level without rows leaves every branch as it is
+            continue
+        rows, targets, active = np.empty((m, n)), np.empty(m), np.empty(m)
+        blending = 0
+        row = 0
+        for i in range(begin, end):
+            if h[i] > 0.0:
+                rows[row], targets[row], active[row] = J[i], xdot[i], h[i]
+                if h[i] < 1.0:
+                    blending += 1
+                row += 1
+        subsets = 1 << blending
+        masks = np.ones((subsets, m), dtype=np.bool_)
+        if blending:
+            chosen = np.ones(subsets)
+            for s in range(subsets):
+                bit = 0
+                for i in range(m):
+                    if active[i] < 1.0:
+                        on = (s >> bit) & 1 == 1  # subset s has blending row `bit` on if bit `bit` of s is set
+                        masks[s, i] = on
+                        chosen[s] *= active[i] if on else 1.0 - active[i]
+                        bit += 1
+            grown = np.empty(weights.size * subsets)
+            for b in range(weights.size):
+                for s in range(subsets):
+                    grown[b * subsets + s] = weights[b] * chosen[s]
+            weights = grown
+        matrices, scaled_targets, power, finite = projected_rows(rows, targets, masks, N, V.shape[0])
+        if not finite:
+            return np.zeros(n), k, power
+        real = np.zeros(subsets, dtype=np.int64)
+        for s in range(subsets):
+            for i in range(m):
+                if masks[s, i]:
+                    real[s] += 1
+        U, sigma, Vt = svd_each(matrices)
+        lam = math.ldexp(damping, -power) if power and damping != 0.0 else damping
+        epsilon = math.ldexp(threshold, -power) if power and not math.isnan(threshold) else threshold
+        V, N_new, _, _ = level_update(matrices, scaled_targets, real, U, sigma, Vt, V, N, lam, epsilon, rcond,
+                                      k != last)
+        if k != last:
+            N = N_new
+    x = np.zeros(n)
+    for b in range(weights.size):
+        for j in range(n):
+            x[j] += weights[b] * V[b, j]
+    return x, -1, 0
+
+
+def compiled_recursion(tasks: list[tuple[np.ndarray, np.ndarray]], n: int, damping: float,
+                       damping_threshold: float | None, rcond: float,
+                       activations: list[np.ndarray | None] | None) -> np.ndarray:
+    """The command of the recursion with :math:`W = I` (:func:`recursion`, one compiled call).
+
+    ``tasks``: checked ``(J_k, xdot_k)``; ``activations``: per level ``None`` or its checked
+    :math:`h` (None: every level fully active). The blending rows past
+    :data:`~vlink.solvers.priority_blend.MAX_BLENDING_ROWS` are rounded from the lowest
+    priority up, as :func:`~vlink.solvers.priority_blend.capped` does.
+
+    Raises:
+        InvalidInput: a level's ``xdot / s`` beyond the doubles.
+    """
+    from vlink.solvers.priority_blend import MAX_BLENDING_ROWS
+
+    counts = [J.shape[0] for J, _ in tasks]
+    if not sum(counts):
+        return np.zeros(n)
+    J = np.concatenate([J for J, _ in tasks]) if len(tasks) > 1 else tasks[0][0]
+    xdot = np.concatenate([xdot for _, xdot in tasks]) if len(tasks) > 1 else tasks[0][1]
+    if activations is None:
+        h = _ones(J.shape[0])
+    else:
+        h = np.concatenate([_ones(count) if a is None else a for a, count in zip(activations, counts)])
+        blending = np.flatnonzero((h > 0.0) & (h < 1.0))  # in stack order: highest priority first
+        if blending.size > MAX_BLENDING_ROWS:
+            h = h.copy()
+            h[blending[MAX_BLENDING_ROWS:]] = np.round(h[blending[MAX_BLENDING_ROWS:]])
+    starts = np.concatenate(([0], np.cumsum(counts)))
+    last = max(k for k, count in enumerate(counts) if count)
+    x, level, power = recursion(J, xdot, starts, h, damping, math.nan if damping_threshold is None else
+                                damping_threshold, rcond, last)
+    if level >= 0:
+        given = xdot[starts[level]:starts[level + 1]][h[starts[level]:starts[level + 1]] > 0.0]
+        raise beyond_the_doubles("levels", f"a level of largest entry 2^{power} asking xdot/J of "
+                                 f"2^{exponent(largest(given)) - power}")
+    return x
+
+
+_ONES: dict[int, np.ndarray] = {}
+
+
+def _ones(count: int) -> np.ndarray:
+    """A read-only array of ``count`` ones (a level without activations: every row fully on)."""
+    ones = _ONES.get(count)
+    if ones is None:
+        ones = _ONES[count] = np.ones(count)
+        ones.setflags(write=False)
+    return ones
