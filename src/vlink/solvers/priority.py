@@ -198,6 +198,9 @@ class PrioritySolver:
         )
         self.rcond = check_rcond(rcond, self.damping)
         self._factor: tuple[Any, np.ndarray] | None = None
+        from vlink.solvers.priority_kernels import warm_up
+
+        warm_up()  # the compiled recursion, ready before the first step (vlink.compiled)
 
     def reset(self) -> None:
         """Nothing is kept between calls (the law is closed-form)."""

@@ -197,6 +197,11 @@ def compiled_level(J: np.ndarray, xdot: np.ndarray, masks: np.ndarray | None, V:
         InvalidInput: ``xdot / s`` beyond the doubles (a level of tiny ``J`` asking a huge ``x``).
     """
     m, n = J.shape
+    # One array type for the kernels (numba compiles a version per type): C-ordered and writable.
+    if not (J.flags.c_contiguous and J.flags.writeable):
+        J = np.array(J, order="C")
+    if not (xdot.flags.c_contiguous and xdot.flags.writeable):
+        xdot = np.array(xdot, order="C")
     if masks is None:
         every = _EVERY_ROW.get(m)
         if every is None:
@@ -327,12 +332,14 @@ def compiled_recursion(tasks: list[tuple[np.ndarray, np.ndarray]], n: int, dampi
     counts = [J.shape[0] for J, _ in tasks]
     if not sum(counts):
         return np.zeros(n)
-    J = np.concatenate([J for J, _ in tasks]) if len(tasks) > 1 else tasks[0][0]
-    xdot = np.concatenate([xdot for _, xdot in tasks]) if len(tasks) > 1 else tasks[0][1]
+    # Fresh C-ordered, writable arrays whatever the levels are (read-only views of the task
+    # stack's rows, say): numba compiles one version per array type, so the kernel sees one.
+    J = np.concatenate([J for J, _ in tasks])
+    xdot = np.concatenate([xdot for _, xdot in tasks])
     if activations is None:
-        h = _ones(J.shape[0])
+        h = np.ones(J.shape[0])
     else:
-        h = np.concatenate([_ones(count) if a is None else a for a, count in zip(activations, counts)])
+        h = np.concatenate([np.ones(count) if a is None else a for a, count in zip(activations, counts)])
         blending = np.flatnonzero((h > 0.0) & (h < 1.0))  # in stack order: highest priority first
         if blending.size > MAX_BLENDING_ROWS:
             h = h.copy()
@@ -348,13 +355,9 @@ def compiled_recursion(tasks: list[tuple[np.ndarray, np.ndarray]], n: int, dampi
     return x
 
 
-_ONES: dict[int, np.ndarray] = {}
 
-
-def _ones(count: int) -> np.ndarray:
-    """A read-only array of ``count`` ones (a level without activations: every row fully on)."""
-    ones = _ONES.get(count)
-    if ones is None:
-        ones = _ONES[count] = np.ones(count)
-        ones.setflags(write=False)
-    return ones
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels the solver runs, on a small blended stack:
+    at a solver's construction, not in its first control step (a first compile takes seconds)."""
+    J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    compiled_recursion([(J, np.ones(2)), (J[:1], np.ones(1))], 3, 0.1, 0.5, 1e-9, [None, np.array([0.5])])
