@@ -14,7 +14,7 @@ import sys
 
 import pytest
 
-LAZY = ("scipy", "qpsolvers", "matplotlib", "meshcat")
+LAZY = ("scipy", "qpsolvers", "matplotlib", "meshcat", "numba")
 
 
 def _loaded_after(code: str) -> list[str]:
@@ -33,6 +33,12 @@ def test_import_vlink_does_not_import_matplotlib() -> None:
     assert "matplotlib" not in _loaded_after("import vlink")
 
 
+def test_import_vlink_does_not_import_numba() -> None:
+    # The compiled kernels' modules import numba (vlink.compiled); the code that first runs
+    # one imports them, so a program that never steps never pays for it.
+    assert "numba" not in _loaded_after("import vlink")
+
+
 def test_an_hqp_step_on_proxsuite_needs_no_qpsolvers() -> None:
     code = (
         "import vlink\n"
@@ -42,6 +48,18 @@ def test_an_hqp_step_on_proxsuite_needs_no_qpsolvers() -> None:
     )
     loaded = _loaded_after(code)
     assert "qpsolvers" not in loaded and "scipy" not in loaded
+
+
+def test_a_paper_step_loads_numba_for_its_kernels_and_no_optional_library() -> None:
+    # numba is loaded where a kernel runs (the law's first step), not before. SciPy is not
+    # checked here: numba's CPU target imports scipy.linalg.cython_blas when it starts
+    # (numba/np/arraymath.py, _check_blas), whether or not a kernel uses np.linalg.
+    loaded = _loaded_after(
+        "from vlink.scenario import bundled_scenario\n"
+        "from vlink.scenario.build import build\n"
+        "build(bundled_scenario('planar-visibility').with_overrides(duration=0.03), 'paper').simulation.run()\n"
+    )
+    assert "numba" in loaded and not {"qpsolvers", "matplotlib", "meshcat"} & set(loaded)
 
 
 def test_the_registry_still_lists_the_installed_backends() -> None:
@@ -59,4 +77,4 @@ def test_the_registry_still_lists_the_installed_backends() -> None:
 def test_cli_help_does_not_import_the_optional_libraries() -> None:
     code = "from vlink.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
     loaded = _loaded_after(code)
-    assert not {"scipy", "qpsolvers", "meshcat"} & set(loaded)
+    assert not {"scipy", "qpsolvers", "meshcat", "numba"} & set(loaded)

@@ -24,7 +24,7 @@ same kernels as plain Python (slow, for debugging).
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -33,5 +33,5 @@ def kernel(function: F) -> F:
     """``function`` compiled by numba with the settings above (lazily, at its first call)."""
     import numba
 
-    compiled: F = numba.njit(cache=True, error_model="numpy", nogil=True)(function)
-    return compiled
+    # numba's Dispatcher is called as the function is (and keeps it as .py_func): typed as it.
+    return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True)(function))

@@ -114,7 +114,43 @@ def paper_law_unchecked(
     """:func:`paper_law` on arguments the caller has checked (finite arrays of agreeing
     shapes, ``L`` from :func:`weight_factor`): the per-step path of
     :class:`PaperSolver`, which builds them itself and keeps ``L``. ``unweighted``:
-    ``L`` is the identity (``W = I``, no weights given)."""
+    ``L`` is the identity (``W = I``, no weights given).
+
+    Unweighted (the common case) it is two compiled kernels around the one SVD
+    (:mod:`vlink.solvers.paper_kernels`, imported at the first such step); weighted, or
+    with an empty closure, the numpy formulas of :func:`paper_law_numpy`."""
+    m, n = J_t.shape
+    if not unweighted or not m or not n:
+        return paper_law_numpy(J_t, xdot_t, xi, xi_2, L, damping, damping_threshold, rcond, unweighted)
+    # Imported here, not with the module: it imports numba (vlink.compiled), which `import
+    # vlink` must not pay for; after the first step this is a dictionary look-up.
+    from vlink.solvers import paper_kernels
+
+    J_s, xdot_s, power, finite = paper_kernels.scaled_closure(J_t, xdot_t)
+    if not finite:  # xdot_t / s ~ x beyond the doubles (the numpy path's error, its words)
+        raise beyond_the_doubles("levels", f"a closure of largest entry 2^{power} asking xdot_t/J_t of "
+                                 f"2^{exponent(largest(xdot_t)) - power}")
+    U, sigma, Vt = np.linalg.svd(J_s, full_matrices=False)
+    # No threshold: constant damping (the kernel takes a flag and a number, not an Optional).
+    adaptive, threshold = (False, 1.0) if damping_threshold is None else (True, damping_threshold)
+    x, x_12, J_t_pinv, N, task1_term, rank = paper_kernels.paper_step(
+        J_s, xdot_s, xi, xi_2, U, sigma, Vt, power, damping, adaptive, threshold, rcond)
+    return PaperResult(x, x_12, J_t_pinv, N, task1_term, rank)
+
+
+def paper_law_numpy(
+    J_t: np.ndarray,
+    xdot_t: np.ndarray,
+    xi: np.ndarray,
+    xi_2: np.ndarray,
+    L: np.ndarray,
+    damping: float,
+    damping_threshold: float | None,
+    rcond: float,
+    unweighted: bool = False,
+) -> PaperResult:
+    """:func:`paper_law_unchecked` in numpy: the weighted law's path, and the reference the
+    compiled unweighted path is tested against (the same formulas; products to round-off)."""
     n = J_t.shape[1]
     # The closure divided by s = 2^p, its largest entry's power of two (module
     # vlink.solvers.scaling): (J_t/s)^# (xdot_t/s) = J_t^# xdot_t and (J_t/s)^# (J_t/s)
