@@ -3,11 +3,12 @@
 A control step on a 12-variable stack is mostly numpy's per-call overhead around small
 arrays (README "Performance"): dozens of calls of a microsecond or more, each on a
 handful of numbers. A kernel compiled by numba does the same arithmetic in one call.
-A kernel that decomposes (``np.linalg.svd`` inside numba) takes LAPACK through SciPy,
-which numba then imports: only the ``priority`` law's recursion does (one call for the
-whole stack, SVDs included); the others keep their decompositions in numpy and compile
-the glue around them, so an ``hqp`` step still loads no SciPy (tests/test_import_cost.py).
-Products are written as loops (numba's ``@`` would take BLAS through SciPy too).
+numba imports SciPy itself when it is installed (at ``import numba``, and
+``scipy.linalg.cython_blas`` when its CPU target starts), so a step that runs a kernel
+loads SciPy: the ``paper`` and ``priority`` laws' do; an ``hqp`` step runs none and loads
+no SciPy (tests/test_import_cost.py). The ``priority`` recursion decomposes inside its
+kernel (numba's ``np.linalg.svd``: one call for the whole stack); ``paper`` keeps its one
+SVD in numpy between two kernels. Products are written as loops.
 
 Settings, the same for every kernel:
 
@@ -18,7 +19,7 @@ Settings, the same for every kernel:
 - no ``fastmath``: IEEE arithmetic, the operations in the order written.
 
 numba is imported by the modules that define kernels, and those are imported by the
-code that first runs one (a solver's construction, a distance engine's), so
+code that first runs one (a solver's construction or its first solve), so
 ``import vlink`` and ``vlink --help`` never pay for it. ``NUMBA_DISABLE_JIT=1`` runs the
 same kernels as plain Python (slow, for debugging).
 """
@@ -35,5 +36,5 @@ def kernel(function: F) -> F:
     """``function`` compiled by numba with the settings above (lazily, at its first call)."""
     import numba
 
-    # A numba Dispatcher, called as the function it compiles.
+    # numba's Dispatcher is called as the function is (and keeps it as .py_func): typed as it.
     return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True)(function))
