@@ -22,10 +22,18 @@ numba is imported by the modules that define kernels, and those are imported by 
 code that first runs one (a solver's construction or its first solve), so
 ``import vlink`` and ``vlink --help`` never pay for it. ``NUMBA_DISABLE_JIT=1`` runs the
 same kernels as plain Python (slow, for debugging).
+
+A kernel returning arrays runs a little Python as it hands them back (numba unpickles
+``numpy.ndarray`` to box them), and a signal handler may run there: Ctrl-C's
+``KeyboardInterrupt`` then reaches the caller as a ``SystemError`` ("returned a result
+with an exception set") whose cause it is. The Python functions that call kernels are
+:func:`interruptible`: they give the caller the exception itself, as an interrupted
+Python function would (a run stopped by Ctrl-C keeps its log: tests/faults).
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
@@ -38,3 +46,23 @@ def kernel(function: F) -> F:
 
     # numba's Dispatcher is called as the function is (and keeps it as .py_func): typed as it.
     return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True)(function))
+
+
+def interruptible(function: F) -> F:
+    """``function`` (Python that calls kernels) re-raising what a signal handler raised inside a
+    kernel's call as itself, not as numba's ``SystemError`` around it (module docstring)."""
+
+    @functools.wraps(function)
+    def call(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return function(*args, **kwargs)
+        except SystemError as error:
+            # numba's SystemError, around one of its own when the handler ran in its unpickling.
+            cause: BaseException = error
+            while isinstance(cause, SystemError) and "exception set" in str(cause) and cause.__cause__ is not None:
+                cause = cause.__cause__
+            if cause is error:
+                raise
+            raise cause from None
+
+    return cast(F, call)

@@ -31,6 +31,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from vlink.compiled import interruptible
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level, LevelResult, Solution, Status, identity_rows
 from vlink.solvers.solver import fixed_variables_level, register_solver
@@ -100,6 +101,7 @@ def paper_law(
                                unweighted=weights is None)
 
 
+@interruptible
 def paper_law_unchecked(
     J_t: np.ndarray,
     xdot_t: np.ndarray,
@@ -221,6 +223,18 @@ class PaperSolver:
         self.rcond = check_rcond(rcond, self.damping)
         self._factor: tuple[int, np.ndarray] | None = None
         self.last: PaperResult | None = None
+        if weights is None:
+            self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Compile (or load from numba's cache) the unweighted law's kernels now, not in the first
+        control step (a first compile takes seconds): a small stack made as the task stack makes
+        its levels (read-only arrays, the kernels' types in a run)."""
+        size = 3
+        levels = [Level(A=np.eye(2, size), b=np.ones(2)), Level(A=identity_rows(size), b=np.zeros(size)),
+                  Level(A=identity_rows(size), b=np.zeros(size))]
+        self.solve(levels)
+        self.last = None
 
     def reset(self) -> None:
         self._factor = None

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from vlink.compiled import kernel
+from vlink.compiled import interruptible, kernel
 from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled_number
 
 # pseudo_inverse._SAFE_DAMPING: past it lambda^2 would overflow, and the inverse takes the
@@ -184,6 +184,7 @@ _EVERY_ROW: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 _IDENTITIES: dict[int, np.ndarray] = {}
 
 
+@interruptible
 def compiled_level(J: np.ndarray, xdot: np.ndarray, masks: np.ndarray | None, V: np.ndarray, N: np.ndarray | None,
                    damping: float, damping_threshold: float | None, rcond: float,
                    projector: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
@@ -314,6 +315,7 @@ def recursion(J: np.ndarray, xdot: np.ndarray, starts: np.ndarray, h: np.ndarray
     return x, -1, 0
 
 
+@interruptible
 def compiled_recursion(tasks: list[tuple[np.ndarray, np.ndarray]], n: int, damping: float,
                        damping_threshold: float | None, rcond: float,
                        activations: list[np.ndarray | None] | None) -> np.ndarray:

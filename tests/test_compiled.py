@@ -1,0 +1,57 @@
+"""vlink.compiled: a signal during a kernel's call reaches the caller as what its handler raised.
+
+numba runs a little Python while it returns a kernel's arrays; a handler that raises there
+(Ctrl-C's KeyboardInterrupt) would surface as a SystemError, and a run stopped by Ctrl-C
+would not be one (tests/faults/test_nothing_lost.py). The storm below sends SIGALRM every
+50 us while the laws' compiled paths run, many times over: every interruption must be the
+handler's own exception.
+"""
+
+from __future__ import annotations
+
+import signal
+
+import numpy as np
+import pytest
+
+from vlink.solvers.paper import paper_law
+from vlink.solvers.priority import recursive_priority
+from vlink.solvers.priority_kernels import compiled_recursion
+
+
+class Stop(Exception):
+    """What the test's handler raises."""
+
+
+def _raise(signum, frame):
+    raise Stop
+
+
+STACK = [(np.eye(3, 7), np.ones(3)), (np.ones((2, 7)), np.ones(2))]
+CALLS = {
+    "priority": lambda: compiled_recursion(STACK, 7, 0.1, 0.5, 1e-9, [None, np.array([0.5, 1.0])]),
+    "paper": lambda: paper_law(np.eye(3, 7), np.ones(3), np.ones(7), np.ones(7), damping=0.1),
+    # The recorded law takes the per-level kernels.
+    "priority levels": lambda: recursive_priority(STACK, activations=[None, np.array([0.5, 1.0])]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CALLS))
+def test_an_interrupted_kernel_call_raises_the_handler_s_exception(name):
+    call = CALLS[name]
+    call()  # compiled (or loaded) before the storm
+    previous = signal.signal(signal.SIGALRM, _raise)
+    caught = []
+    try:
+        for _ in range(300):
+            try:
+                signal.setitimer(signal.ITIMER_REAL, 5e-5)
+                for _ in range(10_000):
+                    call()
+            except BaseException as error:  # noqa: BLE001 - the type is what is checked
+                caught.append(type(error))
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0.0)
+    finally:
+        signal.signal(signal.SIGALRM, previous)
+    assert caught and set(caught) == {Stop}, {kind.__name__: caught.count(kind) for kind in set(caught)}
