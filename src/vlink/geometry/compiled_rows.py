@@ -1,8 +1,8 @@
 r"""What the compiled engine keeps of one placement, and the close pairs' records it builds from it.
 
 :class:`Placement` holds one placement of :class:`~vlink.GeometryModelQuery`: the robot's
-shape poses read once from ``pin.GeometryData.oMg`` (stacked, and as nested lists for the
-closed forms' scalar arithmetic), the lines of sight, and the cull's gaps and spheres.
+shape poses read once from ``pin.GeometryData.oMg`` (stacked 4 x 4 arrays, which the closed
+forms' kernels read as they are), the lines of sight, and the cull's gaps and spheres.
 
 :class:`RowBuilder` turns the close pairs of an update into :class:`~vlink.Proximity`
 records. The velocity of a point H fixed on a joint's body is :math:`J_{lin} - [H]_\times J_{ang}`
@@ -33,19 +33,18 @@ Close = tuple[int | None, int, int, bool, Found]
 
 
 class Placement:
-    """One placement's poses (stacked arrays and nested lists, read once), the cull's gaps and
+    """One placement's poses (stacked arrays, read once), the cull's gaps and
     sphere data, and the objects made from them when first asked for (``made``)."""
 
     __slots__ = ("t", "key", "radius", "poses", "lines", "centers", "axes", "half_lengths", "radii", "columns",
-                 "gaps", "shown", "obstacle_centers", "obstacle_positions", "row_lists", "row_params", "obstacle_lists",
-                 "pose_lists", "made", "influence", "pairs", "found", "answers")
+                 "gaps", "shown", "obstacle_centers", "obstacle_positions", "line_poses", "row_params", "obstacle_poses",
+                 "made", "influence", "pairs", "found", "answers")
 
     t: float
     key: bytes  # the configuration's bytes
     radius: float  # the lines of sight's
     poses: np.ndarray  # the robot's shapes, 4 x 4 each
-    # Per line of sight: (r, half-length, axis, centre, start, theta's pose, the capsule's pose
-    # as narrow_phase.capsule_solid reads it).
+    # Per line of sight: (r, half-length, axis, centre, start, theta's pose).
     lines: list[tuple[Any, ...]]
     centers: np.ndarray  # rows of the cull (robot shapes, then lines of sight): AABB centres
     axes: np.ndarray  # rows: segment axes (0 for the robot's shapes)
@@ -56,13 +55,11 @@ class Placement:
     shown: np.ndarray | None  # the columns that may hold a pair (a large world's near obstacles), None: all
     obstacle_centers: np.ndarray
     obstacle_positions: np.ndarray
-    # Poses as nested lists (4 x 4; a line of sight's as capsule_solid reads it): per line of
-    # sight, per obstacle and per robot shape (None until a closed form asks for it); and per
-    # row its shape's parameters.
-    row_lists: list[Any]
+    # The closed forms' poses (4 x 4 each, as vlink.geometry.closed_forms reads them): per line of
+    # sight (its capsule's axis and centre) and per obstacle; and per row its shape's parameters.
+    line_poses: np.ndarray
     row_params: list[tuple[float, ...]]
-    obstacle_lists: list[Any]
-    pose_lists: list[Any]
+    obstacle_poses: np.ndarray
     made: dict[tuple[str, int], Any]
     influence: float  # the engine's when placed: a large world's shown columns depend on it
     # A small world's pairs (the matrix's, row-major): their AABB gaps, the offsets from the
@@ -77,14 +74,13 @@ class Placement:
     def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, lines: list[tuple[Any, ...]],
                  centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray, radii: np.ndarray,
                  columns: np.ndarray, gaps: np.ndarray, shown: np.ndarray | None, obstacle_centers: np.ndarray,
-                 obstacle_positions: np.ndarray, row_lists: list[Any], row_params: list[tuple[float, ...]],
-                 obstacle_lists: list[Any], pose_lists: list[Any]) -> None:
+                 obstacle_positions: np.ndarray, line_poses: np.ndarray, row_params: list[tuple[float, ...]],
+                 obstacle_poses: np.ndarray) -> None:
         self.t, self.key, self.radius, self.poses, self.lines = t, key, radius, poses, lines
         self.centers, self.axes, self.half_lengths, self.radii = centers, axes, half_lengths, radii
         self.columns, self.gaps, self.shown = columns, gaps, shown
         self.obstacle_centers, self.obstacle_positions = obstacle_centers, obstacle_positions
-        self.row_lists, self.row_params, self.obstacle_lists, self.pose_lists = row_lists, row_params, obstacle_lists, \
-            pose_lists
+        self.line_poses, self.row_params, self.obstacle_poses = line_poses, row_params, obstacle_poses
         self.made = {}
         self.influence = math.inf  # set by the engine when it places (GeometryModelQuery.place)
         self.pairs = (_EMPTY, _EMPTY, _EMPTY)

@@ -28,14 +28,14 @@ narrow phase and Jacobians take the compiled path:
   ``_los_range_terms``); the 3 x nv point Jacobians are built only when read
   (:class:`~vlink.geometry.proximity.PointJacobians`).
 
-One refinement stays in Python: a capsule (a robot link's or a line of sight) against a box
-or cylinder takes its witness points from the closed form of :mod:`vlink.geometry.narrow_phase`
-(``capsule_solid``, on the poses' floats). Against a cylinder Coal's GJK stops at its tolerance
+One refinement is vlink's own: a capsule (a robot link's or a line of sight) against a box
+or cylinder takes its witness points from a closed form, a compiled kernel of
+:mod:`vlink.geometry.closed_forms` (``capsule_solid``, on the placement's 4 x 4 pose arrays). Against a cylinder Coal's GJK stops at its tolerance
 on a curved support, so its normal is off by up to ~1e-3 (random poses, default request; a
 distance error is second order in the normal's), and the rate row of eq. 7 is made of the
 normal. Against a box GJK ends on the exact simplex (normals within 1e-14 of the closed form on
 460 random poses), but the closed form costs less than the call and its read-back.
-A capsule against a sphere, which Coal solves in closed form too, is solved in Python
+A capsule against a sphere, which Coal solves in closed form too, is solved by a kernel as well
 (``capsule_sphere``): a few float operations cost less than one call.
 """
 
@@ -52,18 +52,17 @@ import pinocchio as pin
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
 from vlink.geometry.compiled_rows import Close, Found, Placement, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
-from vlink.geometry.narrow_phase import (NarrowPair, aabb_gaps, branch_and_bound, capsule_solid, capsule_sphere,
-                                         checked, configure, pair_distance)
+from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, branch_and_bound, checked, configure, pair_distance
 from vlink.geometry.obstacles import World
 from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo
-from vlink.geometry.tolerances import CULL_MARGIN, DEFAULT_INFLUENCE
+from vlink.geometry.tolerances import CULL_MARGIN, DEFAULT_INFLUENCE, REFINE_CONTACT
 from vlink.model.virtual_link import Chain
 from vlink.validation import as_float
 
 # Close pairs the reference refines in closed form (a capsule against a box or cylinder).
 _REFINED = frozenset({("capsule", "box"), ("capsule", "cylinder"), ("box", "capsule"), ("cylinder", "capsule")})
-# Pairs Coal solves in closed form that are cheaper in Python than one call (narrow_phase.capsule_sphere).
+# Pairs Coal solves in closed form that are cheaper as a kernel than one call (closed_forms.capsule_sphere).
 _SPHERE = frozenset({("capsule", "sphere"), ("sphere", "capsule")})
 # Below this many obstacles the one-box stage of the cull costs more than it saves.
 _FEW = 32
@@ -147,17 +146,25 @@ class GeometryModelQuery(DistanceQuery):
         self._column_radii = np.concatenate([self._obstacle_radii, self._body_radii])
         self._centered = not np.any(self._body_aabb_centers)
         # Per row x column: 1 = the row is a capsule and the column a box or cylinder (the
-        # closed form of narrow_phase.capsule_solid), 2 a sphere (capsule_sphere); negative
+        # closed form closed_forms.capsule_solid), 2 a sphere (capsule_sphere); negative
         # the other way round; 0 Coal.
         kinds = [body.shape.kind for body in self._bodies] + ["capsule"] * links
         others = [shape.kind for shape in self._obstacles] + [body.shape.kind for body in self._bodies]
         self._refine = [[(1 if (a, b) in _REFINED else 2 if (a, b) in _SPHERE else 0) * (1 if a == "capsule" else -1)
                          for b in others] for a in kinds]
-        self._static_obstacles = [pin.SE3(self._obstacle_rotations[j], self._obstacle_positions[j]).homogeneous.tolist()
-                                  for j in range(obstacles)]
-        self._row_kinds = kinds
-        self._column_shapes = [(shape.kind, shape.params) for shape in self._obstacles] + \
-            [(body.shape.kind, body.shape.params) for body in self._bodies]
+        # The obstacles' poses, 4 x 4 each, as the closed forms read them (a moving obstacle's
+        # translation is replaced at each placement).
+        self._obstacle_poses = np.array([pin.SE3(self._obstacle_rotations[j], self._obstacle_positions[j]).homogeneous
+                                         for j in range(obstacles)]).reshape(obstacles, 4, 4)
+        # The closed forms' kernels (imported here, not with the module: they import numba, which
+        # `import vlink` does not pay for) and each row's and column's solid as they take it.
+        from vlink.geometry import closed_forms
+
+        self._closed_forms = closed_forms
+        self._row_solids = [closed_forms.solid(kind, params) for kind, params in
+                            zip(kinds, [body.shape.params for body in self._bodies] + [(0.0, 0.0)] * links)]
+        self._column_solids = [closed_forms.solid(shape.kind, shape.params) for shape in self._obstacles] + \
+            [closed_forms.solid(body.shape.kind, body.shape.params) for body in self._bodies]
         self._body_params = [body.shape.params for body in self._bodies]
         # The collision pair of each row x column (-1: none; the order of the loops above).
         self._pair_index = [[i * obstacles + j for j in range(obstacles)] + [-1] * bodies for i in range(bodies)]
@@ -237,7 +244,7 @@ class GeometryModelQuery(DistanceQuery):
         return placement
 
     def _placed_at(self, q: np.ndarray, t: float, key: bytes, data: pin.Data) -> Placement:
-        """One placement's attributes: the poses (as stacked arrays and nested lists, read once),
+        """One placement's attributes: the poses (as stacked arrays, read once),
         the AABB gaps of every pair and what the bounding-sphere cull needs."""
         bodies, obstacles, links = len(self._bodies), len(self._obstacles), len(self.chain.links)
         geometry = self.geometry_data
@@ -258,6 +265,7 @@ class GeometryModelQuery(DistanceQuery):
         # does not reach behind it) to the target, on the theta joint (the reference's place()).
         radius = self.line_of_sight_radius
         lines, axes, half_lengths = [], np.zeros((rows, 3)), np.zeros(rows)
+        line_poses: list[float] = []  # per line of sight, its capsule's pose as the closed forms read it
         for k in range(links):
             r = max(float(q[self._los_q[k]]), 0.0)
             joint = data.oMi[self._los_joint[k]].homogeneous.tolist()
@@ -266,8 +274,8 @@ class GeometryModelQuery(DistanceQuery):
             middle, half = 0.5 * (near + r), 0.5 * (r - near)
             ax, ay, az = (r00, r10, r20) if self._los_planar[k] else (r02, r12, r22)
             center = (ax * middle + px, ay * middle + py, az * middle + pz)
-            lines.append((r, half, (ax, ay, az), center, (px, py, pz), joint,
-                          ((0.0, 0.0, ax, center[0]), (0.0, 0.0, ay, center[1]), (0.0, 0.0, az, center[2]))))
+            lines.append((r, half, (ax, ay, az), center, (px, py, pz), joint))
+            line_poses += 0.0, 0.0, ax, center[0], 0.0, 0.0, ay, center[1], 0.0, 0.0, az, center[2], 0.0, 0.0, 0.0, 1.0
             centers[bodies + k] = center
             axes[bodies + k] = ax, ay, az
             half_lengths[bodies + k] = half
@@ -283,7 +291,10 @@ class GeometryModelQuery(DistanceQuery):
             row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
             radii = row_radii[:, None] + self._column_radii[None, :]
             self._row_radii = (radius, radii, radii.ravel().take(self._pair_cells))
-        obstacle_lists = [self._moved(j, positions) for j in range(obstacles)] if moving else self._static_obstacles
+        obstacle_poses = self._obstacle_poses
+        if moving:
+            obstacle_poses = obstacle_poses.copy()
+            obstacle_poses[self._moving, :3, 3] = positions[self._moving]
         column_halves = self._column_halves  # the obstacles' are fixed
         column_halves[obstacles:] = halves[:bodies]
         if obstacles < _FEW or not len(centers):
@@ -293,9 +304,8 @@ class GeometryModelQuery(DistanceQuery):
         else:
             gaps, shown = self._cull_gaps(centers, halves, obstacle_centers, columns, column_halves)
         placement = Placement(t, key, radius, poses, lines, centers, axes, half_lengths, self._row_radii[1], columns,
-                              gaps, shown, obstacle_centers, positions, [line[6] for line in lines],
-                              self._body_params + [(radius, line[1]) for line in lines], obstacle_lists,
-                              [None] * bodies)
+                              gaps, shown, obstacle_centers, positions, np.array(line_poses).reshape(links, 4, 4),
+                              self._body_params + [(radius, line[1]) for line in lines], obstacle_poses)
         if shown is None:
             placement.pairs = (pair_gaps, offsets, self._row_radii[2])
         return placement
@@ -311,18 +321,6 @@ class GeometryModelQuery(DistanceQuery):
         gap -= column_halves.take(others, axis=0)
         np.maximum(gap, 0.0, out=gap)
         return np.sqrt(np.einsum("ij,ij->i", gap, gap)), offsets
-
-    def _pose_list(self, placement: Placement, i: int) -> list[list[float]]:
-        """Robot shape ``i``'s pose as a nested list (made when a closed form first asks for it)."""
-        pose = placement.pose_lists[i]
-        if pose is None:
-            pose = placement.pose_lists[i] = placement.poses[i].tolist()
-        return pose
-
-    def _moved(self, j: int, positions: np.ndarray) -> list[list[float]]:
-        if j not in self._moving:
-            return self._static_obstacles[j]
-        return pin.SE3(self._obstacle_rotations[j], positions[j]).homogeneous.tolist()
 
     def _cull_gaps(self, centers: np.ndarray, halves: np.ndarray, obstacle_centers: np.ndarray,
                    columns: np.ndarray, column_halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -426,23 +424,27 @@ class GeometryModelQuery(DistanceQuery):
         bodies, obstacles, placement = len(self._bodies), len(self._obstacles), self._at
         refine = self._refine[row][column]
         if refine:
-            kind, params = self._column_shapes[column]
-            row_pose = placement.row_lists[row - bodies] if row >= bodies else self._pose_list(placement, row)
-            column_pose = placement.obstacle_lists[column] if column < obstacles else \
-                self._pose_list(placement, column - obstacles)
+            # The poses as 4 x 4 arrays, straight to the kernels (closed_forms; a minimiser on a
+            # cylinder's side in closed form, which the reference leaves to the search).
+            closed = self._closed_forms
+            row_pose = placement.line_poses[row - bodies] if row >= bodies else placement.poses[row]
+            column_pose = placement.obstacle_poses[column] if column < obstacles else placement.poses[column - obstacles]
             if refine > 0:  # the row is the capsule
                 radius, half = placement.row_params[row]
-                found = capsule_solid(radius, half, row_pose, kind, params, column_pose) if refine == 1 else \
-                    capsule_sphere(radius, half, row_pose, params[0], column_pose)
-                if found is not None:
-                    return found[0], found[1:4], found[4:7], found[7:10]
+                box, p0, p1, p2 = self._column_solids[column]
+                found = closed.capsule_solid(radius, half, row_pose, box, p0, p1, p2, column_pose, True,
+                                             REFINE_CONTACT) if refine == 1 else \
+                    closed.capsule_sphere(radius, half, row_pose, p0, column_pose, REFINE_CONTACT)
+                if found[0]:
+                    return found[1], found[2:5], found[5:8], found[8:11]
             else:
-                radius, half = params
-                found = capsule_solid(radius, half, column_pose, self._row_kinds[row], placement.row_params[row],
-                                      row_pose) if refine == -1 else \
-                    capsule_sphere(radius, half, column_pose, placement.row_params[row][0], row_pose)
-                if found is not None:
-                    return found[0], found[4:7], found[1:4], (-found[7], -found[8], -found[9])
+                radius, half = self._column_solids[column][1:3]  # the column is a capsule: (radius, half-length)
+                box, p0, p1, p2 = self._row_solids[row]
+                found = closed.capsule_solid(radius, half, column_pose, box, p0, p1, p2, row_pose, True,
+                                             REFINE_CONTACT) if refine == -1 else \
+                    closed.capsule_sphere(radius, half, column_pose, p0, row_pose, REFINE_CONTACT)
+                if found[0]:
+                    return found[1], found[5:8], found[2:5], (-found[8], -found[9], -found[10])
             return self._reference_pair(row, column)
         self._sync(row, column)
         if row < bodies:
