@@ -1,8 +1,9 @@
 """``import vlink`` loads only what a control loop needs.
 
-SciPy (through qpsolvers), matplotlib and MeshCat cost tenths of a second each at
-start-up and most runs never use them: the default QP backend is ProxSuite, plots
-and viewers are for the application layer. Each check runs in a fresh interpreter
+SciPy (through qpsolvers or numba), numba, matplotlib and MeshCat cost tenths of a second
+each at start-up and most imports never use them: plots and viewers are for the application
+layer, and numba (which imports SciPy) starts where a compiled kernel first runs, in a
+solver's or a distance engine's construction or first step, never at ``import vlink``. Each check runs in a fresh interpreter
 (the test session itself has imported everything). No test here asserts a time.
 """
 
@@ -40,6 +41,8 @@ def test_import_vlink_does_not_import_numba() -> None:
 
 
 def test_an_hqp_step_on_proxsuite_needs_no_qpsolvers() -> None:
+    # SciPy is not checked: the distance engine's closed forms are compiled kernels, and numba
+    # imports SciPy when it starts (see the test below); qpsolvers stays out of an hqp step.
     code = (
         "import vlink\n"
         "from vlink.scenario import bundled_scenario\n"
@@ -47,7 +50,7 @@ def test_an_hqp_step_on_proxsuite_needs_no_qpsolvers() -> None:
         "build(bundled_scenario('planar-visibility').with_overrides(duration=0.03), 'hqp').simulation.run()\n"
     )
     loaded = _loaded_after(code)
-    assert "qpsolvers" not in loaded and "scipy" not in loaded
+    assert "qpsolvers" not in loaded and not {"matplotlib", "meshcat"} & set(loaded)
 
 
 def test_a_paper_step_loads_numba_for_its_kernels_and_no_optional_library() -> None:
