@@ -9,6 +9,7 @@ handler's own exception.
 
 from __future__ import annotations
 
+import gc
 import signal
 
 import numpy as np
@@ -36,12 +37,30 @@ CALLS = {
 }
 
 
+def _distances():
+    """The compiled distance engine's update on samm-visibility's first state (closed forms and culls)."""
+    from vlink.scenario import bundled_scenario
+    from vlink.scenario.build import build
+
+    built = build(bundled_scenario("samm-visibility").with_overrides(duration=0.05), "hqp")
+    built.simulation.step(0)
+    engine = built.controller.state.distances
+    q = built.controller.state.q.copy()  # the extended chain's q of that step
+    engine.update(q)
+    assert engine.proximities  # the state has close pairs: the closed forms run
+    return lambda: (engine.update(q + 1e-9), engine.update(q))  # a new placement each call
+
+
+CALLS["distances"] = _distances
+
+
 @pytest.mark.parametrize("name", sorted(CALLS))
 def test_an_interrupted_kernel_call_raises_the_handler_s_exception(name):
-    call = CALLS[name]
+    call = CALLS[name]() if name == "distances" else CALLS[name]
     call()  # compiled (or loaded) before the storm
     previous = signal.signal(signal.SIGALRM, _raise)
     caught = []
+    gc.disable()  # a collection's callbacks (hypothesis has one) would take some of the signals, unraisably
     try:
         for _ in range(300):
             try:
@@ -54,4 +73,5 @@ def test_an_interrupted_kernel_call_raises_the_handler_s_exception(name):
                 signal.setitimer(signal.ITIMER_REAL, 0.0)
     finally:
         signal.signal(signal.SIGALRM, previous)
+        gc.enable()
     assert caught and set(caught) == {Stop}, {kind.__name__: caught.count(kind) for kind in set(caught)}

@@ -67,6 +67,12 @@ _SPHERE = frozenset({("capsule", "sphere"), ("sphere", "capsule")})
 # Below this many obstacles the one-box stage of the cull costs more than it saves.
 _FEW = 32
 # The planar link's capsule: theta about z, r along x, so the capsule's z is turned onto x.
+# A large world's empty pair list and gaps for cull_kernels.place_boxes (writable, as the small
+# world's are: one array type for the kernel); no robot shapes' poses (read-only, as oMg's are).
+_NO_PAIRS = np.zeros(0, dtype=np.intp)
+_NO_GAPS = np.zeros(0)
+_NO_POSES = np.zeros((0, 4, 4))
+_NO_POSES.setflags(write=False)
 _Z_ONTO_X = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 
 
@@ -136,7 +142,8 @@ class GeometryModelQuery(DistanceQuery):
         self._blocked = blocked
         # The pairs of the matrix (row-major, the order np.nonzero gives): a small world's culls
         # run over this list of pairs, not over the matrix (fewer and cheaper numpy calls).
-        self._pair_rows, self._pair_columns = np.nonzero(blocked == 0.0)
+        # Contiguous (np.nonzero's are strided views): the culls' kernels take one array type.
+        self._pair_rows, self._pair_columns = (np.ascontiguousarray(index) for index in np.nonzero(blocked == 0.0))
         self._pair_cells = self._pair_rows * (obstacles + bodies) + self._pair_columns
         self._column_halves = np.concatenate([self._obstacle_halves, np.zeros((bodies, 3))])
         self._body_columns = np.arange(obstacles, obstacles + bodies)
@@ -163,6 +170,10 @@ class GeometryModelQuery(DistanceQuery):
 
         self._closed_forms = closed_forms
         closed_forms.warm_up()
+        from vlink.geometry import cull_kernels
+
+        self._culls = cull_kernels
+        cull_kernels.warm_up()
         self._row_solids = [closed_forms.solid(kind, params) for kind, params in
                             zip(kinds, [body.shape.params for body in self._bodies] + [(0.0, 0.0)] * links)]
         self._column_solids = [closed_forms.solid(shape.kind, shape.params) for shape in self._obstacles] + \
@@ -254,15 +265,9 @@ class GeometryModelQuery(DistanceQuery):
         # oMg once (each attribute access wraps the vector anew), its poses stacked through
         # their bytes (several times cheaper than np.array of the arrays; read-only).
         poses = np.frombuffer(b"".join([pose.homogeneous for pose in geometry.oMg.tolist()[:bodies]])).reshape(
-            bodies, 4, 4) if bodies else np.zeros((0, 4, 4))
+            bodies, 4, 4) if bodies else _NO_POSES
         rows = bodies + links
-        centers, halves = np.empty((rows, 3)), np.empty((rows, 3))
-        rotations = poses[:, :3, :3]
-        if self._centered:  # R c + p with c = 0
-            centers[:bodies] = poses[:, :3, 3]
-        else:
-            centers[:bodies] = np.einsum("bij,bj->bi", rotations, self._body_aabb_centers) + poses[:, :3, 3]
-        halves[:bodies] = np.einsum("bij,bj->bi", np.abs(rotations), self._body_aabb_halves)
+        centers, halves = np.empty((rows, 3)), np.empty((rows, 3))  # the robot shapes' by cull_kernels.place_boxes
         # Lines of sight: the segment from `near` in front of the camera (so that its cap
         # does not reach behind it) to the target, on the theta joint (the reference's place()).
         radius = self.line_of_sight_radius
@@ -288,7 +293,6 @@ class GeometryModelQuery(DistanceQuery):
             positions = self._obstacle_positions + self._obstacle_velocities * t
         else:
             obstacle_centers, positions = self._obstacle_centers0, self._obstacle_positions
-        columns = np.concatenate((obstacle_centers, centers[:bodies]))
         if self._row_radii[0] != radius:  # the lines of sight's radius, set since the last placement
             row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
             radii = row_radii[:, None] + self._column_radii[None, :]
@@ -298,13 +302,21 @@ class GeometryModelQuery(DistanceQuery):
             obstacle_poses = obstacle_poses.copy()
             obstacle_poses[self._moving, :3, 3] = positions[self._moving]
             obstacle_poses.setflags(write=False)
-        column_halves = self._column_halves  # the obstacles' are fixed
-        column_halves[obstacles:] = halves[:bodies]
-        if obstacles < _FEW or not len(centers):
-            gaps, shown = np.full(self._blocked.shape, np.inf), None
-            pair_gaps, offsets = self._pair_gaps(centers, halves, columns, column_halves)
-            gaps.put(self._pair_cells, pair_gaps)  # inf where no pair is
-        else:
+        # The robot shapes' world AABBs, the columns (obstacles, then robot shapes) and, in a small
+        # world, each pair's AABB gap and centre offset, in one compiled pass (cull_kernels).
+        column_halves = self._column_halves  # the obstacles' are fixed; the robot shapes' set here
+        columns = np.empty((obstacles + bodies, 3))
+        small = obstacles < _FEW or not len(centers)
+        pairs = len(self._pair_rows) if small else 0
+        gaps = np.full(self._blocked.shape, np.inf) if small else _NO_GAPS
+        pair_gaps, offsets = np.empty(pairs), np.empty((pairs, 3))
+        pair_rows, pair_columns, pair_cells = (self._pair_rows, self._pair_columns, self._pair_cells) if small else \
+            (_NO_PAIRS, _NO_PAIRS, _NO_PAIRS)
+        self._culls.place_boxes(poses, self._body_aabb_centers, self._body_aabb_halves, self._centered, centers, halves,
+                                obstacle_centers, columns, column_halves, pair_rows, pair_columns, pair_cells,
+                                gaps.reshape(-1), pair_gaps, offsets)
+        shown = None
+        if not small:
             gaps, shown = self._cull_gaps(centers, halves, obstacle_centers, columns, column_halves)
         line_pose_array = np.array(line_poses).reshape(links, 4, 4)
         line_pose_array.setflags(write=False)
@@ -314,18 +326,6 @@ class GeometryModelQuery(DistanceQuery):
         if shown is None:
             placement.pairs = (pair_gaps, offsets, self._row_radii[2])
         return placement
-
-    def _pair_gaps(self, centers: np.ndarray, halves: np.ndarray, columns: np.ndarray,
-                   column_halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The AABB gaps of the matrix's pairs (narrow_phase.aabb_gaps' operations, pair by pair) and
-        the offsets from the row's centre to the column's (the bounding-sphere cull's)."""
-        rows, others = self._pair_rows, self._pair_columns
-        offsets = columns.take(others, axis=0) - centers.take(rows, axis=0)
-        gap = np.abs(offsets)  # |a - b| = |b - a| exactly
-        gap -= halves.take(rows, axis=0)
-        gap -= column_halves.take(others, axis=0)
-        np.maximum(gap, 0.0, out=gap)
-        return np.sqrt(np.einsum("ij,ij->i", gap, gap)), offsets
 
     def _cull_gaps(self, centers: np.ndarray, halves: np.ndarray, obstacle_centers: np.ndarray,
                    columns: np.ndarray, column_halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -537,39 +537,27 @@ class GeometryModelQuery(DistanceQuery):
         limit, bodies, obstacles, placement = self.influence, len(self._bodies), len(self._obstacles), self._at
         first = 0 if self.robot_pairs else bodies
         last = len(placement.centers) if self.line_of_sight_pairs else bodies
-        # The reference's second cull, by bounding spheres, for every pair at once: the distance
-        # of a column's centre to a row's segment (a robot shape's is its centre), minus both
-        # radii, is a lower bound of the pair's distance. (take: cheaper than fancy indexing on
-        # small arrays.)
-        if placement.shown is None:  # a small world: the matrix's pairs, in its row-major order
+        # The reference's second cull, by bounding spheres (cull_kernels.near_pairs): in a small
+        # world over the matrix's pairs in its row-major order, in a large one over the pairs of the
+        # columns shown (the far obstacles' gaps are at least the influence distance).
+        if placement.shown is None:
             pair_gaps, offsets, radii = placement.pairs
-            near = pair_gaps < limit
-            if first or last < len(placement.centers):
-                near &= (self._pair_rows >= first) & (self._pair_rows < last)
-            index = np.flatnonzero(near)
-            rows, columns = self._pair_rows.take(index), self._pair_columns.take(index)
-            offsets, radii = offsets.take(index, axis=0), radii.take(index)
-        else:  # a large world: the far obstacles' gaps are at least the influence distance
-            rows, columns = np.nonzero(placement.gaps[first:last, placement.shown] < limit)
-            columns = placement.shown[columns]
-            if first:
-                rows += first
-            offsets, radii = placement.columns[columns] - placement.centers[rows], placement.radii[rows, columns]
+            pair_rows, pair_columns = self._pair_rows, self._pair_columns
+        else:
+            pair_rows, pair_columns = np.nonzero(placement.gaps[first:last, placement.shown] < limit)
+            pair_columns = placement.shown[pair_columns]
+            pair_rows = pair_rows + first  # (a contiguous copy, as the kernel takes it)
+            pair_gaps = placement.gaps[pair_rows, pair_columns]
+            offsets = placement.columns[pair_columns] - placement.centers[pair_rows]
+            radii = placement.radii[pair_rows, pair_columns]
+        rows, columns = np.empty(len(pair_rows), dtype=np.intp), np.empty(len(pair_rows), dtype=np.intp)
+        kept = self._culls.near_pairs(pair_gaps, offsets, radii, pair_rows, pair_columns, placement.axes,
+                                      placement.half_lengths, limit, CULL_MARGIN, first, last, obstacles,
+                                      len(self.chain.links) > 1, rows, columns)
         close: list[Close] = []
         robot_count = 0
-        if rows.size:
-            axes, halves = placement.axes.take(rows, axis=0), placement.half_lengths.take(rows)
-            along = np.minimum(np.maximum(np.einsum("ij,ij->i", offsets, axes), -halves), halves)  # np.clip, cheaper
-            offsets -= along[:, None] * axes
-            # Both radii at once (their sum, per line-of-sight radius): rounded differently from
-            # the reference's two subtractions, well inside CULL_MARGIN.
-            bounds = np.sqrt(np.einsum("ij,ij->i", offsets, offsets)) - radii
-            keep = bounds < limit + CULL_MARGIN
-            rows, columns = rows[keep], columns[keep]
-            if len(self.chain.links) > 1:  # the reference's order: line of sight x obstacle pairs first
-                order = np.argsort(columns >= obstacles, kind="stable")
-                rows, columns = rows[order], columns[order]
-            for row, column in zip(rows.tolist(), columns.tolist()):
+        if kept:
+            for row, column in zip(rows[:kept].tolist(), columns[:kept].tolist()):
                 found = self._pair(row, column)
                 if found[0] < limit:
                     if row < bodies:
