@@ -174,6 +174,10 @@ class Controller:
                                           backend_options=backend_options)
         self.solver.check_stack(stack)  # say it now, not at the first step
         self.last_command: Command | None = None
+        if self.joint_limits and not self.solver.uses_bounds:  # the joint-box check of _saturate, compiled now
+            from vlink.control.joint_box import warm_up
+
+            warm_up()
 
     @property
     def timer(self) -> PhaseTimer | None:
@@ -235,6 +239,18 @@ class Controller:
         """Joint-limit saturation in the null space (SNS): while a robot joint's command
         would take it past a position limit over one step, hold the worst one at that limit
         and solve again with it fixed above every task. At most one pass per joint."""
+        virtual = self.bound_virtual_joints and self.solver.keeps_field_of_view
+        _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints_of(virtual)
+        x = solution.x
+        if type(x) is not np.ndarray or x.dtype != np.float64:
+            x = np.asarray(x, dtype=float)
+        # Most steps no joint is past its box: one compiled check (vlink.control.joint_box), the loop
+        # below only when it says one is (its first pass then finds that joint, the same operations).
+        from vlink.control.joint_box import past_the_box
+
+        if not past_the_box(x, state.q, q_index, v_index, low, high, finite_low, finite_high, self.dt,
+                            SATURATION_TOL):
+            return levels, solution
         lower, upper, v_index = self._position_box(state.q)
         if v_index.size == 0:
             return levels, solution

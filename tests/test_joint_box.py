@@ -1,0 +1,74 @@
+"""The compiled joint-box check (vlink.control.joint_box) against the saturation's numpy first pass.
+
+``Controller._saturate`` runs its loop only when ``past_the_box`` says its first pass would
+fix a joint, so the two must agree on every box: finite and infinite limits (the pseudo-joints
+have some), commands inside, on and past the bounds, ties, and non-finite commands.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from factories import rng_for
+from vlink.control.controller import SATURATION_TOL
+from vlink.control.joint_box import past_the_box
+
+
+def _first_pass(x, q, q_index, v_index, low, high, dt):
+    """The loop's first pass (Controller._position_box, _joint_bounds and _saturate's test) in numpy."""
+    values = q[q_index]
+    with np.errstate(invalid="ignore", over="ignore"):
+        lower = np.where(np.isfinite(low), np.minimum((low - values) / dt, 0.0), -np.inf)
+        upper = np.where(np.isfinite(high), np.maximum((high - values) / dt, 0.0), np.inf)
+    finite = np.isfinite(lower) | np.isfinite(upper)
+    lower, upper, v_index = lower[finite], upper[finite], v_index[finite]
+    if v_index.size == 0:
+        return False
+    command = x[v_index]
+    if not np.isfinite(command).all():
+        return False
+    excess = np.maximum(command - upper, lower - command)
+    worst = int(np.argmax(excess))
+    return bool(excess[worst] > SATURATION_TOL * (1.0 + max(-float(lower[worst]), float(upper[worst]))))
+
+
+@pytest.mark.parametrize("seed", range(300))
+def test_the_compiled_check_is_the_first_pass(seed):
+    rng = rng_for(seed)
+    k, dt = int(rng.integers(0, 8)), 0.01
+    q = rng.uniform(-2.0, 2.0, k + 3)
+    q_index = rng.permutation(k + 3)[:k]
+    v_index = np.sort(rng.permutation(k + 3)[:k])
+    low, high = q[q_index] - rng.uniform(-0.01, 0.5, k), q[q_index] + rng.uniform(-0.01, 0.5, k)
+    low[rng.random(k) < 0.2], high[rng.random(k) < 0.2] = -np.inf, np.inf
+    x = rng.uniform(-60.0, 60.0, k + 3)
+    if seed % 5 == 0 and k:  # on a bound, give or take the tolerance
+        j = int(rng.integers(k))
+        bound = max((high[j] - q[q_index[j]]) / dt, 0.0)
+        x[v_index[j]] = bound * (1.0 + rng.choice([-1e-12, 0.0, 1e-12]))
+    if seed % 7 == 0 and k:
+        x[v_index[int(rng.integers(k))]] = rng.choice([np.nan, np.inf])
+    finite_low, finite_high = np.isfinite(low), np.isfinite(high)
+    q_read_only = q.copy()
+    q_read_only.setflags(write=False)
+    assert past_the_box(x, q_read_only, q_index, v_index, low, high, finite_low, finite_high, dt, SATURATION_TOL) \
+        == _first_pass(x, q, q_index, v_index, low, high, dt)
+
+
+@pytest.mark.parametrize("factor", [0.5, 0.99, 1.01, 2.0])
+@pytest.mark.parametrize("bound", [0.0, 0.3, 40.0])
+def test_the_tolerance_scales_with_the_bound(factor, bound):
+    """Past the upper bound by `factor` times SATURATION_TOL (1 + bound): fixed only past 1x."""
+    dt = 0.01
+    q = np.zeros(3)
+    q.setflags(write=False)
+    index = np.arange(3)
+    high = np.array([bound * dt, 1.0, 1.0])
+    low = np.array([0.0, -1.0, -1.0])  # joint 0's box is [0, bound]: its size is the bound
+    x = np.zeros(3)
+    x[0] = bound + factor * SATURATION_TOL * (1.0 + bound)
+    finite = np.ones(3, dtype=bool)
+    expected = _first_pass(x, np.zeros(3), index, index, low, high, dt)
+    assert expected == (factor > 1.0)
+    assert past_the_box(x, q, index, index, low, high, finite, finite, dt, SATURATION_TOL) == expected
