@@ -117,65 +117,61 @@ class RowBuilder:
                 if support:
                     index, width = model.joints[support].idx_v, model.joints[support].nv
                     self.supports[joint, index:index + width] = 1.0
+        # The rate rows' kernel (imported here, not with the module: it imports numba, which
+        # `import vlink` does not pay for), with the arrays it takes made once.
+        from vlink.geometry import row_kernels
+
+        self._kernels = row_kernels
+        row_kernels.warm_up()
+        self._range_columns = np.array(self.range_columns, dtype=np.intp)
+        self._no_lines = np.zeros((0, 9))
 
     def records(self, close: list[Close], placement: Placement, data: pin.Data) -> list[Proximity]:
         """One :class:`Proximity` per close pair, in order (``data``: the placement's kinematics and Jacobians)."""
         if not close:
             return []
-        count, nv, body_joints = len(close), self.nv, self.body_joints
+        count, nv, body_joints, link_joints = len(close), self.nv, self.body_joints, self.link_joints
         joints: list[int] = []
-        sides: list[int] = []
+        others: list[int] = []
+        links: list[int] = []
         # Flat lists of floats: numpy makes an array of them several times faster than of tuples.
-        weights: list[float] = []
-        others: list[float] = []
         points: list[float] = []
         obstacle_points: list[float] = []
         normals: list[float] = []
-        for n, (k, i, j, robot, (_, point, obstacle_point, normal)) in enumerate(close):
+        for k, i, j, robot, (_, point, obstacle_point, normal) in close:
             points.extend(point)
             obstacle_points.extend(obstacle_point)
             normals.extend(normal)
-            (hx, hy, hz), (px, py, pz), (vx, vy, vz) = point, obstacle_point, normal
-            weights += vx, vy, vz, hy * vz - hz * vy, hz * vx - hx * vz, hx * vy - hy * vx
-            joints.append(body_joints[i] if k is None else self.link_joints[k])
-            if robot:  # P's side of a self-occlusion pair, after every pair's H
-                sides.append(n)
-                others += vx, vy, vz, py * vz - pz * vy, pz * vx - px * vz, px * vy - py * vx
-        joints += [body_joints[close[n][2]] for n in sides]
+            joints.append(body_joints[i] if k is None else link_joints[k])
+            others.append(body_joints[j] if robot else -1)  # P's joint on a self-occlusion pair
+            links.append(-1 if k is None else k)
         # A copy: data.J is the kinematics' own buffer, and the point Jacobians are built later.
         world = data.J.copy()
-        products = np.array(weights + others).reshape(-1, 6) @ world
-        products *= self.supports.take(joints, axis=0)  # (take: cheaper than fancy indexing on small arrays)
-        rows = products[:count]
-        for m, n in enumerate(sides):
-            rows[n] -= products[count + m]
         stacked = np.array(points + obstacle_points + normals).reshape(-1, 3)
-        proximities = []
-        m = count
         lines, radius = placement.lines, placement.radius
-        link_terms: dict[int, tuple[float, ...]] = {}
-        for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
+        terms = np.array([_link_terms(line, radius) for line in lines]) if lines else self._no_lines
+        rows, coefficients, fractions = np.empty((count, nv)), np.empty(count), np.empty(count)
+        self._kernels.rate_rows(stacked, np.array(joints), np.array(others), np.array(links), world, self.supports,
+                                terms, radius, self._range_columns, rows, coefficients, fractions)
+        proximities = []
+        fraction: float | None
+        for n, ((k, i, j, robot, (distance, point_body, point_obstacle, normal)), coefficient, along) in enumerate(
+                zip(close, coefficients.tolist(), fractions.tolist())):
             vx, vy, vz = normal
             joint = joints[n]
             if k is None:
                 body, obstacle, column, fraction = self.body_names[i], self.obstacle_names[j], None, None
             else:
+                fraction = along
                 body = self.link_names[k]
                 obstacle = self.body_names[j] if robot else self.obstacle_names[j]
-                terms = link_terms.get(k)
-                if terms is None:
-                    terms = link_terms[k] = _link_terms(lines[k], radius)
-                coefficient, fraction = _range_terms(terms, radius, point_body, vx, vy, vz)
-                ax, ay, az = terms[1:4]
-                index = self.range_columns[k]
-                column = (index, (coefficient * ax, coefficient * ay, coefficient * az))
-                rows[n, index] += coefficient * (vx * ax + vy * ay + vz * az)
+                ax, ay, az = lines[k][2]  # the line's axis u: dH/dr = c u
+                column = (self.range_columns[k], (coefficient * ax, coefficient * ay, coefficient * az))
             if robot:
-                rate, other = 0.0, joints[m]
+                rate, other = 0.0, others[n]
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column,
                                            world if other else None, point_obstacle, self.supports[joint],
                                            self.supports[other])
-                m += 1
             else:
                 wx, wy, wz = self.velocities[j]
                 rate = -(vx * wx + vy * wy + vz * wz)
@@ -187,28 +183,9 @@ class RowBuilder:
         return proximities
 
 
-def range_terms(placement: Placement, k: int, point: Sequence[float], vx: float, vy: float,
-                vz: float) -> tuple[float, float]:
-    """The reference's ``DistanceQuery._los_range_terms`` on floats: ``(c, fraction)``, ``dH/dr = c u``
-    and where H lies along the segment (0 at the camera, 1 at the target)."""
-    return _range_terms(_link_terms(placement.lines[k], placement.radius), placement.radius, point, vx, vy, vz)
-
-
 def _link_terms(line: tuple[Any, ...], radius: float) -> tuple[float, ...]:
-    """What :func:`range_terms` reads of one line of sight: ``(r, u, start, near, d near / d r)``."""
+    """What the range terms read of one line of sight (``row_kernels.rate_rows``' ``line_terms``):
+    ``(r, u, start, near, d near / d r)``."""
     r, _, (ax, ay, az), _, (sx, sy, sz), *_ = line
     near = min(radius, 0.5 * r)
     return r, ax, ay, az, sx, sy, sz, near, 0.5 if radius > 0.5 * r else 0.0
-
-
-def _range_terms(terms: tuple[float, ...], radius: float, point: Sequence[float], vx: float, vy: float,
-                 vz: float) -> tuple[float, float]:
-    r, ax, ay, az, sx, sy, sz, near, d_near = terms
-    if r <= 0.0:
-        return 0.0, 0.0
-    hx, hy, hz = point
-    along = (hx - sx) * ax + (hy - sy) * ay + (hz - sz) * az
-    # lambda is that of the segment's point under H (H - radius v: on a cap, H itself projects inside).
-    on_segment = (hx - radius * vx - sx) * ax + (hy - radius * vy - sy) * ay + (hz - radius * vz - sz) * az
-    parameter = min(max((on_segment - near) / (r - near), 0.0), 1.0) if r > near else 1.0
-    return (1.0 - parameter) * d_near + parameter, min(max(along / r, 0.0), 1.0)
