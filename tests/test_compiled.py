@@ -9,11 +9,13 @@ handler's own exception.
 
 from __future__ import annotations
 
+import functools
 import signal
 
 import numpy as np
 import pytest
 
+import vlink
 from vlink.solvers.paper import paper_law
 from vlink.solvers.priority import recursive_priority
 from vlink.solvers.priority_kernels import compiled_recursion
@@ -27,12 +29,28 @@ def _raise(signum, frame):
     raise Stop
 
 
+@functools.cache
+def _certificate():
+    """The certificate of hqp's DAQP backend on a stack that takes its whole path (verdict SIGNED:
+    the kernel that hands back arrays, then the numpy search), on its optimum y = 0."""
+    from vlink.solvers.daqp_hierarchy import certified
+    from vlink.solvers.hqp import HierarchicalQP
+
+    levels = [vlink.Level(C=np.array([[1.0, 0.0], [0.0, 1.0], [1.0, -1.0]]), d=np.zeros(3)),
+              vlink.Level(A=np.eye(2), b=np.array([1.0, -1.0]))]
+    prepared = HierarchicalQP().prepare(levels)
+    y = np.zeros(2)
+    assert certified(prepared, y)
+    return lambda: certified(prepared, y)
+
+
 STACK = [(np.eye(3, 7), np.ones(3)), (np.ones((2, 7)), np.ones(2))]
 CALLS = {
     "priority": lambda: compiled_recursion(STACK, 7, 0.1, 0.5, 1e-9, [None, np.array([0.5, 1.0])]),
     "paper": lambda: paper_law(np.eye(3, 7), np.ones(3), np.ones(7), np.ones(7), damping=0.1),
     # The recorded law takes the per-level kernels.
     "priority levels": lambda: recursive_priority(STACK, activations=[None, np.array([0.5, 1.0])]),
+    "hqp certificate": lambda: _certificate()(),  # the stack prepared once, at the first call
 }
 
 

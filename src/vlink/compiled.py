@@ -5,8 +5,9 @@ arrays (README "Performance"): dozens of calls of a microsecond or more, each on
 handful of numbers. A kernel compiled by numba does the same arithmetic in one call.
 numba imports SciPy itself when it is installed (at ``import numba``, and
 ``scipy.linalg.cython_blas`` when its CPU target starts), so a step that runs a kernel
-loads SciPy: the ``paper`` and ``priority`` laws' do; an ``hqp`` step runs none and loads
-no SciPy (tests/test_import_cost.py). The ``priority`` recursion decomposes inside its
+loads SciPy: the ``paper`` and ``priority`` laws' do, and ``hqp``'s on its default backend
+``"daqp"`` (its certificate, :mod:`vlink.solvers.daqp_certificate`); the ProxSuite cascade runs
+none. The ``priority`` recursion decomposes inside its
 kernel (numba's ``np.linalg.svd``: one call for the whole stack); ``paper`` keeps its one
 SVD in numpy between two kernels. Products are written as loops.
 

@@ -1,0 +1,271 @@
+r"""The certificate of backend ``"daqp"``, compiled (:mod:`vlink.compiled`).
+
+:func:`vlink.solvers.daqp_hierarchy.certified` proves DAQP's answer ``y`` is the
+lexicographic optimum of the normalized stack by its KKT conditions (that module's
+docstring, docs/design.md section 3). On a 12-variable stack of ~20 rows its numpy form
+was dozens of calls of a microsecond each on small arrays; here it is one kernel,
+:func:`verdict`, with the same steps, tolerances and decisions:
+
+1. the bounds: ``y`` outside a bound by more than :data:`ACTIVE_TOL` refuses; the active
+   ones become unit rows (``+e_i`` at the upper bound, ``-e_i`` at the lower, multipliers
+   :math:`\ge 0`; ``+e_i`` free for equal bounds);
+2. the rows' values ``J y - rhs``, the held rows (every equality, the active or violated
+   inequalities) and every level's gradient (a column of ``G``; the minimum norm's is ``y``);
+3. the held rows, bounds first, made unit (a zero row holds nothing: dropped), and the
+   rows independent of the earlier ones by a QR in priority order (numba's
+   ``np.linalg.qr``, LAPACK's Householder QR as numpy's): a distance below
+   :data:`DEPENDENT` drops the row and the QR is made again without it, one between
+   :data:`DEPENDENT` and :data:`INDEPENDENT` refuses (too close to call);
+4. every level's multipliers from the triangular factor: ``L^T \lambda = -(Q g)`` cut at
+   the level's own rows, by back substitution (the numpy form multiplied by ``inv(L)^T``:
+   the same numbers to round-off, and the substitution is the better conditioned);
+5. the balance and sign tests, and where a sign is wrong the level-by-level rule of the
+   numpy form's ``_signs_held`` (a row a level holds with a multiplier above
+   :data:`~vlink.solvers.bounds.STRONG_TOL` is free below it).
+
+Where a level needs other multipliers over every held row (dependent rows:
+``_signed_balance``, a least-squares loop, rare), the kernel says so (verdict
+:data:`SIGNED`) and :func:`detail` gives what that search needs; the search stays numpy,
+called from Python. Sums run in loop order, not BLAS's: the numbers agree with the numpy
+form to round-off, and the verdicts are the same (tests/test_daqp_certificate.py, against
+the numpy form kept in tests/daqp_certificate_reference.py).
+
+Argument types, one compiled version each: ``J`` and ``rhs`` read-only (the prepared
+stack's, :func:`vlink.solvers.scaling.normalized_stack`), ``y``, ``lower``, ``upper``
+writable, ``is_in`` bool and ``starts`` int64 (the stack's :class:`~vlink.solvers.daqp_hierarchy.Layout`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from vlink.compiled import kernel
+from vlink.solvers.bounds import STRONG_TOL
+
+# The certificate's tolerances, explained where they are defined (numba takes them as constants).
+from vlink.solvers.daqp_hierarchy import ACTIVE_TOL, BALANCE_TOL, DEPENDENT, INDEPENDENT, SIGN_TOL
+
+# verdict's answers: not certified, certified, or certified if _signed_balance finds other
+# multipliers for the levels detail() names.
+REFUSED, CERTIFIED, SIGNED = 0, 1, 2
+
+
+@kernel
+def _top(a: float, top: float) -> float:
+    """``max(top, a)`` keeping a NaN (numpy's max of a column with a NaN is NaN: no test passes)."""
+    if a > top or a != a:
+        return a
+    return top
+
+
+@kernel
+def _certificate(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 is_in: np.ndarray, starts: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray,
+                                                                 np.ndarray, np.ndarray, np.ndarray]:
+    """``(verdict, G, rows, sign, ends, needs, freed)``: the module docstring's steps.
+
+    For verdict :data:`SIGNED`: ``rows`` every held unit row (dependent ones included),
+    ``sign`` whether its multiplier must be :math:`\\ge 0`, ``ends[k]`` the rows above level
+    ``k``, ``needs[k]`` whether level ``k`` must find other multipliers and ``freed[k]`` the rows
+    whose sign is free for it. Otherwise only ``verdict`` is meant.
+    """
+    m, n = J.shape
+    levels = starts.size - 1
+    G = np.zeros((n, levels + 1))
+    # What a verdict other than SIGNED hands back besides G: nothing.
+    no_rows, no_flags = np.zeros((0, n)), np.zeros(0, dtype=np.bool_)
+    no_ends, no_freed = np.zeros(0, dtype=np.int64), np.zeros((0, 0), dtype=np.bool_)
+    # 1. The bounds (ACTIVE_TOL times 1 + |bound| where finite, as PreparedStack's scales).
+    bound_column = np.empty(n, dtype=np.int64)
+    bound_value = np.empty(n)
+    bound_sign = np.empty(n, dtype=np.bool_)
+    bounds = 0
+    for i in range(n):
+        finite_low, finite_high = math.isfinite(lower[i]), math.isfinite(upper[i])
+        tol_low = ACTIVE_TOL * (1.0 + (abs(lower[i]) if finite_low else 0.0))
+        tol_high = ACTIVE_TOL * (1.0 + (abs(upper[i]) if finite_high else 0.0))
+        if y[i] < lower[i] - tol_low or y[i] > upper[i] + tol_high:
+            return REFUSED, G, no_rows, no_flags, no_ends, no_flags, no_freed
+        at_lower = finite_low and y[i] <= lower[i] + tol_low
+        at_upper = finite_high and y[i] >= upper[i] - tol_high
+        if at_lower or at_upper:
+            bound_column[bounds] = i
+            bound_value[bounds] = 1.0 if at_upper else -1.0
+            bound_sign[bounds] = not (at_lower and at_upper)
+            bounds += 1
+    # 2. Values, held rows, gradients: A^T (A y - b) + C^T max(0, C y - d) per level.
+    held = np.empty(m, dtype=np.bool_)
+    count = bounds
+    for k in range(levels):
+        for r in range(starts[k], starts[k + 1]):
+            total = 0.0
+            for j in range(n):
+                total += J[r, j] * y[j]
+            value = total - rhs[r]
+            if is_in[r]:
+                held[r] = value >= -ACTIVE_TOL * (1.0 + abs(rhs[r]))
+                weight = value if (value > 0.0 or value != value) else 0.0
+            else:
+                held[r] = True
+                weight = value
+            if held[r]:
+                count += 1
+            if weight != 0.0:
+                for j in range(n):
+                    G[j, k] += J[r, j] * weight
+    for j in range(n):
+        G[j, levels] = y[j]  # the minimum norm, W = I
+    # 3. The held rows, unit, in priority order (bounds first); ends[k]: the rows above level k.
+    rows = np.zeros((count, n))
+    sign = np.empty(count, dtype=np.bool_)
+    ends = np.empty(levels + 1, dtype=np.int64)
+    kept_rows = 0
+    for b in range(bounds):  # a unit row already
+        rows[kept_rows, bound_column[b]] = bound_value[b]
+        sign[kept_rows] = bound_sign[b]
+        kept_rows += 1
+    for k in range(levels):
+        ends[k] = kept_rows
+        for r in range(starts[k], starts[k + 1]):
+            if not held[r]:
+                continue
+            squares = 0.0
+            for j in range(n):
+                squares += J[r, j] * J[r, j]
+            norm = math.sqrt(squares)
+            if not norm > 0.0:  # a zero row holds nothing: multiplier 0
+                continue
+            for j in range(n):
+                rows[kept_rows, j] = J[r, j] / norm
+            sign[kept_rows] = is_in[r]
+            kept_rows += 1
+    ends[levels] = kept_rows
+    rows = rows[:kept_rows]
+    sign = sign[:kept_rows]
+    # The rows independent of the earlier ones (the numpy form's _independent_rows): a QR of
+    # J[index]^T = Qt R, |R_jj| row j's distance to the span of the rows before it.
+    index = np.arange(kept_rows)
+    size = kept_rows
+    rank = 0
+    R = np.zeros((0, 0))  # J[kept] = R[:, :rank]^T Qt^T: L = R^T, Q = Qt^T
+    Qt = np.zeros((n, 0))
+    while size:
+        M = np.empty((n, size))
+        for c in range(size):
+            for j in range(n):
+                M[j, c] = rows[index[c], j]
+        Qt_index, R_index = np.linalg.qr(M)
+        diagonal = min(n, size)
+        first = -1
+        for c in range(diagonal):
+            if not abs(R_index[c, c]) >= INDEPENDENT:
+                first = c
+                break
+        if first < 0:  # every distance decided: the rows past n depend on these
+            rank = diagonal
+            # C-ordered copies (LAPACK's are Fortran-ordered): one array type for R and Qt.
+            R, Qt = np.ascontiguousarray(R_index), np.ascontiguousarray(Qt_index)
+            break
+        if abs(R_index[first, first]) >= DEPENDENT:  # too close to dependent to call
+            return REFUSED, G, no_rows, no_flags, no_ends, no_flags, no_freed
+        for c in range(first, size - 1):
+            index[c] = index[c + 1]
+        size -= 1
+    kept = index[:rank]
+    # kept_ends[k]: the kept rows above level k (a search of the sorted kept, as searchsorted).
+    kept_ends = np.empty(levels + 1, dtype=np.int64)
+    for k in range(levels + 1):
+        below = 0
+        while below < rank and kept[below] < ends[k]:
+            below += 1
+        kept_ends[k] = below
+    # 4. and 5. Multipliers lambda = -L_p^-T (Q g)_p per level, the balance, the signs.
+    multipliers = np.zeros((rank, levels + 1))
+    size_of = np.empty(levels + 1)
+    product = np.empty(rank)
+    wrong = False
+    for k in range(levels + 1):
+        p = kept_ends[k]
+        for i in range(p):
+            total = 0.0
+            for j in range(n):
+                total += Qt[j, i] * G[j, k]
+            product[i] = total
+        for i in range(p - 1, -1, -1):  # back substitution on L^T = R (upper triangular)
+            total = product[i]
+            for l in range(i + 1, p):
+                total -= R[i, l] * multipliers[l, k]
+            multipliers[i, k] = total / R[i, i]
+        for i in range(p):
+            multipliers[i, k] = -multipliers[i, k]
+        top_g = 0.0
+        for j in range(n):
+            top_g = _top(abs(G[j, k]), top_g)
+        top_multiplier = 0.0
+        for i in range(rank):
+            top_multiplier = _top(abs(multipliers[i, k]), top_multiplier)
+        size_of[k] = 1.0 + top_g + top_multiplier
+        tolerance = BALANCE_TOL * size_of[k]
+        for j in range(n):
+            balance = G[j, k]
+            for i in range(p):
+                balance += rows[kept[i], j] * multipliers[i, k]
+            if not abs(balance) <= tolerance:
+                return REFUSED, G, no_rows, no_flags, no_ends, no_flags, no_freed
+        for i in range(p):
+            if sign[kept[i]] and multipliers[i, k] < -SIGN_TOL * size_of[k]:
+                wrong = True
+    if not wrong:
+        return CERTIFIED, G, no_rows, no_flags, no_ends, no_flags, no_freed
+    # The numpy form's _signs_held: level by level, the kept rows a level above holds with a clearly positive
+    # multiplier are free; a level with a wrong sign left needs other multipliers.
+    free = np.zeros(rank, dtype=np.bool_)
+    needs = np.zeros(levels + 1, dtype=np.bool_)
+    freed = np.zeros((levels + 1, kept_rows), dtype=np.bool_)
+    for k in range(levels + 1):
+        tolerance = SIGN_TOL * size_of[k]
+        for i in range(rank):
+            if sign[kept[i]] and not free[i] and multipliers[i, k] < -tolerance:
+                needs[k] = True
+        if needs[k]:
+            for i in range(rank):
+                freed[k, kept[i]] = free[i]
+            continue  # if other multipliers balance it, none of this level's frees a row
+        strong = STRONG_TOL * size_of[k]
+        for i in range(rank):
+            if sign[kept[i]] and not free[i] and multipliers[i, k] > strong:
+                free[i] = True
+    if not needs.any():
+        return CERTIFIED, G, no_rows, no_flags, no_ends, no_flags, no_freed
+    return SIGNED, G, rows, sign, ends, needs, freed
+
+
+@kernel
+def verdict(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+            is_in: np.ndarray, starts: np.ndarray) -> int:
+    """The certificate's verdict alone (:data:`REFUSED`, :data:`CERTIFIED` or :data:`SIGNED`):
+    no array handed back to Python (module docstring)."""
+    return _certificate(J, rhs, y, lower, upper, is_in, starts)[0]
+
+
+@kernel
+def detail(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+           is_in: np.ndarray, starts: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray,
+                                                           np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_certificate`'s whole answer, for a verdict :data:`SIGNED` (the same computation again)."""
+    return _certificate(J, rhs, y, lower, upper, is_in, starts)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) both kernels with a real step's argument types
+    (module docstring), on a small stack whose certificate takes every branch's code."""
+    J = np.array([[1.0, 0.0], [1.0, 0.0], [-1.0, 0.0]])
+    rhs = np.array([1.0, 1.0, -1.0])
+    J.setflags(write=False)
+    rhs.setflags(write=False)
+    is_in, starts = np.array([False, False, True]), np.array([0, 2, 3], dtype=np.int64)
+    y, lower, upper = np.array([1.0, 0.0]), np.array([-1.0, -np.inf]), np.array([1.0, np.inf])
+    verdict(J, rhs, y, lower, upper, is_in, starts)
+    detail(J, rhs, y, lower, upper, is_in, starts)
