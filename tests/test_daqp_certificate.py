@@ -139,3 +139,33 @@ def test_the_stacks_of_the_visibility_loops(name: str, steps: int, monkeypatch: 
     counts = verdicts.counts
     # (Neither loop needs other multipliers any more: a row freed by a level above settles its signs.)
     assert counts["accepted"] > steps // 3 and counts["refused"] > 0, counts
+
+
+def test_daqp_s_arrays_are_the_numpy_form_s_bit_for_bit() -> None:
+    """The two DAQP calls' arrays (daqp_problem, shifted) are the numpy form's, exactly: DAQP's
+    second answer moves with the round-off of its sides, and the certificate's borderline
+    stacks with it."""
+    from vlink.solvers.daqp_hierarchy import INF
+    from vlink.solvers.levels import identity_rows
+
+    cascade = vlink.HierarchicalQP("proxsuite")
+    for seed in range(60):
+        rng = rng_for(95_000 + seed)
+        n = int(rng.integers(2, 16))
+        levels = random_mixed_stack(rng, n=n)
+        bounds = random_bounds(rng, n) if seed % 2 else None
+        prepared = cascade.prepare(levels, bounds=bounds)
+        stacked = StackedRows.of(prepared)
+        A, high, low = daqp_certificate.daqp_problem(stacked.J, stacked.rhs, prepared.lower, prepared.upper,
+                                                     stacked.layout.is_in)
+        b_upper = np.concatenate([np.minimum(prepared.upper, INF), stacked.rhs, np.zeros(n)])
+        b_lower = np.concatenate([np.maximum(prepared.lower, -INF), np.where(stacked.layout.is_in, -INF, stacked.rhs),
+                                  np.zeros(n)])
+        assert np.array_equal(A, np.concatenate([stacked.J, identity_rows(n)])) and A.flags.writeable
+        assert np.array_equal(high, np.where(b_upper >= INF, INF, b_upper)), seed
+        assert np.array_equal(low, np.where(b_lower <= -INF, -INF, b_lower)), seed
+        y = rng.normal(size=n)
+        shift = np.concatenate([y, A @ y])
+        high, low = daqp_certificate.shifted(y, A @ y, high, low)
+        assert np.array_equal(high, np.where(b_upper >= INF, INF, b_upper - shift)), seed
+        assert np.array_equal(low, np.where(b_lower <= -INF, -INF, b_lower - shift)), seed

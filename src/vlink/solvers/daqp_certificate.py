@@ -1,4 +1,4 @@
-r"""The certificate of backend ``"daqp"``, compiled (:mod:`vlink.compiled`).
+r"""The certificate of backend ``"daqp"`` and the arrays of its DAQP calls, compiled (:mod:`vlink.compiled`).
 
 :func:`vlink.solvers.daqp_hierarchy.certified` proves DAQP's answer ``y`` is the
 lexicographic optimum of the normalized stack by its KKT conditions (that module's
@@ -30,6 +30,10 @@ called from Python. Sums run in loop order, not BLAS's: the numbers agree with t
 form to round-off, and the verdicts are the same (tests/test_daqp_certificate.py, against
 the numpy form kept in tests/daqp_certificate_reference.py).
 
+Around DAQP's two calls, :func:`daqp_problem` builds the first call's arrays and
+:func:`shifted` the second's sides (numpy's ``A @ y`` passed in: the sides are the numpy
+form's bit for bit, as DAQP's answer depends on their round-off).
+
 Argument types, one compiled version each: ``J`` and ``rhs`` read-only (the prepared
 stack's, :func:`vlink.solvers.scaling.normalized_stack`), ``y``, ``lower``, ``upper``
 writable, ``is_in`` bool and ``starts`` int64 (the stack's :class:`~vlink.solvers.daqp_hierarchy.Layout`).
@@ -45,7 +49,7 @@ from vlink.compiled import kernel
 from vlink.solvers.bounds import STRONG_TOL
 
 # The certificate's tolerances, explained where they are defined (numba takes them as constants).
-from vlink.solvers.daqp_hierarchy import ACTIVE_TOL, BALANCE_TOL, DEPENDENT, INDEPENDENT, SIGN_TOL
+from vlink.solvers.daqp_hierarchy import ACTIVE_TOL, BALANCE_TOL, DEPENDENT, INDEPENDENT, INF, SIGN_TOL
 
 # verdict's answers: not certified, certified, or certified if _signed_balance finds other
 # multipliers for the levels detail() names.
@@ -258,6 +262,48 @@ def detail(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarray, upp
     return _certificate(J, rhs, y, lower, upper, is_in, starts)
 
 
+@kernel
+def daqp_problem(J: np.ndarray, rhs: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 is_in: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, high, low)`` of DAQP's first call (:meth:`~vlink.solvers.daqp_hierarchy.DaqpHierarchicalQP._answer`):
+    ``A`` the levels' rows then the minimum norm's ``I``; ``high``, ``low`` the bounds (DAQP's simple
+    bounds), the rows' right-hand sides (an inequality's no lower one) and the minimum norm's 0,
+    each side past DAQP's infinity :data:`INF` at it. Fresh arrays: DAQP takes writable buffers."""
+    m, n = J.shape
+    A = np.zeros((m + n, n))
+    for r in range(m):
+        for j in range(n):
+            A[r, j] = J[r, j]
+    for i in range(n):
+        A[m + i, i] = 1.0
+    high = np.zeros(n + m + n)
+    low = np.zeros(n + m + n)
+    for i in range(n):
+        high[i] = INF if upper[i] >= INF else upper[i]
+        low[i] = -INF if lower[i] <= -INF else lower[i]
+    for r in range(m):
+        high[n + r] = INF if rhs[r] >= INF else rhs[r]
+        low[n + r] = -INF if (is_in[r] or rhs[r] <= -INF) else rhs[r]
+    return A, high, low
+
+
+@kernel
+def shifted(y: np.ndarray, Ay: np.ndarray, high: np.ndarray, low: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """DAQP's second call's ``(high, low)``: the first call's, the origin moved to its answer ``y``
+    (each side less ``y`` for the bounds, less ``Ay`` for the rows; a side at :data:`INF` stays
+    there). ``Ay`` is numpy's product, not a loop: DAQP's second answer moves with the round-off
+    of its sides (by ~1e-11 on samm-visibility, enough to change which borderline stacks the
+    certificate takes), so the sides are the numpy form's, bit for bit."""
+    n = y.size
+    new_high = np.empty(n + Ay.size)
+    new_low = np.empty(n + Ay.size)
+    for r in range(n + Ay.size):
+        shift = y[r] if r < n else Ay[r - n]
+        new_high[r] = INF if high[r] >= INF else high[r] - shift
+        new_low[r] = -INF if low[r] <= -INF else low[r] - shift
+    return new_high, new_low
+
+
 def warm_up() -> None:
     """Compile (or load from numba's cache) both kernels with a real step's argument types
     (module docstring), on a small stack whose certificate takes every branch's code."""
@@ -269,3 +315,5 @@ def warm_up() -> None:
     y, lower, upper = np.array([1.0, 0.0]), np.array([-1.0, -np.inf]), np.array([1.0, np.inf])
     verdict(J, rhs, y, lower, upper, is_in, starts)
     detail(J, rhs, y, lower, upper, is_in, starts)
+    A, high, low = daqp_problem(J, rhs, lower, upper, is_in)
+    shifted(y, A @ y, high, low)

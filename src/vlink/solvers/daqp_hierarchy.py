@@ -201,28 +201,20 @@ class DaqpHierarchicalQP:
             return None, iterations, calls, backend_time
         return y, iterations, calls, backend_time
 
+    @interruptible
     def _answer(self, prepared: PreparedStack, stacked: StackedRows) -> tuple[np.ndarray | None, int, int, float]:
         """DAQP's answer, not yet certified: :meth:`_fast`'s tuple, ``y`` ``None`` when DAQP failed."""
-        size, lower, upper = prepared.size, prepared.lower, prepared.upper
+        kernels = _certificate_kernels()
         layout = stacked.layout
-        # The levels' rows, then the minimum norm y = 0 (W = I); the bounds are DAQP's simple bounds.
-        # A fresh array either way: DAQP takes writable buffers only.
-        A = np.concatenate([stacked.J, identity_rows(size)]) if stacked.J.shape[0] else np.eye(size)  # vstack's copy
-        zeros = np.zeros(size)
-        b_upper = np.concatenate([np.minimum(upper, INF), stacked.rhs, zeros])
-        b_lower = np.concatenate([np.maximum(lower, -INF), np.where(layout.is_in, -INF, stacked.rhs), zeros])
-        unbounded_lower, unbounded_upper = b_lower <= -INF, b_upper >= INF
-        y = zeros
+        # The levels' rows, then the minimum norm y = 0 (W = I); the bounds are DAQP's simple bounds;
+        # fresh arrays (DAQP takes writable buffers only), in one compiled call.
+        A, high, low = kernels.daqp_problem(stacked.J, stacked.rhs, prepared.lower, prepared.upper, layout.is_in)
+        y = np.zeros(prepared.size)
         iterations = calls = 0
         backend_time = 0.0
         for call in range(2):  # the second call from the first answer: see the module docstring
-            if call:
-                shift = np.concatenate([y, A @ y])
-                high = np.where(unbounded_upper, INF, b_upper - shift)
-                low = np.where(unbounded_lower, -INF, b_lower - shift)
-            else:  # from y = 0: no shift (b - 0 is b, exactly)
-                high = np.where(unbounded_upper, INF, b_upper)
-                low = np.where(unbounded_lower, -INF, b_lower)
+            if call:  # the origin moved to the first answer (from y = 0 the sides are as built: b - 0 is b)
+                high, low = kernels.shifted(y, A @ y, high, low)
             calls += 1
             try:
                 step, _, flag, info = self._daqp.solve(None, None, A, high, low, layout.sense.copy(),
