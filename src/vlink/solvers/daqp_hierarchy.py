@@ -97,7 +97,8 @@ class DaqpHierarchicalQP:
     The arguments of :class:`~vlink.solvers.hqp.HierarchicalQP` (the fallback cascade
     gets them: ``weights``, ``strict``, ``rcond``, ``tolerance``; ``backend_options``
     are the fallback ProxSuite's). Stateless on the fast path (DAQP starts cold; the
-    fallback keeps its warm starts).
+    fallback keeps its warm starts). The certificate's kernels are compiled (or loaded from
+    numba's cache) when it is made (:mod:`vlink.solvers.daqp_certificate`).
 
     Raises:
         BackendNotFound: daqp is not installed.
