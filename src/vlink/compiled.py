@@ -5,10 +5,15 @@ arrays (README "Performance"): dozens of calls of a microsecond or more, each on
 handful of numbers. A kernel compiled by numba does the same arithmetic in one call.
 numba imports SciPy itself when it is installed (at ``import numba``, and
 ``scipy.linalg.cython_blas`` when its CPU target starts), so a step that runs a kernel
-loads SciPy: the ``paper`` and ``priority`` laws' do; an ``hqp`` step runs none and loads
-no SciPy (tests/test_import_cost.py). The ``priority`` recursion decomposes inside its
-kernel (numba's ``np.linalg.svd``: one call for the whole stack); ``paper`` keeps its one
-SVD in numpy between two kernels. Products are written as loops.
+loads SciPy. Kernels run in every step of the default distance engine
+(:class:`~vlink.GeometryModelQuery`: its culls, closed forms and rate rows), in the ``paper``
+and ``priority`` laws, in ``hqp``'s default backend ``"daqp"`` (its certificate,
+:mod:`vlink.solvers.daqp_certificate`) and in the closed-form laws' joint-limit check; the
+ProxSuite cascade's solve runs none. The ``priority`` recursion and the certificate decompose
+inside their kernels (numba's ``np.linalg``); ``paper`` keeps its one SVD in numpy between two
+kernels. Products are written as loops (numba's ``@`` takes BLAS: a kernel's loop adds in
+its own order, which moved DAQP's second answer by 1e-11 when tried there, so that product
+stays numpy's).
 
 Settings, the same for every kernel:
 
