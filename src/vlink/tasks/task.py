@@ -112,8 +112,9 @@ def rows_overridden(task: Task, base: type[Task]) -> bool:
     ``compute_equality`` or ``compute_jacobian``): then a shortcut of ``base`` that skips the rows
     (e.g. :meth:`Task.joint_space_motion`'s) does not apply to it."""
     cls = type(task)
-    return any(getattr(cls, name, None) is not getattr(base, name, None)
-               for name in ("compute_equality", "compute_jacobian"))
+    # Two plain comparisons (a generator over the names cost more than the rest of a task's motion).
+    return (getattr(cls, "compute_equality", None) is not getattr(base, "compute_equality", None)
+            or getattr(cls, "compute_jacobian", None) is not getattr(base, "compute_jacobian", None))
 
 
 def selection_motion(name: str, J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
