@@ -45,6 +45,18 @@ def _certificate():
     return lambda: certified(prepared, y)
 
 
+@functools.cache
+def _prepare():
+    """hqp's compiled stack preparation (backend "daqp", vlink.solvers.scaling_kernels) on a stack it normalizes."""
+    from vlink.solvers.daqp_hierarchy import DaqpHierarchicalQP
+
+    cascade = DaqpHierarchicalQP().cascade
+    levels = [vlink.Level(A=np.eye(2) * 1e3, b=np.ones(2)), vlink.Level(C=np.ones((1, 2)), d=np.zeros(1))]
+    bounds = (np.full(2, -1.0), np.full(2, 1.0))
+    assert cascade.prepare(levels, bounds=bounds).rows is not None
+    return lambda: cascade.prepare(levels, bounds=bounds)
+
+
 STACK = [(np.eye(3, 7), np.ones(3)), (np.ones((2, 7)), np.ones(2))]
 CALLS = {
     "priority": lambda: compiled_recursion(STACK, 7, 0.1, 0.5, 1e-9, [None, np.array([0.5, 1.0])]),
@@ -52,6 +64,7 @@ CALLS = {
     # The recorded law takes the per-level kernels.
     "priority levels": lambda: recursive_priority(STACK, activations=[None, np.array([0.5, 1.0])]),
     "hqp certificate": lambda: _certificate()(),  # the stack prepared once, at the first call
+    "hqp prepare": lambda: _prepare()(),
 }
 
 

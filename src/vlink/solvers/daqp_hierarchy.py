@@ -6,7 +6,7 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
 (:class:`vlink.solvers.hqp.HierarchicalQP`); it is reached two ways:
 
 - **Fast path.** The same checked, scale-normalized stack as the cascade
-  (:meth:`HierarchicalQP.prepare`) goes to DAQP's hierarchical least-distance solver
+  (:meth:`HierarchicalQP.prepare`, here one compiled call: :mod:`vlink.solvers.scaling_kernels`) goes to DAQP's hierarchical least-distance solver
   (Arnström, Bemporad & Axehill 2022), each level in one C call's hierarchy: the hard bounds as the first
   level, every task level soft, and a last level :math:`y = 0` for the minimum norm.
   DAQP relaxes each soft row by :math:`\rho\lambda` with :math:`\rho = 10^{-8}`, which
@@ -97,8 +97,9 @@ class DaqpHierarchicalQP:
     The arguments of :class:`~vlink.solvers.hqp.HierarchicalQP` (the fallback cascade
     gets them: ``weights``, ``strict``, ``rcond``, ``tolerance``; ``backend_options``
     are the fallback ProxSuite's). Stateless on the fast path (DAQP starts cold; the
-    fallback keeps its warm starts). The certificate's kernels are compiled (or loaded from
-    numba's cache) when it is made (:mod:`vlink.solvers.daqp_certificate`).
+    fallback keeps its warm starts). The certificate's kernels and the stack preparation's are
+    compiled (or loaded from numba's cache) when it is made (:mod:`vlink.solvers.daqp_certificate`,
+    :mod:`vlink.solvers.scaling_kernels`).
 
     Raises:
         BackendNotFound: daqp is not installed.
@@ -118,6 +119,11 @@ class DaqpHierarchicalQP:
         # The certificate's kernels compiled (or loaded from numba's cache) now, not in the first
         # control step (a first compile takes seconds).
         _certificate_kernels().warm_up()
+        # prepare's steps compiled likewise (the same prepared stack bit for bit, vlink.solvers.scaling_kernels).
+        from vlink.solvers import scaling_kernels
+
+        scaling_kernels.warm_up()
+        self.cascade._compiled_prepare = scaling_kernels.prepared_stack
 
     # The cascade's settings are this solver's (one copy, so they cannot disagree).
     @property

@@ -167,6 +167,9 @@ class HierarchicalQP:
         # sigma_max of the minimum-norm level's A (a constant of the cached level: its
         # rank test needs it every solve); keyed by the level object.
         self._minimum_norm_scale: tuple[Level, float] | None = None
+        # prepare's compiled form (vlink.solvers.scaling_kernels.prepared_stack), set by backend "daqp"
+        # when it has compiled it; the cascade on its own runs no kernel.
+        self._compiled_prepare: Any = None
 
     @property
     def backend_options(self) -> dict[str, Any] | None:
@@ -302,6 +305,8 @@ class HierarchicalQP:
         each level is divided by the power of two of its largest matrix entry and
         :math:`x` by the size the stack asks (:mod:`vlink.solvers.scaling`), and the
         minimum-norm level of ``weights`` (the constructor's if ``None``) is appended.
+        Backend ``"daqp"`` runs these steps as one compiled call, the same arrays bit for bit
+        (:mod:`vlink.solvers.scaling_kernels`).
 
         Raises:
             InvalidInput: malformed levels, bounds or weights.
@@ -309,6 +314,12 @@ class HierarchicalQP:
         size = check_levels(levels, n)
         minimum_norm = self._minimum_norm_level(self.weights if weights is None else weights, size)
         given_lower, given_upper = lower, upper = check_bounds(bounds, size)
+        if self._compiled_prepare is not None:
+            # Backend "daqp": the steps below in one kernel, the same arrays bit for bit
+            # (vlink.solvers.scaling_kernels); None where they decide (crossed bounds, overflow).
+            prepared = self._compiled_prepare(levels, size, minimum_norm, bounds, given_lower, given_upper)
+            if prepared is not None:
+                return prepared
         status = Status.OPTIMAL
         crossed = lower > upper
         if crossed.any():

@@ -202,13 +202,16 @@ class _Plan(NamedTuple):
     row_part: np.ndarray  # per row, its part
     starts: np.ndarray  # per part, its first row
     views: list[tuple[int, int, int]]  # per level: its first row, its first C row, its end
+    bounds: np.ndarray  # starts, then the number of rows (int64: vlink.solvers.scaling_kernels)
+    owners: np.ndarray  # owner, as int64
 
 
 _PLANS: dict[tuple[tuple[int, int], ...], _Plan] = {}
 MAX_PLANS = 256
 
 
-def _plan(counts: tuple[tuple[int, int], ...]) -> _Plan:
+def stack_plan(counts: tuple[tuple[int, int], ...]) -> _Plan:
+    """The plan of a stack of levels of ``(m, p)`` rows each (kept: a control loop's stacks have a few shapes)."""
     plan = _PLANS.get(counts)
     if plan is None:
         if len(_PLANS) >= MAX_PLANS:  # a long run of ever new shapes: start over, not grow
@@ -221,8 +224,9 @@ def _plan(counts: tuple[tuple[int, int], ...]) -> _Plan:
         for m, p in counts:
             views.append((row, row + m, row + m + p))
             row += m + p
-        plan = _PLANS[counts] = _Plan(owner, np.repeat(np.arange(len(rows)), rows), ends - np.array(rows, dtype=np.intp),
-                                      views)
+        starts = ends - np.array(rows, dtype=np.intp)
+        plan = _PLANS[counts] = _Plan(owner, np.repeat(np.arange(len(rows)), rows), starts, views,
+                                      np.append(starts, row).astype(np.int64), np.array(owner, dtype=np.int64))
     return plan
 
 
@@ -253,7 +257,7 @@ def normalized_stack(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarr
     if not size or not matrices:
         powers, variable = stack_exponents(levels, lower, upper)
         return NormalizedStack(powers, variable, normalized_levels(levels, powers, variable), None, None)
-    plan = _plan(tuple(counts))
+    plan = stack_plan(tuple(counts))
     J = np.concatenate(matrices)
     rhs = np.concatenate(vectors)
     matrix_tops = np.maximum.reduceat(np.abs(J).max(axis=1), plan.starts).tolist()
