@@ -471,3 +471,19 @@ def test_proxsuite_keeps_an_unchanged_hessian_and_solves_as_if_sent():
         assert found.status == "solved" and np.array_equal(found.y, sent.solve(problem).y)
     assert all(h is held[0] for h in held[:10])  # kept while unchanged
     assert all(a is not b for a, b in zip(held[9:], held[10:]))  # sent again whenever it changes
+
+
+@pytest.mark.parametrize("backend", ["daqp", "proxsuite"])
+def test_a_stack_without_variables_has_its_statuses(backend):
+    """n = 0: x = [] is the only point. An equality level then keeps its residual |b| (a soft level,
+    optimal), an inequality 0 <= d holds when d >= 0 and is infeasible otherwise; an empty stack is fine."""
+    from vlink.solvers.solver import make_solver
+
+    solver = make_solver("hqp", backend=backend)
+    assert solver.solve([], n=0).x.shape == (0,)
+    levels = [vlink.Level(A=np.zeros((1, 0)), b=[1.0]), vlink.Level(C=np.zeros((1, 0)), d=[1.0]),
+              vlink.Level(C=np.zeros((1, 0)), d=[-1.0])]
+    solution = solver.solve(levels)
+    assert solution.x.shape == (0,)
+    assert [str(level.status) for level in solution.levels] == ["optimal", "optimal", "level_infeasible"]
+    assert solution.levels[0].residual == pytest.approx(1.0)

@@ -163,3 +163,12 @@ def test_priority_solver_object_matches_function():
     assert np.allclose(solver.solve(levels).x, x)
     J = levels[0].A
     assert np.allclose(pseudo_inverse(J, weights) @ levels[0].b, recursive_priority([(J, levels[0].b)], weights=weights).x)
+
+
+def test_a_stack_without_variables_gives_the_empty_command():
+    """n = 0 (levels of zero columns): x = [] is the only point, for the solver and the recorded law."""
+    levels = [vlink.Level(A=np.zeros((2, 0)), b=[1.0, -2.0]), vlink.Level(A=np.zeros((1, 0)), b=[0.5])]
+    solution = PrioritySolver().solve(levels)
+    assert solution.status == "optimal" and solution.x.shape == (0,)
+    result = recursive_priority([(level.A, level.b) for level in levels])
+    assert result.x.shape == (0,) and result.ranks == (0, 0) and all(N.shape == (0, 0) for N in result.projectors)

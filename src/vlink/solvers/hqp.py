@@ -216,7 +216,8 @@ class HierarchicalQP:
         if key[1] is not False:
             self._minimum_norm = (key, level)
             # Its ||A||_2, as the rank test would compute it every solve (_rank).
-            self._minimum_norm_scale = (level, float(np.linalg.svd(level.A, compute_uv=False)[0]))
+            values = np.linalg.svd(level.A, compute_uv=False)
+            self._minimum_norm_scale = (level, float(values[0]) if values.size else 0.0)  # 0: no variables
         return level
 
     def _backend(self, k: int) -> QPBackend:

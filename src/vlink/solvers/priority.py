@@ -121,6 +121,10 @@ def _recursion(
     :math:`h = 0` (all ones is the plain step, bit for bit); any :math:`0 < h < 1`
     sends the stack to :func:`blended_recursion`.
     """
+    if n == 0:  # no variables: x = [] is the only point, whatever the levels' (zero-column) rows ask
+        none = np.zeros(0)
+        count = len(tasks) if record else 0
+        return PriorityResult(none, (none,) * count, (np.eye(0),) * count, (0,) * count, (0.0,) * count)
     if L is None and not record:  # W = I, the command alone: one compiled call (vlink.solvers.priority_kernels)
         from vlink.solvers.priority_kernels import compiled_recursion
 
