@@ -120,10 +120,7 @@ class DaqpHierarchicalQP:
         # control step (a first compile takes seconds).
         _certificate_kernels().warm_up()
         # prepare's steps compiled likewise (the same prepared stack bit for bit, vlink.solvers.scaling_kernels).
-        from vlink.solvers import scaling_kernels
-
-        scaling_kernels.warm_up()
-        self.cascade._compiled_prepare = scaling_kernels.prepared_stack
+        self.cascade.compile_prepare()
 
     # The cascade's settings are this solver's (one copy, so they cannot disagree).
     @property

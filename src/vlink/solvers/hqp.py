@@ -167,8 +167,8 @@ class HierarchicalQP:
         # sigma_max of the minimum-norm level's A (a constant of the cached level: its
         # rank test needs it every solve); keyed by the level object.
         self._minimum_norm_scale: tuple[Level, float] | None = None
-        # prepare's compiled form (vlink.solvers.scaling_kernels.prepared_stack), set by backend "daqp"
-        # when it has compiled it; the cascade on its own runs no kernel.
+        # prepare's compiled form (vlink.solvers.scaling_kernels.prepared_stack), after
+        # compile_prepare() (backend "daqp" asks for it); the cascade on its own runs no kernel.
         self._compiled_prepare: Any = None
 
     @property
@@ -219,6 +219,14 @@ class HierarchicalQP:
             values = np.linalg.svd(level.A, compute_uv=False)
             self._minimum_norm_scale = (level, float(values[0]) if values.size else 0.0)  # 0: no variables
         return level
+
+    def compile_prepare(self) -> None:
+        """Have :meth:`prepare` run as one compiled call from now on (:mod:`vlink.solvers.scaling_kernels`:
+        the same prepared stack bit for bit), compiled or loaded from numba's cache here."""
+        from vlink.solvers import scaling_kernels
+
+        scaling_kernels.warm_up()
+        self._compiled_prepare = scaling_kernels.prepared_stack
 
     def _backend(self, k: int) -> QPBackend:
         while len(self._backends) <= k:
