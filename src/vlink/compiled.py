@@ -8,12 +8,13 @@ numba imports SciPy itself when it is installed (at ``import numba``, and
 loads SciPy. Kernels run in every step of the default distance engine
 (:class:`~vlink.GeometryModelQuery`: its culls, closed forms and rate rows), in the ``paper``
 and ``priority`` laws, in ``hqp``'s default backend ``"daqp"`` (its stack preparation,
-:mod:`vlink.solvers.scaling_kernels`, and its certificate, :mod:`vlink.solvers.daqp_certificate`) and in the closed-form laws' joint-limit check; the
-ProxSuite cascade's solve runs none. The ``priority`` recursion and the certificate decompose
-inside their kernels (numba's ``np.linalg``); ``paper`` keeps its one SVD in numpy between two
-kernels. Products are written as loops (numba's ``@`` takes BLAS: a kernel's loop adds in
-its own order, which moved DAQP's second answer by 1e-11 when tried there, so that product
-stays numpy's).
+:mod:`vlink.solvers.scaling_kernels`, and its certificate,
+:mod:`vlink.solvers.daqp_certificate`) and in the closed-form laws' joint-limit check; the
+ProxSuite cascade's solve runs none. The ``priority`` recursion and the certificate
+decompose inside their kernels (numba's ``np.linalg``); ``paper`` keeps its one SVD in numpy
+between two kernels. Products are written as loops (numba's ``@`` takes BLAS). A loop adds
+in its own order: where a product feeds DAQP or the certificate it stays numpy's (a loop
+there moved DAQP's second answer by 1e-11 and flipped borderline verdicts).
 
 Settings, the same for every kernel:
 
@@ -24,8 +25,12 @@ Settings, the same for every kernel:
 - no ``fastmath``: IEEE arithmetic, the operations in the order written.
 
 numba is imported by the modules that define kernels, and those are imported by the
-code that first runs one (a solver's construction or its first solve), so
-``import vlink`` and ``vlink --help`` never pay for it. ``NUMBA_DISABLE_JIT=1`` runs the
+code that first runs one, so ``import vlink`` and ``vlink --help`` never pay for it. A
+kernel's user (a solver, a distance engine, a controller) compiles it when it is made (a
+``warm_up()``, with the argument types a step passes): numba compiles one version
+per type (a read-only array is another type than a writable one), and a control step
+should never compile (a cold compile takes seconds; numba's cache keeps it for every later
+process). ``NUMBA_DISABLE_JIT=1`` runs the
 same kernels as plain Python (slow, for debugging).
 
 A kernel returning arrays runs a little Python as it hands them back (numba unpickles
