@@ -64,10 +64,11 @@ import numpy as np
 
 from vlink.compiled import interruptible
 from vlink.exceptions import BackendNotFound, InvalidInput
-from vlink.solvers.bounds import FEASIBILITY_TOL, STRONG_TOL
+from vlink.solvers.bounds import FEASIBILITY_TOL
 from vlink.solvers.hqp import HierarchicalQP, PreparedStack, raise_for_status
-from vlink.solvers.levels import Level, Solution, Status, identity_rows
+from vlink.solvers.levels import Level, Solution, Status
 from vlink.solvers.pseudo_inverse import RCOND
+from vlink.solvers.scaling import stacked_parts
 
 NAME = "daqp"
 FALLBACK = "proxsuite"
@@ -283,14 +284,7 @@ class StackedRows(NamedTuple):
             layout = _LAYOUTS[shape] = _layout(prepared.size, [(level.n_eq, level.n_in) for level in levels])
         if prepared.rows is not None and prepared.rhs is not None:  # stacked already (prepare)
             return cls(prepared.rows, prepared.rhs, layout)
-        matrices, vectors = [], []
-        for level in levels:
-            if level.n_eq:
-                matrices.append(level.A)
-                vectors.append(level.b)
-            if level.n_in:
-                matrices.append(level.C)
-                vectors.append(level.d)
+        matrices, vectors, _ = stacked_parts(levels)
         if matrices:
             J, rhs = np.vstack(matrices), np.concatenate(vectors)
         else:

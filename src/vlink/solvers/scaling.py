@@ -241,19 +241,7 @@ def normalized_stack(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarr
     the caller's own object, as :func:`normalized_levels` gives it).
     """
     size = levels[0].n if levels else 0
-    matrices: list[np.ndarray] = []
-    vectors: list[np.ndarray] = []
-    counts = []
-    for level in levels:
-        A, C = level.A, level.C
-        m, p = A.shape[0], C.shape[0]
-        if m:
-            matrices.append(A)
-            vectors.append(level.b)
-        if p:
-            matrices.append(C)
-            vectors.append(level.d)
-        counts.append((m, p))
+    matrices, vectors, counts = stacked_parts(levels)
     if not size or not matrices:
         powers, variable = stack_exponents(levels, lower, upper)
         return NormalizedStack(powers, variable, normalized_levels(levels, powers, variable), None, None)
@@ -295,11 +283,36 @@ def normalized_stack(levels: Sequence[Level], lower: np.ndarray, upper: np.ndarr
             return NormalizedStack(powers, variable, normalized_levels(levels, powers, variable), None, None)
     J.setflags(write=False)
     rhs.setflags(write=False)
+    return NormalizedStack(powers, variable, normalized_views(levels, powers, variable, J, rhs, plan), J, rhs)
+
+
+def stacked_parts(levels: Sequence[Level]) -> tuple[list[np.ndarray], list[np.ndarray], list[tuple[int, int]]]:
+    """The levels' non-empty parts in stack order (each level: ``A``, then ``C``), their right-hand
+    sides, and each level's ``(equality rows, inequality rows)``: what one stacked array is made of."""
+    matrices: list[np.ndarray] = []
+    vectors: list[np.ndarray] = []
+    counts = []
+    for level in levels:
+        A, C = level.A, level.C
+        m, p = A.shape[0], C.shape[0]
+        if m:
+            matrices.append(A)
+            vectors.append(level.b)
+        if p:
+            matrices.append(C)
+            vectors.append(level.d)
+        counts.append((m, p))
+    return matrices, vectors, counts
+
+
+def normalized_views(levels: Sequence[Level], powers: Sequence[int], variable: int, J: np.ndarray, rhs: np.ndarray,
+                     plan: _Plan) -> list[Level]:
+    """The normalized levels as read-only views of the stacked, normalized ``J`` and ``rhs`` (a level
+    whose powers are both 0 is the caller's own object, as :func:`normalized_levels` gives it)."""
     verified = Level.from_verified
-    normalized = [level if power == 0 and variable == 0 else
-                  verified(J[row:middle], rhs[row:middle], J[middle:end], rhs[middle:end], level.name, level.activation)
-                  for level, power, (row, middle, end) in zip(levels, powers, plan.views)]
-    return NormalizedStack(powers, variable, normalized, J, rhs)
+    return [level if power == 0 and variable == 0 else
+            verified(J[row:middle], rhs[row:middle], J[middle:end], rhs[middle:end], level.name, level.activation)
+            for level, power, (row, middle, end) in zip(levels, powers, plan.views)]
 
 
 def normalized_level(level: Level, power: int, variable: int) -> Level:

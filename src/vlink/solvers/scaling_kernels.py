@@ -20,9 +20,8 @@ numbers (~55 us of a ~160 us solve on samm-visibility's stacks); here one kernel
 
 Every step is exact (maxima, ``frexp``, ``ldexp`` and one addition ``1 + |bound|``: no
 sum whose order could matter), so the prepared stack is the numpy form's bit for bit
-(tests/test_scaling_kernels.py, against the numpy form kept in
-tests/scaling_reference.py and against :func:`~vlink.solvers.scaling.normalized_stack`
-itself). numba's ``math.ldexp`` and ``math.frexp`` call the C library's, as numpy's do.
+(tests/test_scaling_kernels.py, against the ProxSuite cascade's own ``prepare``, which
+keeps the numpy form). numba's ``math.ldexp`` and ``math.frexp`` call the C library's, as numpy's do.
 
 Only backend ``"daqp"`` prepares this way (its solver's construction compiles the kernel,
 :func:`warm_up`); the ProxSuite cascade keeps the numpy form and runs no kernel.
@@ -43,7 +42,7 @@ import numpy as np
 from vlink.compiled import interruptible, kernel
 from vlink.solvers.hqp import PreparedStack
 from vlink.solvers.levels import Level, Status
-from vlink.solvers.scaling import MAX_EXPONENT, stack_plan
+from vlink.solvers.scaling import MAX_EXPONENT, normalized_views, stack_plan, stacked_parts
 
 # _normalize's answers: done; bounds crossed (nothing written); a product past the largest double.
 DONE, CROSSED, OVERFLOW = 0, 1, 2
@@ -140,19 +139,7 @@ def prepared_stack(levels: Sequence[Level], size: int, minimum_norm: Level, boun
     ``lower``, ``upper`` (fresh float vectors, as :func:`~vlink.solvers.bounds.check_bounds` gives), the
     same arrays bit for bit; ``None`` where the numpy form decides: crossed bounds, no rows or no
     variables, a product past the largest double (it raises)."""
-    matrices: list[np.ndarray] = []
-    vectors: list[np.ndarray] = []
-    counts = []
-    for level in levels:
-        A, C = level.A, level.C
-        m, p = A.shape[0], C.shape[0]
-        if m:
-            matrices.append(A)
-            vectors.append(level.b)
-        if p:
-            matrices.append(C)
-            vectors.append(level.d)
-        counts.append((m, p))
+    matrices, vectors, counts = stacked_parts(levels)
     if not size or not matrices:
         return None
     plan = stack_plan(tuple(counts))
@@ -168,10 +155,7 @@ def prepared_stack(levels: Sequence[Level], size: int, minimum_norm: Level, boun
         return None
     J.setflags(write=False)
     rhs.setflags(write=False)
-    verified = Level.from_verified
-    normalized = [level if power == 0 and variable == 0 else
-                  verified(J[row:middle], rhs[row:middle], J[middle:end], rhs[middle:end], level.name, level.activation)
-                  for level, power, (row, middle, end) in zip(levels, powers.tolist(), plan.views)]
+    normalized = normalized_views(levels, powers.tolist(), variable, J, rhs, plan)
     return PreparedStack(size, list(levels), normalized, [*normalized, minimum_norm], scaled[0], scaled[1], variable,
                          Status.OPTIMAL, bounds, lower, upper, finite[0], finite[1], scaled[2], scaled[3], J, rhs)
 
