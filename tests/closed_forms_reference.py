@@ -1,8 +1,9 @@
 """The previous closed forms of vlink.geometry.narrow_phase, in Python, kept as the kernels' reference.
 
-Copied verbatim (less ``_segment_to_solid``'s wrapper) from narrow_phase.py before the closed
-forms became kernels (vlink.geometry.closed_forms): tests/test_closed_forms.py checks that the
-kernels give these functions' numbers. Not part of the package.
+Copied verbatim from narrow_phase.py before the closed forms became kernels
+(vlink.geometry.closed_forms), less ``_segment_to_solid``'s wrapper and ``_project`` (which
+narrow_phase still has, and this module imports): tests/test_closed_forms.py checks that
+the kernels give these functions' numbers. Not part of the package.
 """
 
 from __future__ import annotations
@@ -10,21 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from vlink.geometry.narrow_phase import _project
 from vlink.geometry.tolerances import REFINE_CONTACT
-
-
-def _project(kind: str, params: tuple[float, ...], x: float, y: float, z: float) -> tuple[float, float, float]:
-    """Closest point of a solid box or cylinder (local frame) to the point (x, y, z)."""
-    if kind == "box":
-        hx, hy, hz = params
-        return (min(max(x, -hx), hx), min(max(y, -hy), hy), min(max(z, -hz), hz))
-    radius, half = params
-    rho = math.hypot(x, y)
-    qz = min(max(z, -half), half)
-    if rho <= radius:
-        return (x, y, qz)
-    scale = radius / rho
-    return (x * scale, y * scale, qz)
 
 
 def _segment_floats(

@@ -1,7 +1,7 @@
 """hqp's compiled stack preparation (backend "daqp", vlink.solvers.scaling_kernels) against its numpy form.
 
-The prepared stack must be the numpy form's bit for bit (tests/scaling_reference.py, the code
-before the kernel): every array's dtype, shape, bytes and writability, every normalized level,
+The prepared stack must be the numpy form's bit for bit (the ProxSuite cascade's own ``prepare``,
+which runs no kernel: the numpy code the kernel replaced for backend "daqp"): every array's dtype, shape, bytes and writability, every normalized level,
 the exponent and the status; and where the numpy form raises (a right-hand side past the
 largest double in the units of x), the same typed error. Random stacks over the whole range of
 the doubles, zero levels and right-hand sides, crossed, mixed and unbounded bounds; then the
@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scaling_reference import prepare_numpy
-
 import vlink
 from vlink.solvers.hqp import HierarchicalQP
 from vlink.solvers.levels import Level
@@ -23,6 +21,13 @@ def _solver():
     from vlink.solvers.daqp_hierarchy import DaqpHierarchicalQP
 
     return DaqpHierarchicalQP()
+
+
+def _numpy_form(solver):
+    """A cascade with ``solver``'s settings that prepares in numpy (no compiled prepare)."""
+    cascade = HierarchicalQP(weights=solver.cascade.weights)
+    assert cascade._compiled_prepare is None
+    return cascade
 
 
 def _same(got, want, path):
@@ -47,7 +52,7 @@ def assert_same_prepared(solver, levels, **options):
     """``solver.cascade.prepare`` (compiled) against the numpy form, or the same error from both."""
     try:
         with np.errstate(invalid="ignore"):  # Level.rescaled's overflow test may sum +inf and -inf
-            want = prepare_numpy(solver.cascade, levels, **options)
+            want = _numpy_form(solver).prepare(levels, **options)
     except vlink.InvalidInput as error:
         with pytest.raises(type(error)) as raised, np.errstate(invalid="ignore"):
             solver.cascade.prepare(levels, **options)
@@ -122,16 +127,10 @@ def test_the_edges_of_the_doubles_and_of_the_stack():
     assert_same_prepared(solver, [], n=3)  # an empty stack: the numpy form's
 
 
-def test_the_numpy_form_is_the_cascade_s_own():
-    """The cascade on its own prepares with numpy (no kernel), as the reference does."""
-    rng = np.random.default_rng(3)
-    cascade = HierarchicalQP()
-    assert cascade._compiled_prepare is None
-    for _ in range(20):
-        levels = _random_stack(rng, 4, spread=30)
-        want, got = prepare_numpy(cascade, levels), cascade.prepare(levels)
-        for field in want._fields:
-            _same(getattr(got, field), getattr(want, field), field)
+def test_the_cascade_on_its_own_runs_no_kernel():
+    """The reference above: the cascade alone prepares with numpy; backend "daqp" turns the kernel on."""
+    assert HierarchicalQP()._compiled_prepare is None
+    assert _solver().cascade._compiled_prepare is not None
 
 
 def test_a_bundled_run_s_stacks_and_one_compiled_version():
