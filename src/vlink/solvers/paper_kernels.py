@@ -27,10 +27,7 @@ import math
 import numpy as np
 
 from vlink.compiled import kernel
-
-# The numpy path's constants (vlink.solvers.pseudo_inverse): repeated as literals, since a
-# kernel reads globals as compile-time constants and the module must stay importable alone.
-SAFE_DAMPING = 1e100  # pseudo_inverse._SAFE_DAMPING: past it, lambda^2 would overflow
+from vlink.solvers.pseudo_inverse import SAFE_DAMPING  # past it lambda^2 would overflow (a compile-time constant here)
 
 
 @kernel

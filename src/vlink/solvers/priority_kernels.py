@@ -28,11 +28,8 @@ import math
 import numpy as np
 
 from vlink.compiled import interruptible, kernel
+from vlink.solvers.pseudo_inverse import SAFE_DAMPING  # past it lambda^2 would overflow (a compile-time constant here)
 from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled_number
-
-# pseudo_inverse._SAFE_DAMPING: past it lambda^2 would overflow, and the inverse takes the
-# overflow-free form (pseudo_inverse.damped_inverse).
-SAFE_DAMPING = 1e100
 
 
 @kernel

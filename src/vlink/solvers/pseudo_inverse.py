@@ -44,7 +44,7 @@ RCOND_MIN = 1e-14
 RCOND_MAX = 1.0
 # Below this damping lambda^2 is formed as it is (bit for bit the textbook formula);
 # above it damped_inverse() avoids the overflow of lambda^2.
-_SAFE_DAMPING = 1e100
+SAFE_DAMPING = 1e100
 
 
 def check_rcond(rcond: Any, damping: float = 0.0, *, name: str = "rcond", primitive: bool = False) -> float:
@@ -261,7 +261,7 @@ def inverted_singular_values(
     if damping_threshold is not None:
         lam = adaptive_damping(float(sigma[keep][-1]) if rank else 0.0, damping, damping_threshold)
     inverse = np.zeros_like(sigma)
-    if lam <= _SAFE_DAMPING:
+    if lam <= SAFE_DAMPING:
         inverse[keep] = sigma[keep] / (sigma[keep] ** 2 + lam**2)
     else:
         inverse[keep] = damped_inverse(sigma[keep], lam)
@@ -315,7 +315,7 @@ def batched_inverted_singular_values(
         lam = np.where(smallest >= damping_threshold, 0.0, damping * np.sqrt(1.0 - ratio**2))
     if rows is not None:
         lam = np.where(rows > 0, lam, 0.0)
-    safe = lam <= _SAFE_DAMPING
+    safe = lam <= SAFE_DAMPING
     if safe.all():
         np.divide(sigma, sigma**2 + (lam**2)[:, None], out=inverse, where=keep)
     else:
