@@ -117,3 +117,60 @@ def test_a_subclass_that_forms_its_own_rows_is_taken_by_its_rows(samm_chain):
     plain, slow = Posture(samm_chain, gain=1.0), SlowPosture(samm_chain, gain=1.0)
     np.testing.assert_allclose(slow.joint_space_motion(state), 0.5 * plain.joint_space_motion(state), rtol=0, atol=1e-15)
     assert np.abs(plain.joint_space_motion(state)).max() > 0.05
+
+
+class _Pushing(Posture):
+    """A joint-space task whose motion is fixed (a user's task may give anything)."""
+
+    def __init__(self, chain, motion, name="pushing"):
+        super().__init__(chain, name=name)
+        self.motion = np.asarray(motion, dtype=float)
+
+    def joint_space_motion(self, state):
+        return self.motion.copy()
+
+
+def test_the_paper_levels_are_the_sums_of_eqs_12_and_20_read_only_and_their_own(samm_chain):
+    q = samm_chain.configuration(samm_chain.robot.neutral() + 0.1, [0.2, -0.1, 2.0])
+    state = vlink.State(samm_chain).update(q)
+    closure, tracking, posture = TargetClosure(samm_chain), Tracking(samm_chain, range_goal=1.5), Posture(samm_chain)
+    push = _Pushing(samm_chain, np.linspace(-1.0, 1.0, state.nv))
+    stack = TaskStack([closure, tracking, [posture, push]])
+    closure_rows, eq12, eq20 = stack.paper_levels(state)
+    equality = closure.compute_equality(state)
+    np.testing.assert_array_equal(closure_rows.A, equality.J)
+    np.testing.assert_array_equal(closure_rows.b, equality.xdot)
+    np.testing.assert_array_equal(eq12.b, posture.joint_space_motion(state) + push.motion)
+    np.testing.assert_array_equal(eq20.b, tracking.joint_space_motion(state))
+    for level in (closure_rows, eq12, eq20):
+        assert level.C.shape == (0, state.nv) and level.d.shape == (0,)
+        for array in (level.A, level.b):
+            assert not array.flags.writeable
+    # The closure's rows are a copy: the state's Jacobian stays writable and its own.
+    assert not np.shares_memory(closure_rows.A, state.target_jacobian(0))
+    # A second call gives new levels; the first keep their numbers.
+    kept = eq12.b.copy()
+    push.motion = -push.motion
+    again = stack.paper_levels(state)[1]
+    np.testing.assert_array_equal(eq12.b, kept)
+    np.testing.assert_array_equal(again.b, posture.joint_space_motion(state) + push.motion)
+
+
+def test_a_non_finite_joint_space_motion_is_refused_naming_its_level(samm_chain):
+    state = vlink.State(samm_chain).update(samm_chain.configuration(samm_chain.robot.neutral(), [0.2, -0.1, 2.0]))
+    for bad in (np.nan, np.inf):
+        motion = np.zeros(state.nv)
+        motion[3] = bad
+        stack = TaskStack([TargetClosure(samm_chain), _Pushing(samm_chain, motion)])
+        with pytest.raises(vlink.InvalidInput, match="eq12_xi"):
+            stack.paper_levels(state)
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+def test_finite_motions_whose_sum_overflows_are_taken_as_they_are(samm_chain):
+    """The one-sum finiteness test overflows on these; the checked path then accepts them."""
+    state = vlink.State(samm_chain).update(samm_chain.configuration(samm_chain.robot.neutral(), [0.2, -0.1, 2.0]))
+    motion = np.zeros(state.nv)
+    motion[:2] = 1e308
+    stack = TaskStack([TargetClosure(samm_chain), _Pushing(samm_chain, motion)])
+    np.testing.assert_array_equal(stack.paper_levels(state)[1].b, motion)

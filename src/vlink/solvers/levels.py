@@ -303,13 +303,17 @@ def _checked_activation(label: str, activation: Any, rows: int, named: bool = Tr
 
 
 def _empty_like_rows(A: np.ndarray) -> np.ndarray:
-    """A read-only (0, n) matrix with as many columns as ``A`` (one per ``n``, shared:
-    it is empty and read-only, so no level can change it)."""
-    n = A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0
+    """A read-only (0, n) matrix with as many columns as ``A`` (:func:`empty_part`'s)."""
+    return empty_part(A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0)[0]
+
+
+def empty_part(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """A level's absent part over ``n`` variables: a (0, n) matrix and a (0,) vector, read-only
+    and shared (one per ``n``: they are empty and read-only, so no level can change them)."""
     empty = _EMPTY_ROWS.get(n)
     if empty is None:
         empty = _EMPTY_ROWS[n] = _shared(np.zeros((0, n)))
-    return empty
+    return empty, _EMPTY_VECTOR
 
 
 def identity_rows(n: int) -> np.ndarray:

@@ -8,12 +8,14 @@ solver consumes, so a test or benchmark can look at exactly what is solved.
 from __future__ import annotations
 
 import math
+
 from collections.abc import Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
 from vlink.exceptions import InvalidInput, ModelMismatch, NameNotFound
-from vlink.solvers.levels import Level, identity_rows
+from vlink.solvers.levels import Level, empty_part, identity_rows
 from vlink.model.state import State
 from vlink.tasks.closure_task import TargetClosure
 from vlink.tasks.joint_limits_task import JointLimits
@@ -43,6 +45,7 @@ class TaskStack:
                 raise InvalidInput(f"levels[{index}]", entry, "a vlink task or a non-empty list of tasks")
             grouped.append(tasks)
         self.levels: tuple[tuple[Task, ...], ...] = tuple(grouped)
+        self._plan: tuple[Any, list[tuple[Task, object]]] | None = None  # _paper_plan's, for these levels
         names = [task.name for task in self.tasks]
         duplicates = sorted({name for name in names if names.count(name) > 1})
         if duplicates:
@@ -218,38 +221,72 @@ class TaskStack:
             InvalidInput: a task with a general Jacobian (the paper's eqs. 12 and 20
                 take joint-space motions only).
         """
+        nv = state.nv
         J_rows, x_rows = [], []
-        xi = np.zeros(state.nv)
-        xi_2 = np.zeros(state.nv)
-        search = np.zeros(state.nv)
+        xi = np.zeros(nv)
+        xi_2 = np.zeros(nv)
+        search: np.ndarray | None = None
         safety: list[np.ndarray] = []
-        for task in self.tasks:
-            if isinstance(task, Search):
-                search += task.joint_space_motion(state)
-                continue
-            if isinstance(task, TargetClosure):
+        for task, kind in self._paper_plan():
+            if kind is _SEARCH:
+                motion = task.joint_space_motion(state)
+                search = motion if search is None else search + motion
+            elif kind is _CLOSURE:
                 equality = task.compute_equality(state)
-                if equality is None or equality.inactive:
-                    continue
-                J_rows.append(equality.J)
-                x_rows.append(equality.xdot)
-                continue
-            motion = task.joint_space_motion(state)  # J^T xdot; a general Jacobian is refused
-            if isinstance(task, VirtualCoordinateTask):
-                xi_2 += motion  # Task 1 / Task 2 through eq. (20)
+                if equality is not None and not equality.inactive:
+                    J_rows.append(equality.J)
+                    x_rows.append(equality.xdot)
+            elif kind is _VIRTUAL:
+                xi_2 += task.joint_space_motion(state)  # Task 1 / Task 2 through eq. (20); a general Jacobian is refused
             else:
-                xi += motion  # Task 3 (eq. 6) and other joint-space motions, eq. (12)
-                if isinstance(task, ProximityTask | JointLimits):
+                motion = task.joint_space_motion(state)  # J^T xdot: Task 3 (eq. 6) and others, eq. (12)
+                xi += motion
+                if kind is _SAFETY:
                     safety.append(motion)
-        xi += _yielding(search, safety)
-        J_t = np.vstack(J_rows) if J_rows else np.zeros((0, state.nv))
-        xdot_t = np.concatenate(x_rows) if x_rows else np.zeros(0)
-        identity = identity_rows(state.nv)  # one shared read-only identity: the levels cannot change it
-        return [
+        if search is not None:
+            xi += _yielding(search, safety)
+        # Fresh arrays of this step (a copy of a single closure's rows: they may be the task's own).
+        J_t = (J_rows[0].copy() if len(J_rows) == 1 else np.vstack(J_rows)) if J_rows else np.zeros((0, nv))
+        xdot_t = (x_rows[0].copy() if len(x_rows) == 1 else np.concatenate(x_rows)) if x_rows else np.zeros(0)
+        identity = identity_rows(nv)  # one shared read-only identity: the levels cannot change it
+        # One finiteness test for the three levels (a NaN or inf makes the sum non-finite; an
+        # overflow of finite entries only sends them to the checked path, which accepts them).
+        if (type(J_t) is np.ndarray and J_t.dtype == _FLOAT and J_t.ndim == 2 and J_t.shape[1] == nv
+                and xdot_t.dtype == _FLOAT and xdot_t.shape == (J_t.shape[0],)
+                and math.isfinite(float(J_t.sum()) + float(xdot_t.sum()) + float(xi.sum()) + float(xi_2.sum()))):
+            for array in (J_t, xdot_t, xi, xi_2):
+                array.setflags(write=False)
+            C, d = empty_part(nv)
+            return [
+                Level.from_verified(J_t, xdot_t, C, d, "closure", None),
+                Level.from_verified(identity, xi, C, d, "eq12_xi", None),
+                Level.from_verified(identity, xi_2, C, d, "eq20_xi2", None),
+            ]
+        return [  # the checked constructors, which name what is wrong
             Level.from_trusted(J_t, xdot_t, name="closure"),
             Level.from_trusted(identity, xi, name="eq12_xi"),
             Level.from_trusted(identity, xi_2, name="eq20_xi2"),
         ]
+
+    def _paper_plan(self) -> list[tuple[Task, object]]:
+        """Each task with its part in the ``paper`` law (found once per layout of the levels)."""
+        plan = self._plan
+        if plan is None or plan[0] is not self.levels:
+            kinds = []
+            for task in self.tasks:
+                if isinstance(task, Search):
+                    kind = _SEARCH
+                elif isinstance(task, TargetClosure):
+                    kind = _CLOSURE
+                elif isinstance(task, VirtualCoordinateTask):
+                    kind = _VIRTUAL
+                elif isinstance(task, ProximityTask | JointLimits):
+                    kind = _SAFETY
+                else:
+                    kind = _OTHER
+                kinds.append((task, kind))
+            plan = self._plan = (self.levels, kinds)
+        return plan[1]
 
     def __len__(self) -> int:
         return len(self.levels)
@@ -259,6 +296,8 @@ class TaskStack:
 
 
 _FLOAT = np.dtype(float)
+# A task's part in the ``paper`` law (TaskStack._paper_plan).
+_SEARCH, _CLOSURE, _VIRTUAL, _SAFETY, _OTHER = (object() for _ in range(5))
 
 
 def _uses_inequality(task: Task, inequalities: bool) -> bool:
