@@ -274,3 +274,19 @@ def test_a_proximity_made_without_point_jacobians_says_so_when_they_are_read():
                      np.zeros(5), 0.0)
     with pytest.raises(vlink.InvalidInput, match="point_jacobians"):
         pair.jacobian
+
+
+def test_the_engine_s_record_maker_gives_what_the_dataclass_constructor_gives():
+    """made_proximity (the engine's, one per close pair and step) fills every field as Proximity(...) does."""
+    import dataclasses
+
+    from vlink.geometry.proximity import PointJacobians, Proximity, made_proximity
+
+    values = ("line_of_sight", "camera_link", "pillar", 0, 0.25, np.array([1.0, 2.0, 3.0]), np.array([0.5, 2.0, 3.0]),
+              np.array([1.0, 0.0, 0.0]), np.arange(5.0), -0.1, True, 0.4, PointJacobians(np.ones((3, 5))))
+    made, built = made_proximity(*values), Proximity(*values)
+    assert type(made) is Proximity
+    for field, value in zip(dataclasses.fields(Proximity), values, strict=True):
+        assert getattr(made, field.name) is value is getattr(built, field.name), field.name
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        made.distance = 1.0  # type: ignore[misc]

@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from vlink.exceptions import InvalidInput
+
+_FLOAT = np.dtype(float)
+_FEW = 32  # up to this length, a vector's finiteness is tested on its floats (numpy's call costs more)
 
 
 def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
@@ -16,6 +21,10 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     Raises:
         InvalidInput: not convertible, wrong length, or holding NaN/inf.
     """
+    if (type(value) is np.ndarray and value.dtype == _FLOAT and value.ndim == 1
+            and (size is None or value.shape[0] == size)
+            and (all(map(math.isfinite, value.tolist())) if value.shape[0] <= _FEW else np.isfinite(value).all())):
+        return value.copy()  # a float vector as asked, the common case (a few floats test faster in Python)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as error:
@@ -52,14 +61,16 @@ def as_matrix(name: str, value: Any, cols: int | None = None, rows: int | None =
 
 def as_float(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False, unit: str = "") -> float:
     """Return ``value`` as a finite float, optionally > 0 or >= 0 (``unit`` shown in the error)."""
+    if type(value) is float and math.isfinite(value) and not positive and not nonnegative:
+        return value  # the common case of every step's time, first (no suffix, no conversion)
     suffix = f" [{unit}]" if unit else ""
     if isinstance(value, bool):
         raise InvalidInput(name, value, "a number" + suffix)
     try:
         number = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond any float
         raise InvalidInput(name, value, "a number" + suffix) from None
-    if not np.isfinite(number):
+    if not math.isfinite(number):
         raise InvalidInput(name, value, "a finite number" + suffix)
     if positive and number <= 0.0:
         raise InvalidInput(name, value, "a number > 0" + suffix)

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from vlink.geometry.proximity import PointJacobians, Proximity
+from vlink.geometry.proximity import PointJacobians, Proximity, made_proximity
 
 # A pair's (L, H, P, v), the points and the normal as float triples.
 Found = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
@@ -177,7 +177,7 @@ class RowBuilder:
                 rate = -(vx * wx + vy * wy + vz * wz)
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column, None, None,
                                            self.supports[joint])
-            proximities.append(Proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
+            proximities.append(made_proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
                                          stacked[n], stacked[count + n], stacked[2 * count + n], rows[n], rate, robot,
                                          fraction, jacobians))
         return proximities

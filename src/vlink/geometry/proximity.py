@@ -131,6 +131,44 @@ class Proximity:
         return self.point_jacobians.obstacle
 
 
+
+def _proximity_maker():
+    """:func:`made_proximity`: a :class:`Proximity` filled through its slots' own descriptors."""
+    new = object.__new__
+    (kind, body, obstacle, link, distance, point_body, point_obstacle, normal, distance_rate_row, obstacle_rate,
+     obstacle_on_robot, fraction, point_jacobians) = (Proximity.__dict__[name].__set__ for name in (
+        "kind", "body", "obstacle", "link", "distance", "point_body", "point_obstacle", "normal",
+        "distance_rate_row", "obstacle_rate", "obstacle_on_robot", "fraction", "point_jacobians"))
+
+    def made_proximity(kind_: str, body_: str, obstacle_: str, link_: int | None, distance_: float,
+                       point_body_: np.ndarray, point_obstacle_: np.ndarray, normal_: np.ndarray,
+                       distance_rate_row_: np.ndarray, obstacle_rate_: float, obstacle_on_robot_: bool,
+                       fraction_: float | None, point_jacobians_: PointJacobians) -> Proximity:
+        """``Proximity(...)`` with every field given, at half its cost (a frozen dataclass's ``__init__``
+        goes through ``object.__setattr__`` per field): the distance engine makes one per close pair
+        and step. The fields must be what ``Proximity`` takes; nothing is checked."""
+        record = new(Proximity)
+        kind(record, kind_)
+        body(record, body_)
+        obstacle(record, obstacle_)
+        link(record, link_)
+        distance(record, distance_)
+        point_body(record, point_body_)
+        point_obstacle(record, point_obstacle_)
+        normal(record, normal_)
+        distance_rate_row(record, distance_rate_row_)
+        obstacle_rate(record, obstacle_rate_)
+        obstacle_on_robot(record, obstacle_on_robot_)
+        fraction(record, fraction_)
+        point_jacobians(record, point_jacobians_)
+        return record
+
+    return made_proximity
+
+
+made_proximity = _proximity_maker()
+
+
 # -- shapes -------------------------------------------------------------------------
 
 
