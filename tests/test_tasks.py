@@ -177,3 +177,21 @@ def test_inequality_task_is_refused_at_construction_for_closed_forms(planar_chai
         with pytest.raises(vlink.InvalidInput, match="hqp"):
             Controller(planar_chain, stack, method=method, distances=distances)
     Controller(planar_chain, stack, method="hqp", distances=distances)  # the QP takes it
+
+
+def test_unlimited_joints_neither_scale_nor_clip_the_command(planar_chain):
+    """A joint without a velocity limit (inf) takes no part in the scale; the limited ones set it."""
+    stack = TaskStack([TargetClosure(planar_chain), Tracking(planar_chain, range_goal=1.0, gain=50.0)])
+    controller = Controller(planar_chain, stack, method="priority")
+    limit = controller.velocity_limit.copy()
+    limit[0] = np.inf
+    controller.velocity_limit = limit  # a new array: what the controller found in the old one is found again
+    q = planar_chain.configuration([0.0, 0.3, -0.4], [2.5, 1.0])
+    command = controller.step(q)
+    assert command.scale < 1.0
+    np.testing.assert_allclose(command.q_dot, command.scale * command.phi_dot[:3], rtol=0, atol=1e-15)
+    assert np.max(np.abs(command.q_dot[1:]) / limit[1:]) == pytest.approx(1.0)
+    controller.velocity_limit = np.full(3, np.inf)
+    command = controller.step(q)
+    assert command.scale == 1.0 and not command.status.endswith("+scaled")
+    np.testing.assert_array_equal(command.q_dot, command.phi_dot[:3])

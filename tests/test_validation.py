@@ -49,3 +49,17 @@ def test_as_vector_gives_a_copy_and_refuses_a_non_finite_entry_naming_it(length)
             as_vector("velocity", broken, length)
     with pytest.raises(vlink.InvalidInput, match=f"length {length + 1}"):
         as_vector("velocity", value, length + 1)
+
+
+@pytest.mark.parametrize("shape", [(3,), (40,), (2, 3), (7, 7)])
+def test_all_finite_finds_one_nan_or_inf_anywhere(shape):
+    from vlink.validation import all_finite
+
+    array = np.ones(shape)
+    assert all_finite(array)
+    for bad in (math.nan, math.inf, -math.inf):
+        for index in (0, array.size - 1):
+            broken = array.copy()
+            broken.flat[index] = bad
+            assert not all_finite(broken)
+    assert all_finite(np.zeros(0))

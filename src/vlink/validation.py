@@ -23,7 +23,7 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     """
     if (type(value) is np.ndarray and value.dtype == _FLOAT and value.ndim == 1
             and (size is None or value.shape[0] == size)
-            and (all(map(math.isfinite, value.tolist())) if value.shape[0] <= _FEW else np.isfinite(value).all())):
+            and all_finite(value)):
         return value.copy()  # a float vector as asked, the common case (a few floats test faster in Python)
     try:
         array = np.asarray(value, dtype=float)
@@ -38,6 +38,11 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     if not np.isfinite(array).all():  # the method: np.all's dispatch costs more than the test
         raise InvalidInput(name, value, "finite numbers (no NaN or inf)")
     return array.copy()
+
+
+def all_finite(array: np.ndarray) -> bool:
+    """Whether every entry of the float ``array`` is finite (a short one tested on its floats: numpy's call costs more)."""
+    return all(map(math.isfinite, array.ravel().tolist())) if array.size <= _FEW else bool(np.isfinite(array).all())
 
 
 def as_matrix(name: str, value: Any, cols: int | None = None, rows: int | None = None) -> np.ndarray:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from vlink.validation import as_float, one_of
+from vlink.validation import all_finite, as_float, one_of
 from vlink.vocabulary import DEFAULT_HQP_BACKEND, METHODS
 from vlink.exceptions import InvalidInput, SolverError, VlinkError
 from vlink.timing import PhaseTimer
@@ -165,8 +165,7 @@ class Controller:
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
         self.velocity_limit.setflags(write=False)  # read-only: what _scale found in it stays true
-        # (the limits array it was made from, its finite entries' mask, their values, whether any)
-        self._finite_limits: tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None = None
+        self._finite_limits: tuple[np.ndarray, np.ndarray | None, list[float], np.ndarray] | None = None  # _scale's
         # The method's solver, from the registry (vlink.solvers.solver): it says which
         # rows it takes and how the stack becomes its levels.
         self.solver: Solver = make_solver(self.method, weights=weights, damping=self.damping,
@@ -308,7 +307,7 @@ class Controller:
         """The robot's part of the solution, finite and within the velocity limits (``status``: override)."""
         phi_dot = np.asarray(solution.x, dtype=float)
         status = str(solution.status) if status is None else status
-        if not np.isfinite(phi_dot).all():  # never emit NaN: hold still and say so
+        if not all_finite(phi_dot):  # never emit NaN: hold still and say so
             if self.strict:
                 raise SolverError(f"method {self.method!r} produced a non-finite command")
             phi_dot = np.zeros(state.nv)
@@ -318,8 +317,12 @@ class Controller:
         if scale < 1.0:
             q_dot *= scale
             status += "+scaled"
-        q_dot = np.minimum(np.maximum(q_dot, -self.velocity_limit), self.velocity_limit)  # round-off only (np.clip, leaner)
-        command = Command(phi_dot, q_dot, scale, status, solution, tuple(levels), time.perf_counter() - start)
+        limits = self._finite_limits  # set by _scale for this velocity_limit
+        q_dot = np.minimum(np.maximum(q_dot, limits[3]), limits[0])  # round-off only (np.clip, leaner)
+        # The instance dict in one update: what the frozen dataclass's __init__ stores, at half the cost.
+        command = object.__new__(Command)
+        command.__dict__.update(phi_dot=phi_dot, q_dot=q_dot, scale=scale, status=status, solution=solution,
+                                levels=tuple(levels), step_time=time.perf_counter() - start)
         self.last_command = command
         return command
 
@@ -392,11 +395,16 @@ class Controller:
         limit = self.velocity_limit
         if self._finite_limits is None or self._finite_limits[0] is not limit:  # found once per limits array
             finite = np.isfinite(limit)
-            self._finite_limits = (limit, finite, limit[finite], bool(finite.any()))
-        _, finite, limits, any_finite = self._finite_limits
-        if not any_finite:
+            negative = -limit
+            negative.setflags(write=False)
+            # (limit, its finite entries' mask or None when all are, those entries as floats, -limit)
+            self._finite_limits = (limit, None if finite.all() else finite, limit[finite].tolist(), negative)
+        _, finite, limits, _ = self._finite_limits
+        if not limits:
             return 1.0
-        peak = float((np.abs(q_dot[finite]) / limits).max(initial=0.0))
+        # A few floats: Python's loop costs less than numpy's four calls.
+        rates = q_dot.tolist() if finite is None else q_dot[finite].tolist()
+        peak = max([abs(rate) / bound for rate, bound in zip(rates, limits)])
         return 1.0 if peak <= 1.0 else 1.0 / peak
 
     def _set_target_velocities(self, target_velocities: Any) -> None:
