@@ -72,3 +72,61 @@ def test_the_tolerance_scales_with_the_bound(factor, bound):
     expected = _first_pass(x, np.zeros(3), index, index, low, high, dt)
     assert expected == (factor > 1.0)
     assert past_the_box(x, q, index, index, low, high, finite, finite, dt, SATURATION_TOL) == expected
+
+
+def _numpy_bounds(q, q_index, v_index, low, high, dt, velocity_limit, nv):
+    """hqp's bounds as the controller formed them in numpy before step_bounds (vlink 0.x, Controller.bounds)."""
+    lower, upper = np.full(nv, -np.inf), np.full(nv, np.inf)
+    values = q[q_index]
+    with np.errstate(invalid="ignore", over="ignore"):
+        lower[v_index] = np.where(np.isfinite(low), np.minimum((low - values) / dt, 0.0), -np.inf)
+        upper[v_index] = np.where(np.isfinite(high), np.maximum((high - values) / dt, 0.0), np.inf)
+    robot = slice(0, velocity_limit.size)
+    lower[robot] = np.minimum(np.maximum(lower[robot], -velocity_limit), 0.0)
+    upper[robot] = np.maximum(np.minimum(upper[robot], velocity_limit), 0.0)
+    return lower, upper
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_the_compiled_bounds_are_the_numpy_bounds(seed):
+    from vlink.control.joint_box import step_bounds
+
+    rng = rng_for(1000 + seed)
+    nv = int(rng.integers(1, 10))
+    k, robot_nv, dt = int(rng.integers(0, nv + 1)), int(rng.integers(0, nv + 1)), float(rng.choice([0.01, 0.05]))
+    q = rng.uniform(-2.0, 2.0, nv + 1)
+    q_index, v_index = rng.permutation(nv + 1)[:k], np.sort(rng.permutation(nv)[:k])
+    # Limits around q, some already passed (a joint outside its limits), some infinite.
+    low, high = q[q_index] - rng.uniform(-0.05, 0.5, k), q[q_index] + rng.uniform(-0.05, 0.5, k)
+    low[rng.random(k) < 0.25], high[rng.random(k) < 0.25] = -np.inf, np.inf
+    velocity_limit = rng.uniform(0.1, 30.0, robot_nv)
+    velocity_limit[rng.random(robot_nv) < 0.2] = np.inf
+    q.setflags(write=False)
+    velocity_limit.setflags(write=False)
+    lower, upper = np.empty(nv), np.empty(nv)
+    step_bounds(q, q_index, v_index, low, high, np.isfinite(low), np.isfinite(high), dt, velocity_limit, lower, upper)
+    expected_lower, expected_upper = _numpy_bounds(q, q_index, v_index, low, high, dt, velocity_limit, nv)
+    np.testing.assert_array_equal(lower, expected_lower)
+    np.testing.assert_array_equal(upper, expected_upper)
+    assert (lower <= 0.0).all() and (upper >= 0.0).all()  # feasible: holding still is always allowed
+
+
+def test_a_controller_s_bounds_are_the_numpy_bounds_of_its_joints(samm_chain):
+    import vlink
+    from vlink.tasks import TargetClosure, TaskStack, Tracking
+
+    controller = vlink.Controller(samm_chain, TaskStack([TargetClosure(samm_chain), Tracking(samm_chain, 1.5)]),
+                                  method="hqp")
+    rng = rng_for(7)
+    model = samm_chain.model
+    for _ in range(20):
+        q = samm_chain.configuration(samm_chain.robot.neutral() + rng.uniform(-1.0, 1.0, samm_chain.robot_nq),
+                                     rng.uniform([-1.0, -1.0, 0.5], [1.0, 1.0, 3.0]))
+        _, q_index, v_index, low, high, _, _ = controller._bounded_joints_of(controller.bound_virtual_joints)
+        for given in (q, q.tolist()):  # a list is checked and taken as the state's q would be
+            lower, upper = controller.bounds(given)
+            expected = _numpy_bounds(q, q_index, v_index, low, high, controller.dt, controller.velocity_limit, model.nv)
+            np.testing.assert_array_equal(lower, expected[0])
+            np.testing.assert_array_equal(upper, expected[1])
+    with pytest.raises(vlink.InvalidInput, match="q"):
+        controller.bounds(np.full(model.nq, np.nan))

@@ -195,3 +195,12 @@ def test_unlimited_joints_neither_scale_nor_clip_the_command(planar_chain):
     command = controller.step(q)
     assert command.scale == 1.0 and not command.status.endswith("+scaled")
     np.testing.assert_array_equal(command.q_dot, command.phi_dot[:3])
+
+
+@pytest.mark.parametrize("bad", [[1.0, 2.0], [1.0, 0.0, 1.0], [1.0, -1.0, 1.0], [1.0, np.nan, 1.0], "fast"])
+def test_a_velocity_limit_that_is_not_one_positive_number_per_joint_is_refused(planar_chain, bad):
+    controller = Controller(planar_chain, TaskStack([TargetClosure(planar_chain)]), method="priority")
+    kept = controller.velocity_limit
+    with pytest.raises(vlink.InvalidInput, match="velocity_limit"):
+        controller.velocity_limit = bad
+    assert controller.velocity_limit is kept and not kept.flags.writeable

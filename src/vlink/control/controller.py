@@ -43,7 +43,7 @@ SATURATION_TOL = 1e-9
 # Velocity limits at or below this are read as "not given" (URDFs write 0 for none).
 UNSET_VELOCITY_LIMIT = 0.0
 # Fraction of each pseudo-joint's range (field of view, depth range) its bounds keep clear of
-# the limit (see Controller._position_bounds): 1 % of a 60 deg field of view is 0.6 deg.
+# the limit (see Controller._bounded_joints_of): 1 % of a 60 deg field of view is 0.6 deg.
 VIRTUAL_LIMIT_MARGIN = 0.01
 
 
@@ -164,7 +164,6 @@ class Controller:
         self._limits = np.zeros((2, 0))  # their lower and upper limits, stacked
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
-        self.velocity_limit.setflags(write=False)  # read-only: what _scale found in it stays true
         self._finite_limits: tuple[np.ndarray, np.ndarray | None, list[float], np.ndarray] | None = None  # _scale's
         # The method's solver, from the registry (vlink.solvers.solver): it says which
         # rows it takes and how the stack becomes its levels.
@@ -173,10 +172,30 @@ class Controller:
                                           backend_options=backend_options)
         self.solver.check_stack(stack)  # say it now, not at the first step
         self.last_command: Command | None = None
-        if self.joint_limits and not self.solver.uses_bounds:  # the joint-box check of _saturate, compiled now
+        if self.solver.uses_bounds or self.joint_limits:  # hqp's bounds or _saturate's check, compiled now
             from vlink.control.joint_box import warm_up
 
             warm_up()
+
+    @property
+    def velocity_limit(self) -> np.ndarray:
+        """The robot's joint velocity limits (robot_nv,), read-only; ``inf`` where a joint has none.
+
+        Set it to a new vector to change them (it is checked and copied: what the step found in
+        the old one is found again)."""
+        return self._velocity_limit
+
+    @velocity_limit.setter
+    def velocity_limit(self, value: Any) -> None:
+        n = self.chain.robot_nv
+        try:
+            limit = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            limit = None
+        if limit is None or limit.shape != (n,) or not bool((limit > 0.0).all()):  # NaN fails the test too
+            raise InvalidInput("velocity_limit", value, f"{n} numbers > 0, one per robot joint (inf: no limit)")
+        limit.setflags(write=False)  # read-only: what _scale found in it stays true
+        self._velocity_limit = limit
 
     @property
     def timer(self) -> PhaseTimer | None:
@@ -326,16 +345,6 @@ class Controller:
         self.last_command = command
         return command
 
-    def _position_bounds(self, q: np.ndarray, virtual: bool) -> tuple[np.ndarray, np.ndarray]:
-        """Velocity bounds that keep every one-coordinate joint (the pseudo-joints too when
-        ``virtual``) inside its position limits over one step; +-inf where none."""
-        nv = int(self.chain.model.nv)
-        lower, upper = np.full(nv, -np.inf), np.full(nv, np.inf)
-        _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints_of(virtual)
-        if q_index.size:
-            lower[v_index], upper[v_index] = self._joint_bounds(q, q_index, low, high, finite_low, finite_high)
-        return lower, upper
-
     def _bounded_joints_of(self, virtual: bool) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                                          np.ndarray, np.ndarray]:
         """The one-coordinate joints (the pseudo-joints too when ``virtual``), in ascending
@@ -381,13 +390,17 @@ class Controller:
         coordinate already outside its limits may not move further out (bound 0),
         rather than be asked to jump back in one step, so the bounds stay feasible.
         """
-        lower, upper = self._position_bounds(q, virtual=self.bound_virtual_joints)
-        chain = self.chain
-        robot = slice(0, chain.robot_nv)
-        lower[robot] = np.maximum(lower[robot], -self.velocity_limit)
-        upper[robot] = np.minimum(upper[robot], self.velocity_limit)
-        lower[robot] = np.minimum(lower[robot], 0.0)
-        upper[robot] = np.maximum(upper[robot], 0.0)
+        # One compiled pass (vlink.control.joint_box.step_bounds; its numpy form is in tests/test_joint_box.py).
+        from vlink.control.joint_box import step_bounds
+
+        if not (type(q) is np.ndarray and q.dtype == np.float64 and not q.flags.writeable
+                and q.shape == (self.chain.model.nq,) and all_finite(q)):
+            q = self.chain.check_q(q)  # a copy, made read-only: the kernel takes one type of q (the state's)
+            q.setflags(write=False)
+        _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints_of(self.bound_virtual_joints)
+        nv = int(self.chain.model.nv)
+        lower, upper = np.empty(nv), np.empty(nv)
+        step_bounds(q, q_index, v_index, low, high, finite_low, finite_high, self.dt, self.velocity_limit, lower, upper)
         return lower, upper
 
     # -- helpers ----------------------------------------------------------------------

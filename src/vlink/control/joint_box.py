@@ -1,4 +1,7 @@
-"""The closed-form laws' joint-limit check, compiled (:mod:`vlink.compiled`): one call per step.
+"""The one-step joint box, compiled (:mod:`vlink.compiled`): hqp's bounds and the closed-form laws' check, one call per step.
+
+:func:`step_bounds` writes ``hqp``'s hard bounds (:meth:`~vlink.Controller.bounds`): the position
+limits over one step, the robot's velocity limits, and 0 inside both (so that they stay feasible).
 
 After a ``paper`` or ``priority`` solve the controller saturates in the null space (SNS,
 :meth:`~vlink.Controller._saturate`) while the worst joint of the one-step box
@@ -40,10 +43,34 @@ def past_the_box(x: np.ndarray, q: np.ndarray, q_index: np.ndarray, v_index: np.
     return worst >= 0 and worst_excess > tolerance * (1.0 + worst_size)
 
 
+@kernel
+def step_bounds(q: np.ndarray, q_index: np.ndarray, v_index: np.ndarray, low: np.ndarray, high: np.ndarray,
+                finite_low: np.ndarray, finite_high: np.ndarray, dt: float, velocity_limit: np.ndarray,
+                lower: np.ndarray, upper: np.ndarray) -> None:
+    """Fill ``lower`` and ``upper`` (nv each) with hqp's bounds on the extended velocity: -inf and
+    +inf, then on each joint of the box ``min((l - q)/dt, 0)`` and ``max((u - q)/dt, 0)`` (infinite
+    where a limit is), then on the robot's joints (the first ``velocity_limit.size``) within the
+    velocity limits and again 0 at most from below, 0 at least from above. The operations of the
+    numpy form (tests/test_joint_box.py's ``_numpy_bounds``, what the controller ran before), in its order."""
+    for i in range(lower.size):
+        lower[i], upper[i] = -math.inf, math.inf
+    for k in range(q_index.size):
+        value, column = q[q_index[k]], v_index[k]
+        lower[column] = min((low[k] - value) / dt, 0.0) if finite_low[k] else -math.inf
+        upper[column] = max((high[k] - value) / dt, 0.0) if finite_high[k] else math.inf
+    for i in range(velocity_limit.size):
+        lower[i] = min(max(lower[i], -velocity_limit[i]), 0.0)
+        upper[i] = max(min(upper[i], velocity_limit[i]), 0.0)
+
+
 def warm_up() -> None:
-    """Compile (or load from numba's cache) :func:`past_the_box` with a step's argument types (``q``
-    read-only, as the state holds it), at a controller's construction rather than in its first step."""
+    """Compile (or load from numba's cache) the kernels with a step's argument types (``q`` and the
+    velocity limits read-only, as the state and the controller hold them), at a controller's
+    construction rather than in its first step."""
     q = np.zeros(2)
     q.setflags(write=False)
     index, bounds, finite = np.arange(2), np.ones(2), np.ones(2, dtype=bool)
     past_the_box(np.zeros(2), q, index, index, -bounds, bounds, finite, finite, 0.01, 1e-9)
+    limit = np.ones(1)
+    limit.setflags(write=False)
+    step_bounds(q, index, index, -bounds, bounds, finite, finite, 0.01, limit, np.empty(2), np.empty(2))
