@@ -118,7 +118,7 @@ def paper_law_unchecked(
     :class:`PaperSolver`, which builds them itself and keeps ``L``. ``unweighted``:
     ``L`` is the identity (``W = I``, no weights given).
 
-    Unweighted (the common case) it is two compiled kernels around the one SVD
+    Unweighted (the common case) it is one compiled kernel, SVD included
     (:mod:`vlink.solvers.paper_kernels`, imported at the first such step); weighted, or
     with an empty closure, the numpy formulas of :func:`paper_law_numpy`."""
     m, n = J_t.shape
@@ -128,15 +128,13 @@ def paper_law_unchecked(
     # vlink` must not pay for; after the first step this is a dictionary look-up.
     from vlink.solvers import paper_kernels
 
-    J_s, xdot_s, power, finite = paper_kernels.scaled_closure(J_t, xdot_t)
+    # No threshold: constant damping (the kernel takes a flag and a number, not an Optional).
+    adaptive, threshold = (False, 1.0) if damping_threshold is None else (True, damping_threshold)
+    x, x_12, J_t_pinv, N, task1_term, rank, power, finite = paper_kernels.paper_solve(
+        J_t, xdot_t, xi, xi_2, damping, adaptive, threshold, rcond)
     if not finite:  # xdot_t / s ~ x beyond the doubles (the numpy path's error, its words)
         raise beyond_the_doubles("levels", f"a closure of largest entry 2^{power} asking xdot_t/J_t of "
                                  f"2^{exponent(largest(xdot_t)) - power}")
-    U, sigma, Vt = np.linalg.svd(J_s, full_matrices=False)
-    # No threshold: constant damping (the kernel takes a flag and a number, not an Optional).
-    adaptive, threshold = (False, 1.0) if damping_threshold is None else (True, damping_threshold)
-    x, x_12, J_t_pinv, N, task1_term, rank = paper_kernels.paper_step(
-        J_s, xdot_s, xi, xi_2, U, sigma, Vt, power, damping, adaptive, threshold, rcond)
     return PaperResult(x, x_12, J_t_pinv, N, task1_term, rank)
 
 

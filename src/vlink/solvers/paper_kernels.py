@@ -4,12 +4,15 @@ r"""The ``paper`` law's unweighted step as two compiled kernels around one SVD.
 thirty calls on arrays of a dozen entries: the power-of-two scaling of the closure, the
 rank decision and the (damped) inversion of the singular values, :math:`J_t^\#`, eq. (4)'s
 :math:`N`, eqs. (12) and (20). Each call costs a microsecond or more of numpy's own
-overhead, several times the arithmetic. Here the same operations are two kernels
-(:mod:`vlink.compiled`): :func:`scaled_closure` before the SVD and :func:`paper_step`
-after it; the SVD itself stays in numpy's LAPACK (a kernel's ``np.linalg`` would import
-SciPy).
+overhead, several times the arithmetic. Here the same operations are one kernel
+(:mod:`vlink.compiled`), :func:`paper_solve`: :func:`scaled_closure`, the SVD (numba's
+``np.linalg.svd``: LAPACK's ``gesdd``, numpy's driver too, through SciPy's LAPACK, which numba
+imports anyway) and :func:`paper_step`. numpy's ``svd`` wrapper alone cost more than the
+decomposition of a closure of a few rows.
 
-The arithmetic is that of the numpy path, operation by operation, with one difference:
+The arithmetic is that of the numpy path, operation by operation, with two differences: the
+SVD is LAPACK's in another build (its singular vectors agree to round-off, and the law's results
+do not depend on their signs), and
 the matrix products are loops summed in index order, where numpy's BLAS blocks them (and
 may fuse multiply-adds), and eqs. (12) and (20)'s products of :math:`N` with a vector are
 taken one matrix-vector product at a time (:math:`N (N w)`, not :math:`(N N) w`), so
@@ -185,3 +188,20 @@ def paper_step(J_s: np.ndarray, xdot_s: np.ndarray, xi: np.ndarray, xi_2: np.nda
     x_12 = particular + apply(N, apply(N, xi - particular))  # eq. (12)
     task1 = apply(N, xi_2 - apply(N, apply(N, xi_2)))  # eq. (20): identically 0 (erratum)
     return x_12 + task1, x_12, J_t_pinv, N, task1, rank
+
+
+@kernel
+def paper_solve(J: np.ndarray, xdot: np.ndarray, xi: np.ndarray, xi_2: np.ndarray, damping: float, adaptive: bool,
+                threshold: float, rcond: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                         int, int, bool]:
+    """The unweighted law of a closure ``J`` (m >= 1 rows), in one call: :func:`scaled_closure`, the SVD
+    of the scaled closure and :func:`paper_step`. Returns ``paper_step``'s six results, then the power
+    ``p`` and ``finite``; when ``finite`` is False (``xdot / 2^p`` beyond the doubles, the caller raises
+    the typed error) the six are empty."""
+    J_s, xdot_s, power, finite = scaled_closure(J, xdot)
+    if not finite:
+        return np.zeros(0), np.zeros(0), np.zeros((0, 0)), np.zeros((0, 0)), np.zeros(0), 0, power, False
+    U, sigma, Vt = np.linalg.svd(J_s, full_matrices=False)
+    x, x_12, J_t_pinv, N, task1, rank = paper_step(J_s, xdot_s, xi, xi_2, U, sigma, Vt, power, damping, adaptive,
+                                                   threshold, rcond)
+    return x, x_12, J_t_pinv, N, task1, rank, power, True
