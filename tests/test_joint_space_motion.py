@@ -174,3 +174,39 @@ def test_finite_motions_whose_sum_overflows_are_taken_as_they_are(samm_chain):
     motion[:2] = 1e308
     stack = TaskStack([TargetClosure(samm_chain), _Pushing(samm_chain, motion)])
     np.testing.assert_array_equal(stack.paper_levels(state)[1].b, motion)
+
+
+def _limits_motion_by_its_definition(limits, q, nv):
+    """Each joint within the margin of a limit pulled back to the margin at the gain, in the tests' own words."""
+    motion = np.zeros(nv)
+    gain = 1.0 if limits.gain is None else limits.gain
+    for q_column, v_column, low, high in zip(limits.q_columns, limits.v_columns, limits.lower, limits.upper):
+        value = q[q_column]
+        if value < low + limits.margin:
+            motion[v_column] = gain * ((low + limits.margin) - value)
+        elif value > high - limits.margin:
+            motion[v_column] = gain * ((high - limits.margin) - value)
+    return motion
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.1, 50.0])  # 50: wider than any joint's half range (the limits cross)
+@pytest.mark.parametrize("gain", [1.0, 2.5, None])
+def test_joint_limits_motion_is_its_definition_at_every_margin(samm_chain, margin, gain):
+    from factories import rng_for
+
+    limits = JointLimits(samm_chain, gain=gain, margin=margin)
+    rng = rng_for(11)
+    for _ in range(30):
+        q = samm_chain.neutral()
+        spread = (limits.upper - limits.lower) * rng.uniform(-0.1, 1.1, limits.lower.size)
+        q[limits.q_columns] = limits.lower + spread
+        state = vlink.State(samm_chain).update(q)
+        np.testing.assert_allclose(limits.joint_space_motion(state), _limits_motion_by_its_definition(limits, q, state.nv),
+                                   rtol=0.0, atol=1e-14)
+    # A new margin and new limits are taken at once (the inner limits are made again).
+    limits.margin = 0.2
+    limits.lower = limits.lower + 0.05
+    np.testing.assert_allclose(limits.joint_space_motion(state), _limits_motion_by_its_definition(limits, q, state.nv),
+                               rtol=0.0, atol=1e-14)
+    with pytest.raises(ValueError):
+        limits.upper[0] = 0.0  # read-only: a change is a new array

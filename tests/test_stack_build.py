@@ -108,3 +108,16 @@ def test_rows_given_as_lists_of_integers_are_taken_as_numbers(samm_chain, state)
     np.testing.assert_array_equal(first.b, [3.0, 4.0])
     assert first.A.dtype == float and first.b.dtype == float
     np.testing.assert_array_equal(second.b, [1.0, 2.0])
+
+
+def test_a_renamed_task_renames_its_level_at_the_next_build(samm_chain, state):
+    nv = state.nv
+    first, second = _Given(samm_chain, np.eye(nv)[:2], np.zeros(2), name="a"), \
+        _Given(samm_chain, np.eye(nv)[2:4], np.zeros(2), name="b")
+    stack = TaskStack([first, second])
+    assert [level.name for level in stack.build(state, 0.01, inequalities=False)] == ["a", "b"]
+    second.name = "renamed"
+    assert [level.name for level in stack.build(state, 0.01, inequalities=False)] == ["a", "renamed"]
+    assert stack.level_names() == ["a", "renamed"]
+    stack.level_names().append("not kept")  # a fresh list each time: the stack's own labels stay
+    assert stack.level_names() == ["a", "renamed"]

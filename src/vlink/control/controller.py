@@ -47,6 +47,9 @@ UNSET_VELOCITY_LIMIT = 0.0
 VIRTUAL_LIMIT_MARGIN = 0.01
 
 
+_UNTIMED = nullcontext()  # one reusable no-op phase for a step without a timer
+
+
 @dataclass(frozen=True)
 class Command:
     r"""One control step's result.
@@ -164,7 +167,7 @@ class Controller:
         self._limits = np.zeros((2, 0))  # their lower and upper limits, stacked
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
-        self._finite_limits: tuple[np.ndarray, np.ndarray | None, list[float], np.ndarray] | None = None  # _scale's
+        self._finite_limits: tuple[np.ndarray, np.ndarray | None, list[float], np.ndarray] | None = None  # _velocity_limits'
         # The method's solver, from the registry (vlink.solvers.solver): it says which
         # rows it takes and how the stack becomes its levels.
         self.solver: Solver = make_solver(self.method, weights=weights, damping=self.damping,
@@ -224,18 +227,18 @@ class Controller:
         """
         start = time.perf_counter()
         timer = self.timer
-        with timer.phase("step") if timer is not None else nullcontext():
+        with timer.phase("step") if timer is not None else _UNTIMED:
             if target_velocities is not None:
                 self._set_target_velocities(target_velocities)
-            with timer.phase("state") if timer is not None else nullcontext():
+            with timer.phase("state") if timer is not None else _UNTIMED:
                 state = self.state.update(q, t)
-            with timer.phase("assembly") if timer is not None else nullcontext():
+            with timer.phase("assembly") if timer is not None else _UNTIMED:
                 levels = self.solver.assemble(self.stack, state, self.dt)
             bounds = None
             if self.solver.uses_bounds:
-                with timer.phase("bounds") if timer is not None else nullcontext():
+                with timer.phase("bounds") if timer is not None else _UNTIMED:
                     bounds = self.bounds(state.q)
-            with timer.phase("solve") if timer is not None else nullcontext():
+            with timer.phase("solve") if timer is not None else _UNTIMED:
                 try:
                     solution = self.solver.solve(levels, bounds=bounds, n=state.nv)
                 except SOLVE_FAILURES as error:
@@ -336,8 +339,8 @@ class Controller:
         if scale < 1.0:
             q_dot *= scale
             status += "+scaled"
-        limits = self._finite_limits  # set by _scale for this velocity_limit
-        q_dot = np.minimum(np.maximum(q_dot, limits[3]), limits[0])  # round-off only (np.clip, leaner)
+        limit, _, _, negative = self._velocity_limits()
+        q_dot = np.minimum(np.maximum(q_dot, negative), limit)  # round-off only (np.clip, leaner)
         # The instance dict in one update: what the frozen dataclass's __init__ stores, at half the cost.
         command = object.__new__(Command)
         command.__dict__.update(phi_dot=phi_dot, q_dot=q_dot, scale=scale, status=status, solution=solution,
@@ -404,15 +407,20 @@ class Controller:
         return lower, upper
 
     # -- helpers ----------------------------------------------------------------------
-    def _scale(self, q_dot: np.ndarray) -> float:
+    def _velocity_limits(self) -> tuple[np.ndarray, np.ndarray | None, list[float], np.ndarray]:
+        """``(velocity_limit, its finite entries' mask or None when all are, those entries as floats,
+        -velocity_limit)``, found once per limits array."""
         limit = self.velocity_limit
-        if self._finite_limits is None or self._finite_limits[0] is not limit:  # found once per limits array
+        found = self._finite_limits
+        if found is None or found[0] is not limit:
             finite = np.isfinite(limit)
             negative = -limit
             negative.setflags(write=False)
-            # (limit, its finite entries' mask or None when all are, those entries as floats, -limit)
-            self._finite_limits = (limit, None if finite.all() else finite, limit[finite].tolist(), negative)
-        _, finite, limits, _ = self._finite_limits
+            found = self._finite_limits = (limit, None if finite.all() else finite, limit[finite].tolist(), negative)
+        return found
+
+    def _scale(self, q_dot: np.ndarray) -> float:
+        _, finite, limits, _ = self._velocity_limits()
         if not limits:
             return 1.0
         # A few floats: Python's loop costs less than numpy's four calls.

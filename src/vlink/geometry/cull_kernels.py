@@ -36,9 +36,11 @@ def place_boxes(poses: np.ndarray, aabb_centers: np.ndarray, aabb_halves: np.nda
     ``centers[bodies:]``, ``halves[bodies:]`` (the lines of sight's, set by the caller), and
     ``obstacle_centers``; writes the robot shapes' ``centers``, ``halves``, the ``columns``
     (obstacles, then robot shapes) and the robot shapes' part of ``column_halves``, each pair's
-    AABB gap (``pair_gaps``, and into the flat ``gaps`` at ``pair_cells``) and ``offsets``
-    (column centre minus row centre).
+    AABB gap (``pair_gaps``, and into the flat ``gaps`` at ``pair_cells``, inf in every other
+    cell) and ``offsets`` (column centre minus row centre).
     """
+    for cell in range(gaps.size):
+        gaps[cell] = math.inf
     bodies = poses.shape[0]
     obstacles = obstacle_centers.shape[0]
     for b in range(bodies):

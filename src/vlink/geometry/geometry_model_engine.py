@@ -308,7 +308,7 @@ class GeometryModelQuery(DistanceQuery):
         columns = np.empty((obstacles + bodies, 3))
         small = obstacles < _FEW or not len(centers)
         pairs = len(self._pair_rows) if small else 0
-        gaps = np.full(self._blocked.shape, np.inf) if small else _NO_GAPS
+        gaps = np.empty(self._blocked.shape) if small else _NO_GAPS  # inf but at the pairs (place_boxes)
         pair_gaps, offsets = np.empty(pairs), np.empty((pairs, 3))
         pair_rows, pair_columns, pair_cells = (self._pair_rows, self._pair_columns, self._pair_cells) if small else \
             (_NO_PAIRS, _NO_PAIRS, _NO_PAIRS)

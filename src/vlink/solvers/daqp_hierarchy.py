@@ -69,6 +69,7 @@ from vlink.solvers.hqp import HierarchicalQP, PreparedStack, raise_for_status
 from vlink.solvers.levels import Level, Solution, Status
 from vlink.solvers.pseudo_inverse import RCOND
 from vlink.solvers.scaling import stacked_parts
+from vlink.validation import all_finite
 
 NAME = "daqp"
 FALLBACK = "proxsuite"
@@ -234,7 +235,7 @@ class DaqpHierarchicalQP:
             if not flag > 0:
                 return None, iterations, calls, backend_time
             step = np.asarray(step, dtype=float)
-            if not np.isfinite(step).all():
+            if not all_finite(step):
                 return None, iterations, calls, backend_time
             y = y + step
         return y, iterations, calls, backend_time

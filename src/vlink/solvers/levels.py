@@ -302,6 +302,12 @@ def _checked_activation(label: str, activation: Any, rows: int, named: bool = Tr
     return _read_only(values)
 
 
+def fully_active(activation: np.ndarray) -> bool:
+    """Whether a level's ``activation`` (checked: in [0, 1]) is all ones: the shared vector of ones a
+    level without activations holds (an identity test), or a least value of 1."""
+    return activation.size == 0 or activation is _ONES.get(activation.size) or activation.min() == 1.0
+
+
 def _empty_like_rows(A: np.ndarray) -> np.ndarray:
     """A read-only (0, n) matrix with as many columns as ``A`` (:func:`empty_part`'s)."""
     return empty_part(A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0)[0]
@@ -539,7 +545,8 @@ class Solution:
 
 def check_levels(levels: Sequence[Level], n: int | None) -> int:
     """Check that ``levels`` are :class:`Level` objects of one size; return that size."""
-    if isinstance(levels, Level) or not isinstance(levels, Sequence):
+    # A list first: the Sequence ABC's isinstance costs a microsecond, every solve.
+    if type(levels) is not list and (isinstance(levels, Level) or not isinstance(levels, Sequence)):
         raise InvalidInput("levels", type(levels).__name__, "a list of vlink.Level, highest priority first")
     sizes = set()
     for k, level in enumerate(levels):

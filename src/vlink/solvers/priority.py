@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from vlink.exceptions import InvalidInput
-from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels
+from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels, fully_active
 from vlink.solvers.priority_blend import MAX_BLENDING_ROWS, blended_recursion  # noqa: F401 - MAX_BLENDING_ROWS: the law's cap
 from vlink.solvers.priority_level import PriorityResult, plain_level
 from vlink.solvers.solver import fixed_variables_level, register_solver
@@ -275,7 +275,7 @@ class PrioritySolver:
             raise InvalidInput("bounds", "given", "None for method 'priority'; use method='hqp' for bounds")
         # A fully active level is given as None (the same law: every row in every active set).
         # (A Level's activations lie in [0, 1]: all ones is a least value of 1, one reduction.)
-        given: list[np.ndarray | None] = [None if h.size == 0 or h.min() == 1.0 else h
+        given: list[np.ndarray | None] = [None if fully_active(h) else h
                                           for h in (level.activation for level in levels)]
         activations = None if all(h is None for h in given) else given
         # A Level's arrays are checked finite float arrays of `size` columns already.

@@ -44,6 +44,7 @@ import numpy as np
 
 from vlink.exceptions import InvalidInput
 from vlink.solvers.levels import Level
+from vlink.validation import all_finite
 
 # Largest |exponent| of 2 a double can scale by and stay normal (2^1023 is the
 # largest power of two; 2^-1022 the smallest normal one).
@@ -167,7 +168,7 @@ def exponents_of(tops: Sequence[Sequence[tuple[float, float]]], lower: np.ndarra
         away = np.maximum(np.where(np.isfinite(lower), lower, 0.0), -np.where(np.isfinite(upper), upper, 0.0))
         distance = float(np.max(away, initial=0.0))
         return powers, exponent(distance) if distance > 0.0 else 0
-    if lower.size and np.isfinite(lower).all() and np.isfinite(upper).all():
+    if lower.size and all_finite(lower) and all_finite(upper):
         reach = max(largest(lower), largest(upper))
         if reach > 0.0:
             asked = min(asked, exponent(reach))
@@ -344,7 +345,7 @@ def unscaled_answer(y: np.ndarray, variable: int, what: str = "levels") -> np.nd
     the levels. Underflow is not an error: the nearest double of a tiny answer is it.
     """
     x = scaled(y, variable)
-    if not np.isfinite(x).all():  # the ndarray method: np.all's answer without its wrapper
+    if not all_finite(x):
         raise beyond_the_doubles(what, f"data whose answer has |x| of about 2^{variable + exponent(largest(y[np.isfinite(y)]))}")
     return x
 

@@ -62,9 +62,13 @@ class JointLimits(Task):
                 columns.append((joint.idx_q, joint.idx_v, low, high))
         self.q_columns = np.array([c[0] for c in columns], dtype=int)
         self.v_columns = np.array([c[1] for c in columns], dtype=int)
+        # Read-only (give the task new arrays to change them): _inner_limits keeps what it made of these.
         self.lower = np.array([c[2] for c in columns])
         self.upper = np.array([c[3] for c in columns])
+        self.lower.setflags(write=False)
+        self.upper.setflags(write=False)
         self._rows: np.ndarray | None = None  # the inequality form's C (compute_inequality)
+        self._inner: tuple[tuple[float, np.ndarray, np.ndarray], np.ndarray, np.ndarray, bool] | None = None
 
     def compute_violation(self, q: np.ndarray) -> float:
         """Largest excursion beyond a limit ([rad] or [m]; 0 inside)."""
@@ -91,12 +95,25 @@ class JointLimits(Task):
         self.check_state(state)
         gain = 1.0 if self.gain is None else self.gain
         values = state.q[self.q_columns]
-        low, high = self.lower + self.margin, self.upper - self.margin
+        low, high, ordered = self._inner_limits()
         motion = np.zeros(state.nv)
-        # Joints inside the margins get no row: np.where's third branch leaves them 0.
-        rates = gain * (np.where(values < low, low, np.where(values > high, high, values)) - values)
-        motion[self.v_columns] = rates
+        # Joints inside the margins get no row: their rate is 0. Where every inner limit is ordered
+        # (low <= high, the common case) clamping is min(max(q, low), high); else the two tests.
+        clamped = np.minimum(np.maximum(values, low), high) if ordered else \
+            np.where(values < low, low, np.where(values > high, high, values))
+        rates = clamped - values
+        motion[self.v_columns] = rates if gain == 1.0 else gain * rates
         return motion
+
+    def _inner_limits(self) -> tuple[np.ndarray, np.ndarray, bool]:
+        """``(lower + margin, upper - margin, whether each such pair is ordered)``, made again only when
+        the margin or the limits change."""
+        key = (self.margin, self.lower, self.upper)
+        cached = self._inner
+        if cached is None or cached[0][0] != key[0] or cached[0][1] is not key[1] or cached[0][2] is not key[2]:
+            low, high = self.lower + self.margin, self.upper - self.margin
+            cached = self._inner = (key, low, high, bool((low <= high).all()))
+        return cached[1], cached[2], cached[3]
 
     def compute_inequality(self, state: State, dt: float) -> Inequality:
         self.check_state(state)

@@ -16,6 +16,8 @@ Jacobian :math:`J_H`, the distance-rate row :math:`v^T J_H` and the obstacle's o
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Sequence
 from typing import Any
 
@@ -72,7 +74,7 @@ class ForceForm(ProximityForm):
     def force(self, distance: float) -> float:
         r"""Magnitude of :math:`F_H` at distance :math:`L` (eq. 8 or eq. 9)."""
         if self.profile == "gaussian":
-            return self.f_max * float(np.exp(-(distance**2) / (2.0 * self.sigma**2)))  # eq. (8)
+            return self.f_max * math.exp(-(distance**2) / (2.0 * self.sigma**2))  # eq. (8)
         return self.f_max / (1.0 + max(distance, 0.0))  # eq. (9)
 
     def joint_motion(self, pairs: Sequence[Proximity], nv: int) -> np.ndarray:

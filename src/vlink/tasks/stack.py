@@ -46,6 +46,7 @@ class TaskStack:
             grouped.append(tasks)
         self.levels: tuple[tuple[Task, ...], ...] = tuple(grouped)
         self._plan: tuple[Any, list[tuple[Task, object]]] | None = None  # _paper_plan's, for these levels
+        self._named: tuple[Any, list[str], tuple[str, ...]] | None = None  # _labels', for these levels and names
         names = [task.name for task in self.tasks]
         duplicates = sorted({name for name in names if names.count(name) > 1})
         if duplicates:
@@ -73,7 +74,16 @@ class TaskStack:
 
     def level_names(self) -> list[str]:
         """One label per level: its tasks' names joined by '+'."""
-        return ["+".join(task.name for task in level) for level in self.levels]
+        return list(self._labels())
+
+    def _labels(self) -> tuple[str, ...]:
+        """:meth:`level_names`, joined again only when the levels or a task's name change (every step builds them)."""
+        names = [task.name for level in self.levels for task in level]
+        cached = self._named
+        if cached is None or cached[0] is not self.levels or cached[1] != names:
+            cached = self._named = (self.levels, names, tuple("+".join(task.name for task in level)
+                                                              for level in self.levels))
+        return cached[2]
 
     def build(self, state: State, dt: float, inequalities: bool = True) -> list[Level]:
         """The stack at ``state`` as :class:`vlink.Level` objects, highest first.
@@ -101,7 +111,7 @@ class TaskStack:
         """Every task's rows at ``state``, gathered for :meth:`_StackRows.levels`; ``None`` when a
         task gives something other than float arrays of its own row count over ``state.nv`` columns."""
         nv = state.nv
-        gathered = _StackRows(nv, self.level_names())
+        gathered = _StackRows(nv, self._labels())
         for level in self.levels:
             m = p = 0
             weighted = False  # whether a task of the level gives activations
@@ -317,7 +327,7 @@ class _StackRows:
 
     __slots__ = ("nv", "names", "A", "b", "h", "C", "d", "sizes")
 
-    def __init__(self, nv: int, names: list[str]) -> None:
+    def __init__(self, nv: int, names: Sequence[str]) -> None:
         self.nv, self.names = nv, names
         self.A: list[np.ndarray] = []
         self.b: list[np.ndarray] = []
