@@ -402,19 +402,9 @@ class HierarchicalQP:
         at_bound = (prepared.finite_lower & (y <= lower + 1e-9 * prepared.lower_scale)) | (
             prepared.finite_upper & (y >= upper - 1e-9 * prepared.upper_scale)
         )
-        return Solution(
-            x=x,
-            status=status,
-            method=self.method,
-            levels=results,
-            solve_time=time.perf_counter() - start,
-            iterations=iterations,
-            backend=backend,
-            qp_solves=qp_solves,
-            backend_time=backend_time,
-            bounds_violation=bounds_violation,
-            active_bounds=at_bound.nonzero()[0],  # np.flatnonzero of the 1-D mask, without its wrapper
-        )
+        return Solution.of_solver(x, status, self.method, results, time.perf_counter() - start, iterations, backend,
+                                  qp_solves, backend_time, bounds_violation,
+                                  at_bound.nonzero()[0])  # np.flatnonzero of the 1-D mask, without its wrapper
 
     def _solve_level(
         self,

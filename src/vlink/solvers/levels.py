@@ -517,6 +517,21 @@ class Solution:
     bounds_violation: float = 0.0
     active_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
+    @classmethod
+    def of_solver(cls, x: np.ndarray, status: Status, method: str, levels: tuple[LevelResult, ...],
+                  solve_time: float, iterations: int = 0, backend: str | None = None, qp_solves: int = 0,
+                  backend_time: float | None = None, bounds_violation: float = 0.0,
+                  active_bounds: np.ndarray | None = None) -> Solution:
+        """``Solution(...)`` for a solver's every solve, at a third of its cost (the frozen dataclass's
+        ``__init__`` sets each field through ``object.__setattr__``): the fields as given, unchecked, as
+        the constructor takes them (``active_bounds=None``: none, a fresh empty index array)."""
+        solution = object.__new__(cls)
+        solution.__dict__.update(x=x, status=status, method=method, levels=levels, solve_time=solve_time,
+                                 iterations=iterations, backend=backend, qp_solves=qp_solves,
+                                 backend_time=backend_time, bounds_violation=bounds_violation,
+                                 active_bounds=np.zeros(0, dtype=int) if active_bounds is None else active_bounds)
+        return solution
+
     @property
     def success(self) -> bool:
         """True when ``status == "optimal"``."""

@@ -277,8 +277,7 @@ class PaperSolver:
         self.last = result
         x = unscaled_answer(result.x, 0)  # finite, or the typed error of an answer beyond the doubles
         results = LevelResult.deferred_equalities(levels, x)
-        return Solution(x=x, status=Status.OPTIMAL, method=self.method, levels=results,
-                        solve_time=time.perf_counter() - start)
+        return Solution.of_solver(x, Status.OPTIMAL, self.method, results, time.perf_counter() - start)
 
 
 def _make_paper(weights: Any = None, damping: float = 0.0, damping_threshold: float | None = None,
