@@ -44,6 +44,7 @@ class State:
         self.timer = timer
         self.chain = chain
         self.model = chain.model
+        self._nv = int(chain.model.nv)  # the chain's model is fixed: read once (every task asks, every step)
         self.data = chain.model.createData()
         self.distances = distances
         self.t = 0.0
@@ -62,7 +63,7 @@ class State:
     @property
     def nv(self) -> int:
         """Size of the extended velocity."""
-        return int(self.model.nv)
+        return self._nv
 
     def update(self, q: Any, t: float = 0.0) -> State:
         """Run the kinematics (and distances) for ``q`` at time ``t`` [s]; returns self."""

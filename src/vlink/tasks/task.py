@@ -111,10 +111,17 @@ def rows_overridden(task: Task, base: type[Task]) -> bool:
     """Whether ``task``'s class forms its rows otherwise than ``base`` does (a subclass's own
     ``compute_equality`` or ``compute_jacobian``): then a shortcut of ``base`` that skips the rows
     (e.g. :meth:`Task.joint_space_motion`'s) does not apply to it."""
-    cls = type(task)
-    # Two plain comparisons (a generator over the names cost more than the rest of a task's motion).
-    return (getattr(cls, "compute_equality", None) is not getattr(base, "compute_equality", None)
+    key = (type(task), base)
+    found = _OVERRIDDEN.get(key)
+    if found is None:  # once per class and base: a class's methods are fixed once it is made
+        cls = type(task)
+        found = _OVERRIDDEN[key] = (
+            getattr(cls, "compute_equality", None) is not getattr(base, "compute_equality", None)
             or getattr(cls, "compute_jacobian", None) is not getattr(base, "compute_jacobian", None))
+    return found
+
+
+_OVERRIDDEN: dict[tuple[type, type], bool] = {}  # rows_overridden's answers
 
 
 def selection_motion(name: str, J: np.ndarray, xdot: np.ndarray) -> np.ndarray:
