@@ -66,8 +66,9 @@ def as_matrix(name: str, value: Any, cols: int | None = None, rows: int | None =
 
 def as_float(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False, unit: str = "") -> float:
     """Return ``value`` as a finite float, optionally > 0 or >= 0 (``unit`` shown in the error)."""
-    if type(value) is float and math.isfinite(value) and not positive and not nonnegative:
-        return value  # the common case of every step's time, first (no suffix, no conversion)
+    if type(value) is float and math.isfinite(value) and (value > 0.0 or not positive) \
+            and (value >= 0.0 or not nonnegative):
+        return value  # the common case of every step's time and period, first (no suffix, no conversion)
     suffix = f" [{unit}]" if unit else ""
     if isinstance(value, bool):
         raise InvalidInput(name, value, "a number" + suffix)
