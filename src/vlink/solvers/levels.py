@@ -279,10 +279,7 @@ def _checked_activation(label: str, activation: Any, rows: int, named: bool = Tr
     if not named:
         label = f"Level {label!r}" if label else "Level"
     if activation is None:
-        ones = _ONES.get(rows)
-        if ones is None:  # one read-only vector per row count, shared (it cannot be changed)
-            ones = _ONES[rows] = _shared(np.ones(rows))
-        return ones
+        return shared_ones(rows)
     if type(activation) is np.ndarray and activation.dtype == _FLOAT and activation.shape == (rows,):
         # The common case (a task stack's own float vector), checked with two
         # reductions instead of three passes: a NaN makes min/max NaN, failing both
@@ -300,6 +297,15 @@ def _checked_activation(label: str, activation: Any, rows: int, named: bool = Tr
     if not (np.all(np.isfinite(values)) and np.all(values >= 0.0) and np.all(values <= 1.0)):
         raise InvalidInput(f"{label}.activation", activation, "finite numbers in [0, 1]")
     return _read_only(values)
+
+
+def shared_ones(rows: int) -> np.ndarray:
+    """A read-only vector of ``rows`` ones, one per row count, shared (it cannot be changed): the
+    activation of a level without activations."""
+    ones = _ONES.get(rows)
+    if ones is None:
+        ones = _ONES[rows] = _shared(np.ones(rows))
+    return ones
 
 
 def fully_active(activation: np.ndarray) -> bool:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from vlink.exceptions import InvalidInput, ModelMismatch, NameNotFound
-from vlink.solvers.levels import Level, empty_part, identity_rows
+from vlink.solvers.levels import Level, empty_part, identity_rows, shared_ones
 from vlink.model.state import State
 from vlink.tasks.closure_task import TargetClosure
 from vlink.tasks.joint_limits_task import JointLimits
@@ -349,7 +349,7 @@ class _StackRows:
             return None
         h = None
         if any(given is not None for given in self.h):
-            h = np.concatenate([np.ones(J.shape[0]) if given is None else given for J, given in zip(self.A, self.h)])
+            h = np.concatenate([shared_ones(J.shape[0]) if given is None else given for J, given in zip(self.A, self.h)])
             if h.size and not (h.min() >= 0.0 and h.max() <= 1.0):  # NaN fails both
                 return None
         for array in (A, b, C, d) if h is None else (A, b, C, d, h):
