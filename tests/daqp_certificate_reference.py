@@ -16,6 +16,7 @@ from vlink.solvers.daqp_hierarchy import (
     BALANCE_TOL,
     DEPENDENT,
     INDEPENDENT,
+    UNCERTAIN,
     SIGN_TOL,
     StackedRows,
     _signed_balance,
@@ -163,8 +164,10 @@ def _independent_rows(J: np.ndarray, size: int) -> tuple[np.ndarray | None, np.n
     to the span of the rows before it. A row closer than :data:`DEPENDENT` is in that
     span: it is dropped and the QR made again without it (a dependent row left in
     would add a direction of round-off to the span the later rows are measured
-    against); ``kept`` is ``None`` when a distance is between :data:`DEPENDENT` and
-    :data:`INDEPENDENT` (too close to call). At most ``size`` rows can be
+    against); so is a row between :data:`UNCERTAIN` and :data:`INDEPENDENT` (its
+    multipliers could not be judged: the rows left must balance without it); ``kept``
+    is ``None`` when a distance is between :data:`DEPENDENT` and :data:`UNCERTAIN` (too
+    close to call). At most ``size`` rows can be
     independent: past them every row depends on the kept ones.
     """
     index = np.arange(J.shape[0])
@@ -175,7 +178,7 @@ def _independent_rows(J: np.ndarray, size: int) -> tuple[np.ndarray | None, np.n
             count = distance.size  # min(rows, size): the rows past `size` depend on these
             return index[:count], R[:, :count].T, Qt.T
         j = int(np.flatnonzero(distance < INDEPENDENT)[0])
-        if distance[j] >= DEPENDENT:
+        if DEPENDENT <= distance[j] < UNCERTAIN:
             return None, np.zeros((0, 0)), np.zeros((0, size))
         index = np.delete(index, j)
     return index, np.zeros((0, 0)), np.zeros((0, size))

@@ -83,27 +83,32 @@ def test_the_random_stacks_of_the_hqp_tests() -> None:
 
 
 def test_dependent_and_nearly_dependent_rows() -> None:
-    """Rows repeated (dependent: dropped), rows 1e-8 apart (between DEPENDENT and INDEPENDENT:
-    too close to call, refused by both) and a line of sight under a level holding every joint."""
+    """Rows repeated (dependent: dropped), rows 1e-9 apart (between DEPENDENT and UNCERTAIN: too close
+    to call, refused by both), rows 1e-7 apart (between UNCERTAIN and INDEPENDENT: dropped, the rest
+    must balance) and a line of sight under a level holding every joint."""
     verdicts = Verdicts()
     cascade = verdicts.solver.cascade
     rng = rng_for(3)
     n = 6
     A = rng.normal(size=(3, n))
-    near = A[:1] + 1e-8 * rng.normal(size=(1, n))
+    direction = rng.normal(size=(1, n))
     cases = {
         "repeated": [vlink.Level(A=A, b=np.ones(3)), vlink.Level(A=A[:2], b=np.ones(2))],
         "repeated inequality": [vlink.Level(C=A, d=-np.ones(3)), vlink.Level(C=A[:1], d=-np.ones(1))],
-        "near": [vlink.Level(A=A, b=np.ones(3)), vlink.Level(A=near, b=np.ones(1))],
-        "near inequality": [vlink.Level(C=A, d=-np.ones(3)), vlink.Level(C=near, d=-np.ones(1)),
-                            vlink.Level(A=np.eye(n), b=np.ones(n))],
+    }
+    for label, apart in (("near", 1e-9), ("nearly", 1e-7)):
+        near = A[:1] + apart * direction
+        cases[label] = [vlink.Level(A=A, b=np.ones(3)), vlink.Level(A=near, b=np.ones(1))]
+        cases[f"{label} inequality"] = [vlink.Level(C=A, d=-np.ones(3)), vlink.Level(C=near, d=-np.ones(1)),
+                                         vlink.Level(A=np.eye(n), b=np.ones(n))]
+    cases.update({
         # y = 0 is the optimum: b = (1, -1) is (1, -1)'s multiple, but the QR's kept rows e_1, e_2
         # give it multipliers (1, -1): the dependent third row's are the right ones (verdict SIGNED).
         "other multipliers": [vlink.Level(C=np.array([[1.0, 0.0], [0.0, 1.0], [1.0, -1.0]]), d=np.zeros(3)),
                               vlink.Level(A=np.eye(2), b=np.array([1.0, -1.0]))],
         "every joint held": [vlink.Level(C=A[:1], d=-np.ones(1)), vlink.Level(A=np.eye(n), b=rng.normal(size=n)),
                              vlink.Level(A=A[1:], b=np.ones(2))],
-    }
+    })
     bounds = (np.full(n, -0.5), np.full(n, 0.5))
     for name, levels in cases.items():
         for b in (None, (bounds[0][:levels[0].n], bounds[1][:levels[0].n])):
@@ -169,3 +174,40 @@ def test_daqp_s_arrays_are_the_numpy_form_s_bit_for_bit() -> None:
         high, low = daqp_certificate.shifted(y, A @ y, high, low)
         assert np.array_equal(high, np.where(b_upper >= INF, INF, b_upper - shift)), seed
         assert np.array_equal(low, np.where(b_lower <= -INF, -INF, b_lower - shift)), seed
+
+
+def _wedge(apart: float, n: int = 8) -> tuple[list, tuple[np.ndarray, np.ndarray]]:
+    """A wedge of two inequality rows ``apart`` from parallel (as two close pairs of one obstacle give), both
+    held at the answer: the level below pulls past both."""
+    rng = rng_for(0)
+    c0 = rng.normal(size=n)
+    c0 /= np.linalg.norm(c0)
+    others = rng.normal(size=(2, n))
+    c3 = c0 + apart * rng.normal(size=n)
+    levels = [vlink.Level(C=np.vstack([c0, others, c3]), d=np.array([0.0, 5.0, 5.0, 0.0])),
+              vlink.Level(A=np.eye(n), b=c0 + 0.3 * rng.normal(size=n))]
+    return levels, (np.full(n, -3.0), np.full(n, 3.0))
+
+
+@pytest.mark.parametrize("apart", [1e-9, 3e-8, 1e-7])
+def test_two_held_rows_nearly_parallel(apart: float) -> None:
+    """Between UNCERTAIN and INDEPENDENT the certificate drops the second row, the first balances alone, and
+    DAQP's answer is the cascade's (the fast path); between DEPENDENT and UNCERTAIN it refuses (too close to
+    call) and the cascade answers. Both certificates agree."""
+    from test_hqp_daqp import assert_same
+
+    from vlink.solvers.daqp_hierarchy import UNCERTAIN
+
+    levels, bounds = _wedge(apart)
+    solver = DaqpHierarchicalQP()
+    prepared = solver.cascade.prepare(levels, bounds=bounds)
+    stacked = StackedRows.of(prepared)
+    y = solver._answer(prepared, stacked)[0]
+    held = stacked.J @ y - stacked.rhs >= -1e-9
+    assert held[0] and held[3]  # both near rows are held: the case is exercised
+    fast = certified(prepared, y, stacked)
+    assert fast == certified_numpy(prepared, y, stacked) == (apart > UNCERTAIN)
+    _, cascade = vlink.solve_levels(levels, bounds=bounds, backend="proxsuite")
+    _, daqp = vlink.solve_levels(levels, bounds=bounds, backend="daqp")
+    assert_same(cascade, daqp, apart, bounds)
+    assert daqp.backend == ("daqp" if fast else "daqp->proxsuite")

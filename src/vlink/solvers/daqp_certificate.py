@@ -14,8 +14,9 @@ was dozens of calls of a microsecond each on small arrays; here it is one kernel
 3. the held rows, bounds first, made unit (a zero row holds nothing: dropped), and the
    rows independent of the earlier ones by a QR in priority order (numba's
    ``np.linalg.qr``, LAPACK's Householder QR as numpy's): a distance below
-   :data:`DEPENDENT` drops the row and the QR is made again without it, one between
-   :data:`DEPENDENT` and :data:`INDEPENDENT` refuses (too close to call);
+   :data:`DEPENDENT`, or between :data:`UNCERTAIN` and :data:`INDEPENDENT`, drops the row
+   and the QR is made again without it; one between :data:`DEPENDENT` and
+   :data:`UNCERTAIN` refuses (too close to call: ``daqp_hierarchy``'s constants say why);
 4. every level's multipliers from the triangular factor: ``L^T \lambda = -(Q g)`` cut at
    the level's own rows, by back substitution (the numpy form multiplied by ``inv(L)^T``:
    the same numbers to round-off, and the substitution is the better conditioned);
@@ -49,7 +50,7 @@ from vlink.compiled import kernel
 from vlink.solvers.bounds import STRONG_TOL
 
 # The certificate's tolerances, explained where they are defined (numba takes them as constants).
-from vlink.solvers.daqp_hierarchy import ACTIVE_TOL, BALANCE_TOL, DEPENDENT, INDEPENDENT, INF, SIGN_TOL
+from vlink.solvers.daqp_hierarchy import ACTIVE_TOL, BALANCE_TOL, DEPENDENT, INDEPENDENT, INF, SIGN_TOL, UNCERTAIN
 
 # verdict's answers: not certified, certified, or certified if _signed_balance finds other
 # multipliers for the levels detail() names.
@@ -172,8 +173,10 @@ def _certificate(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarra
             # C-ordered copies (LAPACK's are Fortran-ordered): one array type for R and Qt.
             R, Qt = np.ascontiguousarray(R_index), np.ascontiguousarray(Qt_index)
             break
-        if abs(R_index[first, first]) >= DEPENDENT:  # too close to dependent to call
+        distance = abs(R_index[first, first])
+        if DEPENDENT <= distance < UNCERTAIN:  # too close to dependent to call
             return REFUSED, G, no_rows, no_flags, no_ends, no_flags, no_freed
+        # Dependent, or too nearly so for its multiplier to be judged: dropped, multiplier 0.
         for c in range(first, size - 1):
             index[c] = index[c + 1]
         size -= 1

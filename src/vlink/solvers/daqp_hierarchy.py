@@ -23,7 +23,10 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
   multipliers are unique, so one Householder QR of those rows in priority
   order (:math:`J = L Q`) gives every level's multipliers; a row that depends on
   earlier ones is given multiplier 0 (the rows left span the same space, so a
-  balance found without it is a balance). Where a multiplier of the kept rows has
+  balance found without it is a balance), and so is a row nearly dependent on them (a
+  distance below :data:`INDEPENDENT`, whose multipliers could not be judged: the rows
+  left must balance without it), but for rows too close to dependent to decide
+  (:data:`DEPENDENT` to :data:`UNCERTAIN`), which send the stack to the cascade. Where a multiplier of the kept rows has
   a wrong sign: a row held with a clearly positive multiplier
   by a level is active on that level's whole optimal set, so the levels below
   hold it as an equality, multiplier free (the cascade's own rule); and with
@@ -85,11 +88,18 @@ ACTIVE_TOL = 1e-9
 BALANCE_TOL = 1e-9
 # A multiplier above -this (same scale) has the right sign.
 SIGN_TOL = 1e-9
-# A unit row closer than DEPENDENT to the span of the earlier rows is in that span
-# (round-off); between DEPENDENT and INDEPENDENT the rows are too close to dependent
-# for the certificate to decide (the cascade's rank rule, against rcond, is the one
-# that must), so the stack goes to the cascade.
+# A unit row's distance to the span of the earlier held rows decides its part in the certificate:
+# - below DEPENDENT it is in that span (round-off): dropped, multiplier 0;
+# - between DEPENDENT and UNCERTAIN the rows are too close to dependent to decide: the
+#   cascade's rank rule (rcond 1e-9 on unit rows) could take them either way, and its answer
+#   with them, so the stack goes to the cascade;
+# - between UNCERTAIN and INDEPENDENT the cascade holds the row as independent, but
+#   multipliers over it would be of order 1 / distance, which no balance tolerance can judge:
+#   it is dropped, multiplier 0, and the balance of the rows left decides (multipliers that
+#   balance with the right signs are a certificate whichever rows carry them);
+# - from INDEPENDENT on it is independent.
 DEPENDENT = 1e-10
+UNCERTAIN = 1e-8
 INDEPENDENT = 1e-6
 
 
