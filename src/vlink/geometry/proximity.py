@@ -131,7 +131,6 @@ class Proximity:
         return self.point_jacobians.obstacle
 
 
-
 def _proximity_maker():
     """:func:`made_proximity`: a :class:`Proximity` filled through its slots' own descriptors."""
     new = object.__new__
