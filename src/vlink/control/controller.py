@@ -175,10 +175,11 @@ class Controller:
                                           backend_options=backend_options)
         self.solver.check_stack(stack)  # say it now, not at the first step
         self.last_command: Command | None = None
-        if self.solver.uses_bounds or self.joint_limits:  # hqp's bounds or _saturate's check, compiled now
+        saturates = self.joint_limits and not self.solver.uses_bounds  # _saturate's check runs
+        if self.solver.uses_bounds or saturates:  # the kernels this controller runs, compiled now
             from vlink.control.joint_box import warm_up
 
-            warm_up()
+            warm_up(bounds=self.solver.uses_bounds, check=saturates)
 
     @property
     def velocity_limit(self) -> np.ndarray:

@@ -63,14 +63,17 @@ def step_bounds(q: np.ndarray, q_index: np.ndarray, v_index: np.ndarray, low: np
         upper[i] = max(min(upper[i], velocity_limit[i]), 0.0)
 
 
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels with a step's argument types (``q`` and the
-    velocity limits read-only, as the state and the controller hold them), at a controller's
-    construction rather than in its first step."""
+def warm_up(bounds: bool = True, check: bool = True) -> None:
+    """Compile (or load from numba's cache) the kernels a controller will run, with a step's argument
+    types (``q`` and the velocity limits read-only, as the state and the controller hold them), at its
+    construction rather than in its first step: :func:`step_bounds` for ``bounds`` (hqp),
+    :func:`past_the_box` for ``check`` (the closed-form laws' saturation)."""
     q = np.zeros(2)
     q.setflags(write=False)
-    index, bounds, finite = np.arange(2), np.ones(2), np.ones(2, dtype=bool)
-    past_the_box(np.zeros(2), q, index, index, -bounds, bounds, finite, finite, 0.01, 1e-9)
-    limit = np.ones(1)
-    limit.setflags(write=False)
-    step_bounds(q, index, index, -bounds, bounds, finite, finite, 0.01, limit, np.empty(2), np.empty(2))
+    index, box, finite = np.arange(2), np.ones(2), np.ones(2, dtype=bool)
+    if check:
+        past_the_box(np.zeros(2), q, index, index, -box, box, finite, finite, 0.01, 1e-9)
+    if bounds:
+        limit = np.ones(1)
+        limit.setflags(write=False)
+        step_bounds(q, index, index, -box, box, finite, finite, 0.01, limit, np.empty(2), np.empty(2))
