@@ -173,6 +173,13 @@ class GeometryModelQuery(DistanceQuery):
         from vlink.geometry import cull_kernels
 
         self._culls = cull_kernels
+        # Each shape's capsule hull for the cull's third test (cull_kernels.near_pairs): the robot's
+        # (half-length, radius) along their poses' z axes, the obstacles' (world axis, half-length, radius).
+        self._body_hulls = np.array([cull_kernels.hull(body.shape.kind, body.shape.params, radius)
+                                     for body, radius in zip(self._bodies, self._body_radii)]).reshape(bodies, 2)
+        self._obstacle_hulls = np.array([(*self._obstacle_rotations[j][:, 2], *cull_kernels.hull(
+            shape.kind, shape.params, self._obstacle_radii[j])) for j, shape in enumerate(self._obstacles)]).reshape(
+            obstacles, 5)
         cull_kernels.warm_up()
         self._row_solids = [closed_forms.solid(kind, params) for kind, params in
                             zip(kinds, [body.shape.params for body in self._bodies] + [(0.0, 0.0)] * links)]
@@ -537,7 +544,7 @@ class GeometryModelQuery(DistanceQuery):
         limit, bodies, obstacles, placement = self.influence, len(self._bodies), len(self._obstacles), self._at
         first = 0 if self.robot_pairs else bodies
         last = len(placement.centers) if self.line_of_sight_pairs else bodies
-        # The reference's second cull, by bounding spheres (cull_kernels.near_pairs): in a small
+        # The reference's second cull, by bounding spheres, then by capsule hulls (cull_kernels.near_pairs): in a small
         # world over the matrix's pairs in its row-major order, in a large one over the pairs of the
         # columns shown (the far obstacles' gaps are at least the influence distance).
         if placement.shown is None:
@@ -553,7 +560,8 @@ class GeometryModelQuery(DistanceQuery):
         rows, columns = np.empty(len(pair_rows), dtype=np.intp), np.empty(len(pair_rows), dtype=np.intp)
         kept = self._culls.near_pairs(pair_gaps, offsets, radii, pair_rows, pair_columns, placement.axes,
                                       placement.half_lengths, limit, CULL_MARGIN, first, last, obstacles,
-                                      len(self.chain.links) > 1, rows, columns)
+                                      len(self.chain.links) > 1, placement.poses, self._body_hulls,
+                                      self._obstacle_hulls, placement.radius, rows, columns)
         close: list[Close] = []
         robot_count = 0
         if kept:
