@@ -193,8 +193,7 @@ class Level:
         # The instance dict in one update: what six object.__setattr__ calls store (the fields
         # of a frozen dataclass without slots live there), at half the cost (every level of every step).
         level.__dict__.update(A=A, b=b, C=C, d=d, name=name,
-                              activation=_checked_activation(name, None, A.shape[0], named=False)
-                              if activation is None else activation)
+                              activation=shared_ones(A.shape[0]) if activation is None else activation)
         return level
 
     def rescaled(self, matrix_power: int, rhs_power: int) -> Level:
@@ -276,10 +275,10 @@ def _checked_activation(label: str, activation: Any, rows: int, named: bool = Tr
     (the label is then only made when there is an error to raise: the trusted
     constructor runs every control step).
     """
-    if not named:
-        label = f"Level {label!r}" if label else "Level"
     if activation is None:
         return shared_ones(rows)
+    if not named:
+        label = f"Level {label!r}" if label else "Level"
     if type(activation) is np.ndarray and activation.dtype == _FLOAT and activation.shape == (rows,):
         # The common case (a task stack's own float vector), checked with two
         # reductions instead of three passes: a NaN makes min/max NaN, failing both

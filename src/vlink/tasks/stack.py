@@ -340,19 +340,22 @@ class _StackRows:
     def levels(self) -> list[Level] | None:
         """The levels, or ``None`` when a row is not finite or an activation is outside [0, 1]."""
         nv = self.nv
-        A = np.vstack(self.A) if self.A else np.zeros((0, nv))
-        b = np.concatenate(self.b) if self.b else np.zeros(0)
-        C = np.vstack(self.C) if self.C else np.zeros((0, nv))
-        d = np.concatenate(self.d) if self.d else np.zeros(0)
+        # Every equality row, then every inequality row, in one array (and their right-hand sides in
+        # another): two copies and one finiteness test per array, A and C views of them.
+        parts, sides = self.A + self.C, self.b + self.d
+        rows = np.vstack(parts) if parts else np.zeros((0, nv))
+        rhs = np.concatenate(sides) if sides else np.zeros(0)
         # One sum per array: a NaN or inf anywhere makes it non-finite (Level.from_trusted's test).
-        if not math.isfinite(float(A.sum()) + float(b.sum()) + float(C.sum()) + float(d.sum())):
+        if not math.isfinite(float(rows.sum()) + float(rhs.sum())):
             return None
+        equalities = sum(m for m, _, _ in self.sizes)
+        A, b, C, d = rows[:equalities], rhs[:equalities], rows[equalities:], rhs[equalities:]
         h = None
         if any(given is not None for given in self.h):
             h = np.concatenate([shared_ones(J.shape[0]) if given is None else given for J, given in zip(self.A, self.h)])
             if h.size and not (h.min() >= 0.0 and h.max() <= 1.0):  # NaN fails both
                 return None
-        for array in (A, b, C, d) if h is None else (A, b, C, d, h):
+        for array in (rows, rhs, A, b, C, d) if h is None else (rows, rhs, A, b, C, d, h):
             array.setflags(write=False)
         built = []
         row = column = 0
