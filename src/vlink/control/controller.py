@@ -18,11 +18,12 @@ from typing import Any
 
 import numpy as np
 
+from vlink.solvers.solution import Solution, Status
 from vlink.validation import all_finite, as_float, one_of
 from vlink.vocabulary import DEFAULT_HQP_BACKEND, METHODS
 from vlink.exceptions import InvalidInput, SolverError, VlinkError
 from vlink.timing import PhaseTimer
-from vlink.solvers.levels import Level, Solution, Status
+from vlink.solvers.levels import Level
 from vlink.solvers.solver import Solver, make_solver
 from vlink.model.state import State
 from vlink.tasks import ProximityTask, TargetClosure, TaskStack

@@ -2,7 +2,7 @@
 
 from vlink.solvers.backends import QPProblem, QPResult, available_backends, make_backend
 from vlink.solvers.hqp import HierarchicalQP
-from vlink.solvers.levels import Level, LevelResult, Solution, Status
+from vlink.solvers.levels import Level
 from vlink.solvers.priority import PriorityResult, PrioritySolver, recursive_priority
 from vlink.solvers.pseudo_inverse import (
     RCOND,
@@ -14,6 +14,7 @@ from vlink.solvers.pseudo_inverse import (
     pseudo_inverse,
     weight_factor,
 )
+from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.solvers.solve import METHODS, solve_levels
 
 __all__ = [

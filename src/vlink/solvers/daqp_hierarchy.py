@@ -69,9 +69,10 @@ from vlink.compiled import interruptible
 from vlink.exceptions import BackendNotFound, InvalidInput
 from vlink.solvers.bounds import FEASIBILITY_TOL
 from vlink.solvers.hqp import HierarchicalQP, PreparedStack, raise_for_status
-from vlink.solvers.levels import Level, Solution, Status
+from vlink.solvers.levels import Level
 from vlink.solvers.pseudo_inverse import RCOND
 from vlink.solvers.scaling import stacked_parts
+from vlink.solvers.solution import Solution, Status
 from vlink.validation import all_finite
 
 NAME = "daqp"

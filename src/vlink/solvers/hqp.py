@@ -44,7 +44,8 @@ from vlink.exceptions import InfeasibleProblem, InvalidInput, SolverError
 from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, make_backend
 from vlink.solvers.bounds import FEASIBILITY_TOL, check_bounds
 from vlink.solvers.level_qp import LevelOutcome, meets_hard_rows, solve_level_qp
-from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels, identity_rows
+from vlink.solvers.levels import Level, check_levels, identity_rows
+from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import (

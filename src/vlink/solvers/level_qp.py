@@ -13,9 +13,10 @@ import numpy as np
 
 from vlink.solvers.backends import QPBackend, QPProblem
 from vlink.solvers.bounds import STRONG_TOL, ZERO_ROW
-from vlink.solvers.levels import Level, Status
+from vlink.solvers.levels import Level
 from vlink.solvers.polishing import active_set_solve, constrained_least_squares, polish
 from vlink.solvers.pseudo_inverse import null_space_basis
+from vlink.solvers.solution import Status
 
 
 class LevelOutcome:

@@ -1,56 +1,31 @@
-r"""Priority levels in, :class:`Solution` out: the plain types of the solver core.
+r"""Priority levels in: the :class:`Level`, the plain type every solver takes, and its helpers.
 
 A :class:`Level` is one priority level of a stack, with equalities
 :math:`A x = b` and/or inequalities :math:`C x \le d` over the same variables
 :math:`x` (for vlink, the extended velocity :math:`\dot\Phi`, docs/design.md section 2).
-A :class:`Solution` is what every solver returns: the command, one
-:class:`LevelResult` per level (residuals, active set), a :class:`Status` and timing.
+What a solver returns, the :class:`Solution` with one :class:`LevelResult` per level and a
+:class:`Status`, is in :mod:`vlink.solvers.solution`; it is re-exported here.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from enum import StrEnum
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from vlink.exceptions import InvalidInput
+from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.validation import as_matrix, as_vector
+
+__all__ = ["ACTIVE_TOL", "Level", "LevelResult", "Solution", "Status", "check_levels", "empty_part", "fully_active",
+           "identity_rows", "shared_ones"]
 
 # Rows of C x <= d with C x - d above -ACTIVE_TOL count as active (at or past the bound).
 ACTIVE_TOL = 1e-7
 
-
-class Status(StrEnum):
-    r"""How a solve ended. Members are strings, so ``status == "optimal"`` works.
-
-    Attributes:
-        OPTIMAL: Every level was solved to tolerance. Equality rows that conflict
-            with higher levels are not a failure: they show in the residuals.
-        LEVEL_INFEASIBLE: The inequalities :math:`C x \le d` of some level could
-            not all be met under the hard bounds and the higher levels' optima. The
-            answer minimizes that level's violation (its slack :math:`\|w\|^2`) and
-            lower levels are still served in what freedom is left. Raised as
-            :class:`~vlink.InfeasibleProblem` in strict mode.
-        BOUNDS_INFEASIBLE: The hard bounds have ``lower > upper`` somewhere. Those
-            variables are set to the midpoint of their bounds (the least violation in
-            both the max and the 2-norm) and the stack is solved for the rest. Raised
-            as :class:`~vlink.InfeasibleProblem` (``level=None``) in strict mode.
-        MAX_ITER: A QP backend stopped at its iteration limit and its iterate could
-            not be polished to an optimum; the best iterate found is kept.
-        SOLVER_FAILED: A QP backend returned no solution at some level; the answer
-            is the optimum of the levels above it (lower levels are left unsolved).
-            Raised as :class:`~vlink.SolverError` in strict mode.
-    """
-
-    OPTIMAL = "optimal"
-    LEVEL_INFEASIBLE = "level_infeasible"
-    BOUNDS_INFEASIBLE = "bounds_infeasible"
-    MAX_ITER = "max_iter"
-    SOLVER_FAILED = "solver_failed"
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -264,8 +239,6 @@ class Level:
 
 _FLOAT = np.dtype(float)
 _EMPTY_VECTOR = _shared(np.zeros(0))
-# The (empty) active set of a level without inequalities, shared by every such result.
-_NO_ROWS = _shared(np.zeros(0, dtype=int))
 
 
 def _checked_activation(label: str, activation: Any, rows: int, named: bool = True) -> np.ndarray:
@@ -349,218 +322,6 @@ def _is_numeric(value: Any) -> bool:
         return False
     return True
 
-
-class LevelResult:
-    r"""How one level ended up at the returned command.
-
-    Attributes:
-        name: The level's name ("" if it has none).
-        equality_residual: :math:`\|A x - b\|_2`.
-        inequality_violation: :math:`\|\max(0, C x - d)\|_2`.
-        active_set: Indices of the inequality rows at or past their bound.
-        status: This level's own :class:`Status`.
-        iterations: Backend iterations spent on it (0 in closed form).
-
-    The solvers give :meth:`deferred` results: the residual, violation and active set
-    are computed from the level and the command the first time they are read, so a
-    control step whose caller reads only the command does not pay for them (issue 15:
-    no per-step diagnostics the caller did not ask for). Read-only.
-    """
-
-    __slots__ = ("name", "_equality_residual", "_inequality_violation", "_active_set", "status", "iterations",
-                 "_deferred")
-    name: str
-    status: Status
-    iterations: int
-    _equality_residual: float
-    _inequality_violation: float
-    _active_set: np.ndarray
-    # (level, x, normalized level, y): x in the caller's units (residual, violation),
-    # the active set from the normalized level at y (hqp tests activity there).
-    _deferred: tuple[Level, np.ndarray, Level, np.ndarray] | None
-
-    def __init__(self, name: str, equality_residual: float, inequality_violation: float, active_set: np.ndarray,
-                 status: Status = Status.OPTIMAL, iterations: int = 0) -> None:
-        for key, value in (("name", name), ("_equality_residual", equality_residual),
-                           ("_inequality_violation", inequality_violation), ("_active_set", active_set),
-                           ("status", status), ("iterations", iterations), ("_deferred", None)):
-            object.__setattr__(self, key, value)
-
-    @classmethod
-    def deferred(cls, level: Level, x: np.ndarray, *, normalized: Level | None = None, y: np.ndarray | None = None,
-                 status: Status = Status.OPTIMAL, copy: bool = True) -> LevelResult:
-        """The result of ``level`` at ``x``, computed when first read.
-
-        Without ``normalized``: an equality level's result (no inequality: violation 0,
-        no active row), as the closed forms give. With ``normalized`` (the level in the
-        solver's units) and ``y`` (``x`` in those units): also the violation at ``x``
-        and the active set of ``normalized`` at ``y``. ``copy=False`` when ``x`` and
-        ``y`` are read-only already (one shared copy for every level of a solution).
-        """
-        if copy:
-            x = np.array(x, dtype=float)  # a copy: x may change later
-            y = None if y is None else np.array(y, dtype=float)
-        return _deferred_result(cls, level, x, normalized, y, status)
-
-    @classmethod
-    def deferred_levels(cls, levels: Sequence[Level], x: np.ndarray, normalized: Sequence[Level], y: np.ndarray,
-                        statuses: Sequence[Status]) -> tuple[LevelResult, ...]:
-        """:meth:`deferred` results (``copy=False``: ``x`` and ``y`` read-only already) of each level with its
-        normalized level and status, in one call (a solver's every level, every solve)."""
-        return tuple(_deferred_result(cls, level, x, scaled, y, status)
-                     for level, scaled, status in zip(levels, normalized, statuses))
-
-    @classmethod
-    def deferred_equalities(cls, levels: Sequence[Level], x: np.ndarray) -> tuple[LevelResult, ...]:
-        """:meth:`deferred` results of equality ``levels`` at ``x``, all reading one read-only copy of it."""
-        kept = np.array(x, dtype=float)
-        kept.setflags(write=False)
-        return tuple(_deferred_result(cls, level, kept, None, None, Status.OPTIMAL) for level in levels)
-
-    def _evaluate(self) -> None:
-        deferred = self._deferred
-        if deferred is None:
-            return
-        # Imported here: vlink.solvers.scaling imports this module.
-        from vlink.solvers.scaling import equality_residual, inequality_violation
-
-        level, x, normalized, y = deferred
-        object.__setattr__(self, "_equality_residual", equality_residual(level, x))
-        if normalized is not None and level.n_in:
-            object.__setattr__(self, "_inequality_violation", inequality_violation(level, x))
-            object.__setattr__(self, "_active_set", normalized.active_set(y))
-        elif normalized is not None:
-            object.__setattr__(self, "_inequality_violation", 0.0)
-        object.__setattr__(self, "_deferred", None)
-
-    @property
-    def equality_residual(self) -> float:
-        r""":math:`\|A x - b\|_2` (computed on first read for a :meth:`deferred` result)."""
-        self._evaluate()
-        return float(self._equality_residual)
-
-    @property
-    def inequality_violation(self) -> float:
-        r""":math:`\|\max(0, C x - d)\|_2` (computed on first read for a :meth:`deferred` result)."""
-        self._evaluate()
-        return float(self._inequality_violation)
-
-    @property
-    def active_set(self) -> np.ndarray:
-        """Indices of the inequality rows at or past their bound (computed on first read for a :meth:`deferred` result)."""
-        self._evaluate()
-        return self._active_set
-
-    def __setattr__(self, key: str, value: Any) -> None:
-        raise AttributeError(f"LevelResult is read-only (cannot set {key!r})")
-
-    def __repr__(self) -> str:
-        return (f"LevelResult(name={self.name!r}, equality_residual={self.equality_residual!r}, "
-                f"inequality_violation={self.inequality_violation!r}, active_set={self.active_set!r}, "
-                f"status={self.status!r}, iterations={self.iterations!r})")
-
-    @property
-    def residual(self) -> float:
-        r"""The level's objective at the command, as a norm:
-        :math:`\sqrt{\|A x - b\|^2 + \|\max(0, C x - d)\|^2}`."""
-        return float(np.hypot(self.equality_residual, self.inequality_violation))
-
-
-
-# The slots' own setters (LevelResult refuses setattr): a deferred result is made by a
-# solver for every level of every step, so it is filled slot by slot, not through __init__.
-_SET_NAME, _SET_RESIDUAL, _SET_VIOLATION, _SET_ACTIVE, _SET_STATUS, _SET_ITERATIONS, _SET_DEFERRED = (
-    getattr(LevelResult, slot).__set__ for slot in (
-        "name", "_equality_residual", "_inequality_violation", "_active_set", "status", "iterations", "_deferred"))
-
-
-def _deferred_result(cls: type[LevelResult], level: Level, x: np.ndarray, normalized: Level | None,
-                     y: np.ndarray | None, status: Status) -> LevelResult:
-    """What ``cls(level.name, nan, 0 or nan, no rows, status)`` and its ``_deferred`` give, without ``__init__``."""
-    result = object.__new__(cls)
-    _SET_NAME(result, level.name)
-    _SET_RESIDUAL(result, math.nan)
-    _SET_VIOLATION(result, 0.0 if normalized is None else math.nan)
-    _SET_ACTIVE(result, _NO_ROWS)
-    _SET_STATUS(result, status)
-    _SET_ITERATIONS(result, 0)
-    _SET_DEFERRED(result, (level, x, normalized, y))
-    return result
-
-@dataclass(frozen=True)
-class Solution:
-    r"""What a solver returns; :func:`vlink.solve_levels` gives ``(solution.x, solution)``.
-
-    Attributes:
-        x: The command, shape ``(n,)``; always finite.
-        status: How the solve ended (:class:`Status`; compare with strings).
-        method: ``"priority"`` or ``"hqp"``.
-        levels: One :class:`LevelResult` per input level, highest priority first.
-        solve_time: Wall-clock time of the solve in [s].
-        iterations: Backend iterations over all levels (0 for closed forms).
-        backend: QP backend name (``None`` for ``priority``).
-        qp_solves: QPs handed to the backend (``hqp``; a level solved in closed
-            form needs none).
-        backend_time: The backend's own run time over those QPs [s] (ProxSuite with
-            ``compute_timings``; 0.0 when no QP ran), or ``None`` when the backend
-            does not time itself, or for a method without one. Benchmarks read it as
-            the compiled part of the solve.
-        bounds_violation: :math:`\max(0, \max(l - x, x - u))`, non-zero only when the
-            hard bounds are infeasible.
-        active_bounds: Indices of variables at their lower or upper bound.
-    """
-
-    x: np.ndarray
-    status: Status
-    method: str
-    levels: tuple[LevelResult, ...] = ()
-    solve_time: float = 0.0
-    iterations: int = 0
-    backend: str | None = None
-    qp_solves: int = 0
-    backend_time: float | None = None
-    bounds_violation: float = 0.0
-    active_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-
-    @classmethod
-    def of_solver(cls, x: np.ndarray, status: Status, method: str, levels: tuple[LevelResult, ...],
-                  solve_time: float, iterations: int = 0, backend: str | None = None, qp_solves: int = 0,
-                  backend_time: float | None = None, bounds_violation: float = 0.0,
-                  active_bounds: np.ndarray | None = None) -> Solution:
-        """``Solution(...)`` for a solver's every solve, at a third of its cost (the frozen dataclass's
-        ``__init__`` sets each field through ``object.__setattr__``): the fields as given, unchecked, as
-        the constructor takes them (``active_bounds=None``: none, a fresh empty index array)."""
-        solution = object.__new__(cls)
-        solution.__dict__.update(x=x, status=status, method=method, levels=levels, solve_time=solve_time,
-                                 iterations=iterations, backend=backend, qp_solves=qp_solves,
-                                 backend_time=backend_time, bounds_violation=bounds_violation,
-                                 active_bounds=np.zeros(0, dtype=int) if active_bounds is None else active_bounds)
-        return solution
-
-    @property
-    def success(self) -> bool:
-        """True when ``status == "optimal"``."""
-        return self.status == Status.OPTIMAL
-
-    @property
-    def equality_residuals(self) -> np.ndarray:
-        r"""Per level :math:`\|A x - b\|_2`."""
-        return np.array([level.equality_residual for level in self.levels])
-
-    @property
-    def inequality_violations(self) -> np.ndarray:
-        r"""Per level :math:`\|\max(0, C x - d)\|_2`."""
-        return np.array([level.inequality_violation for level in self.levels])
-
-    @property
-    def residuals(self) -> np.ndarray:
-        """Per level objective norm (see :attr:`LevelResult.residual`)."""
-        return np.array([level.residual for level in self.levels])
-
-    @property
-    def active_sets(self) -> tuple[np.ndarray, ...]:
-        """Per level indices of the inequality rows at or past their bound."""
-        return tuple(level.active_set for level in self.levels)
 
 
 def check_levels(levels: Sequence[Level], n: int | None) -> int:

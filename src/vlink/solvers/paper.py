@@ -33,7 +33,8 @@ import numpy as np
 
 from vlink.compiled import interruptible
 from vlink.exceptions import InvalidInput
-from vlink.solvers.levels import Level, LevelResult, Solution, Status, identity_rows
+from vlink.solvers.levels import Level, identity_rows
+from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, pseudo_inverse_unchecked, weight_factor
 from vlink.solvers.scaling import beyond_the_doubles, exponent, largest, scaled, scaled_number, unscaled_answer

@@ -34,9 +34,10 @@ from typing import Any
 import numpy as np
 
 from vlink.exceptions import InvalidInput
-from vlink.solvers.levels import Level, LevelResult, Solution, Status, check_levels, fully_active
+from vlink.solvers.levels import Level, check_levels, fully_active
 from vlink.solvers.priority_blend import MAX_BLENDING_ROWS, blended_recursion  # noqa: F401 - MAX_BLENDING_ROWS: the law's cap
 from vlink.solvers.priority_level import PriorityResult, plain_level
+from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import unscaled_answer

@@ -41,8 +41,9 @@ import numpy as np
 
 from vlink.compiled import interruptible, kernel
 from vlink.solvers.hqp import PreparedStack
-from vlink.solvers.levels import Level, Status
+from vlink.solvers.levels import Level
 from vlink.solvers.scaling import MAX_EXPONENT, normalized_views, stack_plan, stacked_parts
+from vlink.solvers.solution import Status
 
 # _normalize's answers: done; bounds crossed (nothing written); a product past the largest double.
 DONE, CROSSED, OVERFLOW = 0, 1, 2

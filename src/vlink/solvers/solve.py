@@ -10,9 +10,10 @@ import numpy as np
 from vlink.solvers.backends import DEFAULT_BACKEND
 from vlink.solvers.bounds import FEASIBILITY_TOL
 from vlink.solvers.hqp import make_hqp
-from vlink.solvers.levels import Level, Solution
+from vlink.solvers.levels import Level
 from vlink.solvers.priority import PrioritySolver
 from vlink.solvers.pseudo_inverse import RCOND
+from vlink.solvers.solution import Solution
 from vlink import vocabulary
 from vlink.validation import one_of
 

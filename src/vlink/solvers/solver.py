@@ -23,7 +23,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from vlink.exceptions import NameNotFound
-from vlink.solvers.levels import Level, Solution
+from vlink.solvers.levels import Level
+from vlink.solvers.solution import Solution
 
 
 class LevelSource(Protocol):
