@@ -23,6 +23,7 @@ import pytest
 
 import vlink
 from vlink.geometry.distance_query import DistanceQuery
+from vlink.geometry.reference_records import los_range_column, point_jacobian
 from vlink.geometry.shapes import describe_shape, fit_capsule
 from vlink.geometry.narrow_phase import pair_distance
 
@@ -314,15 +315,15 @@ def test_batched_point_jacobians_equal_the_per_pair_ones(robot_name, planar_chai
                 joint = query._los_joint[p.link]
                 if p.obstacle_on_robot:
                     other = next(b.joint for b in query._bodies if b.shape.name == p.obstacle)
-                    expected_obstacle = query._point_jacobian(other, p.point_obstacle)
+                    expected_obstacle = point_jacobian(query, other, p.point_obstacle)
                     expected_rate = 0.0
                 else:
                     expected_obstacle = np.zeros((3, chain.model.nv))
                     velocity = next(o.velocity for o in world if o.name == p.obstacle)
                     expected_rate = -float(p.normal @ velocity)
-            expected = query._point_jacobian(joint, p.point_body)
+            expected = point_jacobian(query, joint, p.point_body)
             if p.kind == "line_of_sight":  # the range column: how the segment's point moves with r
-                query._los_range_column(p.link, p.point_body, p.normal, expected)
+                los_range_column(query, p.link, p.point_body, p.normal, expected)
             np.testing.assert_allclose(p.jacobian, expected, rtol=0.0, atol=BATCHED_JACOBIAN_TOLERANCE)
             np.testing.assert_allclose(p.jacobian_obstacle, expected_obstacle, rtol=0.0, atol=BATCHED_JACOBIAN_TOLERANCE)
             np.testing.assert_allclose(p.distance_rate_row, p.normal @ (expected - expected_obstacle), rtol=0.0,

@@ -10,7 +10,7 @@ over the columns of the joints that move it (``data.J``, the WORLD joint Jacobia
 ``computeJointJacobians`` leaves, masked by the joint's support), so a pair's rate row is
 :math:`v^T (J_H - J_P) = [v; H \times v]^T J - [v; P \times v]^T J'` (eq. 7): each pair's
 six weights on plain floats, one product for every pair, plus the line of sight's range
-column (the reference's ``_los_range_terms``, docs/design.md section 2).
+column (the reference's ``reference_records.los_range_terms``, docs/design.md section 2).
 """
 
 from __future__ import annotations

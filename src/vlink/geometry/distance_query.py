@@ -12,18 +12,13 @@ import pinocchio as pin
 
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch, NameNotFound
 from vlink.geometry.camera_body import camera_body, excluded_names
-from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, branch_and_bound, bounding_radius, pair_distance, skew
+from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, branch_and_bound, bounding_radius, pair_distance
 from vlink.geometry.obstacles import World, as_world
-from vlink.geometry.proximity import PointJacobians, Proximity
+from vlink.geometry.proximity import Proximity
+from vlink.geometry.reference_records import proximities
 from vlink.geometry.shapes import ShapeInfo, describe_shape, robot_geometry
 from vlink.vocabulary import COLLISION_MODES
-from vlink.geometry.tolerances import (
-    CULL_MARGIN,
-    DEFAULT_INFLUENCE,
-    KINDS,
-    LEVI_CIVITA,
-    LWA,
-)
+from vlink.geometry.tolerances import CULL_MARGIN, DEFAULT_INFLUENCE, KINDS
 from vlink.model.virtual_link import Chain
 from vlink.validation import as_float, one_of
 
@@ -327,7 +322,7 @@ class DistanceQuery:
         """
         self.place(q, t, data, jacobians=True)
         limit = self.influence
-        # Narrow phase first, then every close pair's Jacobians at once (_proximities):
+        # Narrow phase first, then every close pair's Jacobians at once (reference_records.proximities):
         # one getJointJacobian per distinct joint and stacked products, instead of
         # small numpy calls per pair.
         # A close pair: (link or None, body index, other index, on_robot, narrow result).
@@ -355,105 +350,11 @@ class DistanceQuery:
                 found = self._narrow_los(k, i, on_robot=True)
                 if found[0] < limit:
                     close.append((k, k, i, True, found))
-        found_all = self._proximities(close)
+        found_all = proximities(self, close)
         found_robot = sorted(found_all[:robot_count], key=lambda p: p.distance)
         found_los = sorted(found_all[robot_count:], key=lambda p: p.distance)
         self.proximities = tuple(found_robot + found_los)
         return self.proximities
-
-    def _stacked_point_jacobians(self, joints: list[int], points: np.ndarray) -> np.ndarray:
-        r"""Linear Jacobians (LOCAL_WORLD_ALIGNED) of points fixed on joints' bodies, stacked (n x 3 x nv).
-
-        The same as :meth:`_point_jacobian` per point, :math:`J_H = J_{lin} - [H - p_j]_\times J_{ang}`
-        (eq. 7), with one ``getJointJacobian`` per distinct joint and the cross
-        products of the whole stack in one ``einsum`` (joint 0, the universe, gives zeros).
-        """
-        count = len(joints)
-        stacked = np.zeros((count, 6, self.model.nv))
-        origins = np.zeros((count, 3))
-        data, cache = self._data_step, self._jacobian_cache
-        for n, joint in enumerate(joints):
-            if joint != 0:
-                jacobian = cache.get(joint)
-                if jacobian is None:
-                    jacobian = cache[joint] = pin.getJointJacobian(self.model, data, joint, LWA)
-                stacked[n] = jacobian
-                origins[n] = data.oMi[joint].translation
-        # [w]_x J_ang = w x (each column of J_ang): eps_ijk w_j a_kc.
-        return stacked[:, :3] - np.einsum("ijk,pj,pkc->pic", LEVI_CIVITA, points - origins, stacked[:, 3:])
-
-    def _proximities(
-        self, close: list[tuple[int | None, int, int, bool, tuple[float, np.ndarray, np.ndarray, np.ndarray]]]
-    ) -> list[Proximity]:
-        """The :class:`Proximity` of every close pair, Jacobians computed for all of them at once."""
-        if not close:
-            return []
-        count = len(close)
-        joints = [self._bodies[i].joint if k is None else self._los_joint[k] for k, i, _, _, _ in close]
-        points = [found[1] for *_, found in close]
-        # The robot-side points of self-occlusion pairs go in the same stack.
-        on_robot = [n for n, entry in enumerate(close) if entry[3]]
-        joints += [self._bodies[close[n][2]].joint for n in on_robot]
-        points += [close[n][4][2] for n in on_robot]
-        stacked = self._stacked_point_jacobians(joints, np.array(points))
-        jacobians = stacked[:count]
-        fractions: list[float | None] = [None] * count
-        for n, (k, *_, found) in enumerate(close):
-            if k is not None:
-                fractions[n] = self._los_range_column(k, found[1], found[3], jacobians[n])
-        jacobians_obstacle = np.zeros_like(jacobians)
-        if on_robot:
-            jacobians_obstacle[on_robot] = stacked[count:]
-        normals = np.array([found[3] for *_, found in close])
-        rate_rows = np.einsum("pi,pij->pj", normals, jacobians - jacobians_obstacle)
-        proximities = []
-        for n, (k, i, j, robot, (distance, point_body, point_obstacle, normal)) in enumerate(close):
-            rate = 0.0 if robot else -float(normal @ self._obstacle_velocities[j])
-            fraction = fractions[n]
-            if k is None:
-                body, obstacle = self._bodies[i].shape.name, self._obstacles[j].name
-            else:
-                body = self._los_names[k]
-                obstacle = self._bodies[j].shape.name if robot else self._obstacles[j].name
-            proximities.append(
-                Proximity(
-                    "robot" if k is None else "line_of_sight", body, obstacle, k, distance, point_body,
-                    point_obstacle, normal, rate_rows[n], rate, robot, fraction,
-                    PointJacobians(jacobians[n], jacobians_obstacle[n]),
-                )
-            )
-        return proximities
-
-    def _los_range_column(self, k: int, point: np.ndarray, normal: np.ndarray, jacobian: np.ndarray) -> float:
-        r"""Put :math:`\partial H / \partial r` in the range column of a line-of-sight point's
-        Jacobian (in place; the rest is the material point's, fixed after the last angle);
-        return the fraction of the way to the target (0 at the camera, 1 at the target).
-
-        The segment runs from ``near`` to ``r`` along the axis ``u`` (``near`` =
-        ``min(radius, r / 2)``). Its point at the fixed parameter ``lambda`` moves with the
-        range by ``((1 - lambda) d near/dr + lambda) u``: at the target's end
-        (``lambda = 1``) the nearest point moves with the target (``dL/dr = v^T u``); inside
-        the segment ``v`` is normal to ``u`` and the column adds nothing to ``v^T J_H``
-        (the envelope theorem: the nearest point's own sliding along the segment does not
-        change ``L`` to first order). ``lambda`` is that of the segment's point under ``H``
-        (``H - radius v``: on a cap, ``H`` itself projects inside the segment).
-        """
-        coefficient, fraction = self._los_range_terms(k, point, normal)
-        jacobian[:, self._los_range_v[k]] += coefficient * self._los_axes[k]
-        return fraction
-
-    def _los_range_terms(self, k: int, point: np.ndarray, normal: np.ndarray) -> tuple[float, float]:
-        """``(c, fraction)`` of :meth:`_los_range_column`: ``dH/dr = c u`` and the fraction along the segment."""
-        r, axis, start = self._los_ranges[k], self._los_axes[k], self._los_starts[k]
-        if r <= 0.0:
-            return 0.0, 0.0
-        along = float((point - start) @ axis)
-        radius = self.line_of_sight_radius
-        near = min(radius, 0.5 * r)
-        on_segment = float((point - radius * normal - start) @ axis)
-        parameter = min(max((on_segment - near) / (r - near), 0.0), 1.0) if r > near else 1.0
-        d_near = 0.5 if radius > 0.5 * r else 0.0
-        return (1.0 - parameter) * d_near + parameter, min(max(along / r, 0.0), 1.0)
 
     def _los_candidates(
         self, gap: np.ndarray, centers: np.ndarray, radii: np.ndarray, limit: float
@@ -579,19 +480,6 @@ class DistanceQuery:
         if self.record_pairs:
             self.recorded_pairs.append(NarrowPair.of(self._los_shapes[k], self._los_poses[k], other, pose))
         return pair_distance(self._los_shapes[k], self._los_poses[k], other, pose)
-
-    def _point_jacobian(self, joint: int, point: np.ndarray) -> np.ndarray:
-        """Linear Jacobian (LOCAL_WORLD_ALIGNED) of the point ``point`` fixed on joint ``joint``'s body.
-
-        One point at a time: the reference that :meth:`_stacked_point_jacobians` is tested against.
-        """
-        if joint == 0:
-            return np.zeros((3, self.model.nv))
-        if joint not in self._jacobian_cache:
-            self._jacobian_cache[joint] = pin.getJointJacobian(self.model, self._data_step, joint, LWA)
-        jacobian = self._jacobian_cache[joint]
-        offset = point - self._data_step.oMi[joint].translation
-        return jacobian[:3] - skew(offset) @ jacobian[3:]
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}({self.chain.robot.name!r}, {len(self._bodies)} robot shapes, "

@@ -25,7 +25,7 @@ narrow phase and Jacobians take the compiled path:
 - a close pair's rate row comes from the world-frame joint Jacobians,
   :math:`v^T J_H = [v; H \times v]^T J` (eq. 7, :class:`~vlink.geometry.compiled_rows.RowBuilder`),
   plus the line of sight's range column :math:`c\, v^T u` (the reference's
-  ``_los_range_terms``); the 3 x nv point Jacobians are built only when read
+  ``reference_records.los_range_terms``); the 3 x nv point Jacobians are built only when read
   (:class:`~vlink.geometry.proximity.PointJacobians`).
 
 One refinement is vlink's own: a capsule (a robot link's or a line of sight) against a box

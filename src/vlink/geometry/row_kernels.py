@@ -4,7 +4,7 @@ r"""The close pairs' rate rows, compiled (:mod:`vlink.compiled`): one call for e
 :math:`v^T (J_H - J_P)` of eq. (7) from the WORLD joint Jacobians
 (:math:`[v; H \times v]^T J` over the columns of the joints that move H, less P's for a
 self-occlusion pair) and, for a line of sight, its range column
-(the reference's ``DistanceQuery._los_range_terms``: :math:`dH/dr = c\,u`, and where H lies
+(the reference's ``reference_records.los_range_terms``: :math:`dH/dr = c\,u`, and where H lies
 along the segment). :func:`rate_rows` does all of it in one pass; the sums run over the
 Jacobian's six rows in order (BLAS's product may add them in another: the same rows to
 round-off). It writes into arrays the caller made and returns nothing (no Python runs in it).
