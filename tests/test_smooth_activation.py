@@ -310,6 +310,21 @@ def test_smooth_step_of_the_distance_rows(samm_chain):
         ProximityTask(samm_chain, "robot", influence=0.4, safety=0.1, blend=0.31)
 
 
+@pytest.mark.parametrize("blend", [0.0, 0.05, 0.2])
+def test_the_rows_activations_are_activation_of_their_distances(samm_chain, blend):
+    """The distance form's rows carry activation() of their pairs' distances, to the bit (the rows
+    compute it on floats, activation() on an array: the same operations in the same order)."""
+    from vlink.geometry.proximity import made_proximity
+
+    task = ProximityTask(samm_chain, "robot", influence=0.4, safety=0.1, blend=blend)
+    nv = samm_chain.model.nv
+    distances = np.r_[np.linspace(0.11, 0.42, 57), 0.2, 0.4 - blend, 0.4]
+    pairs = [made_proximity("robot", "link", "ball", None, float(L), np.zeros(3), np.zeros(3), np.r_[1.0, 0.0, 0.0],
+                            np.full(nv, 0.5), 0.0, False, None, None) for L in distances]
+    equality = task.distance_form.equality(pairs, nv, task.influence, task.gain)
+    assert np.array_equal(equality.activation, task.activation(distances))
+
+
 def test_stack_carries_activation_into_the_level(samm_chain):
     class Rows(Task):
         def __init__(self, chain, h, name):

@@ -79,9 +79,12 @@ class JointLimits(Task):
         self.check_state(state)
         gain = 1.0 if self.gain is None else self.gain
         values = state.q[self.q_columns]
-        low, high = self.lower + self.margin, self.upper - self.margin
-        near_low, near_high = values < low, values > high
-        rows = np.flatnonzero(near_low | near_high)
+        low, high, _ = self._inner_limits()
+        near_low = values < low
+        near = near_low | (values > high)
+        if not near.any():  # the common case: every joint inside its margins, no row
+            return Equality(np.zeros((0, state.nv)), np.zeros(0))
+        rows = near.nonzero()[0]
         J = np.zeros((rows.size, state.nv))
         J[np.arange(rows.size), self.v_columns[rows]] = 1.0
         goal = np.where(near_low[rows], low[rows], high[rows])
@@ -127,6 +130,11 @@ class JointLimits(Task):
             C[n + np.arange(n), self.v_columns] = -1.0
             self._rows = C
         C = self._rows.copy()
-        # Outside a limit already: allow no further motion outward (d = 0), not a jump back.
-        d = np.concatenate([gain * np.maximum(self.upper - values, 0.0), gain * np.maximum(values - self.lower, 0.0)])
+        # Outside a limit already: allow no further motion outward (d = 0), not a jump back:
+        # gain * max(upper - q, 0), then gain * max(q - lower, 0), written in place.
+        d = np.empty(2 * n)
+        np.subtract(self.upper, values, out=d[:n])
+        np.subtract(values, self.lower, out=d[n:])
+        np.maximum(d, 0.0, out=d)
+        d *= gain
         return Inequality(C, d)

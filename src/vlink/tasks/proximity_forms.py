@@ -121,13 +121,23 @@ class DistanceForm(ProximityForm):
             return np.ones_like(distance)
         # np.clip's value (for numbers; a NaN stays NaN) without its Python wrapper's cost.
         u = np.minimum(np.maximum((self.influence - distance) / self.blend, 0.0), 1.0)
-        return u**3 * (u * (6.0 * u - 15.0) + 10.0)
+        return u * u * u * (u * (6.0 * u - 15.0) + 10.0)  # _smooth's operations, in its order
 
     def equality(self, pairs: Sequence[Proximity], nv: int, influence: float, gain: float) -> Equality:
         J = np.array([pair.distance_rate_row for pair in pairs]).reshape(len(pairs), nv)
         xdot = np.array([gain * (influence - pair.distance) - pair.obstacle_rate for pair in pairs])
-        activation = self.activation(np.array([pair.distance for pair in pairs], dtype=float))
+        # A step has a few close pairs: their activations on floats (activation()'s operations, in
+        # its order, so the same numbers) cost less than its seven numpy calls.
+        blend, reach = self.blend, self.influence
+        activation = np.ones(len(pairs)) if blend == 0.0 else \
+            np.array([_smooth(min(max((reach - pair.distance) / blend, 0.0), 1.0)) for pair in pairs])
         return Equality(J, xdot, activation)
+
+
+def _smooth(u: float) -> float:
+    """The activation's polynomial 6u^5 - 15u^4 + 10u^3 on one clipped u, as DistanceForm.activation
+    computes it (u first in max and min, so a NaN distance stays NaN, as numpy's do)."""
+    return u * u * u * (u * (6.0 * u - 15.0) + 10.0)
 
 
 class DamperForm(ProximityForm):
