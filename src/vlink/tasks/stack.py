@@ -343,7 +343,8 @@ class _StackRows:
         # Every equality row, then every inequality row, in one array (and their right-hand sides in
         # another): two copies and one finiteness test per array, A and C views of them.
         parts, sides = self.A + self.C, self.b + self.d
-        rows = np.vstack(parts) if parts else np.zeros((0, nv))
+        # np.concatenate: np.vstack's result without its per-array atleast_2d (_rows checked every part 2-D).
+        rows = np.concatenate(parts) if parts else np.zeros((0, nv))
         rhs = np.concatenate(sides) if sides else np.zeros(0)
         # One sum per array: a NaN or inf anywhere makes it non-finite (Level.from_trusted's test).
         if not math.isfinite(float(rows.sum()) + float(rhs.sum())):
