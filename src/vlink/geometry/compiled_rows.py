@@ -1,8 +1,4 @@
-r"""What the compiled engine keeps of one placement, and the close pairs' records it builds from it.
-
-:class:`Placement` holds one placement of :class:`~vlink.GeometryModelQuery`: the robot's
-shape poses read once from ``pin.GeometryData.oMg`` (stacked 4 x 4 arrays, which the closed
-forms' kernels read as they are), the lines of sight, and the cull's gaps and spheres.
+r"""The close pairs' records the compiled engine builds from a placement (:mod:`vlink.geometry.placements`).
 
 :class:`RowBuilder` turns the close pairs of an update into :class:`~vlink.Proximity`
 records. The velocity of a point H fixed on a joint's body is :math:`J_{lin} - [H]_\times J_{ang}`
@@ -15,81 +11,21 @@ column (the reference's ``reference_records.los_range_terms``, docs/design.md se
 
 from __future__ import annotations
 
-import math
-
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from vlink.geometry.proximity import PointJacobians, Proximity, made_proximity
 
+if TYPE_CHECKING:  # placements imports this module's Found
+    from vlink.geometry.placements import Placement
+
 # A pair's (L, H, P, v), the points and the normal as float triples.
 Found = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
-_EMPTY = np.zeros(0)
 # A close pair: (link or None, body or link index, obstacle or robot-shape index, on the robot, found).
 Close = tuple[int | None, int, int, bool, Found]
-
-
-class Placement:
-    """One placement's poses (stacked arrays, read once), the cull's gaps and
-    sphere data, and the objects made from them when first asked for (``made``)."""
-
-    __slots__ = ("t", "key", "radius", "poses", "lines", "centers", "axes", "half_lengths", "radii", "columns",
-                 "gaps", "shown", "obstacle_centers", "obstacle_positions", "line_poses", "row_params", "obstacle_poses",
-                 "made", "influence", "pairs", "found", "answers")
-
-    t: float
-    key: bytes  # the configuration's bytes
-    radius: float  # the lines of sight's
-    poses: np.ndarray  # the robot's shapes, 4 x 4 each
-    # Per line of sight: (r, half-length, axis, centre, start, theta's pose).
-    lines: list[tuple[Any, ...]]
-    centers: np.ndarray  # rows of the cull (robot shapes, then lines of sight): AABB centres
-    axes: np.ndarray  # rows: segment axes (0 for the robot's shapes)
-    half_lengths: np.ndarray
-    radii: np.ndarray  # rows x columns: the sums of their bounding radii
-    columns: np.ndarray  # columns (obstacles, then robot shapes): AABB centres
-    gaps: np.ndarray  # rows x columns, inf where no pair is
-    shown: np.ndarray | None  # the columns that may hold a pair (a large world's near obstacles), None: all
-    obstacle_centers: np.ndarray
-    obstacle_positions: np.ndarray
-    # The closed forms' poses (4 x 4 each, as vlink.geometry.closed_forms reads them): per line of
-    # sight (its capsule's axis and centre) and per obstacle; and per row its shape's parameters.
-    line_poses: np.ndarray
-    row_params: list[tuple[float, ...]]
-    obstacle_poses: np.ndarray
-    made: dict[tuple[str, int], Any]
-    influence: float  # the engine's when placed: a large world's shown columns depend on it
-    # A small world's pairs (the matrix's, row-major): their AABB gaps, the offsets from the
-    # row's AABB centre to the column's, and the sums of their bounding radii (set by the engine;
-    # empty in a large world, whose pairs are those of `shown`).
-    pairs: tuple[np.ndarray, np.ndarray, np.ndarray]
-    # What the engine answered at this placement, for the next asker: each pair's (L, H, P, v) by
-    # (row, column), and the clearances and occlusion tests by what was asked.
-    found: dict[tuple[int, int], Found]
-    answers: dict[tuple[Any, ...], Any]
-
-    def __init__(self, t: float, key: bytes, radius: float, poses: np.ndarray, lines: list[tuple[Any, ...]],
-                 centers: np.ndarray, axes: np.ndarray, half_lengths: np.ndarray, radii: np.ndarray,
-                 columns: np.ndarray, gaps: np.ndarray, shown: np.ndarray | None, obstacle_centers: np.ndarray,
-                 obstacle_positions: np.ndarray, line_poses: np.ndarray, row_params: list[tuple[float, ...]],
-                 obstacle_poses: np.ndarray) -> None:
-        self.t, self.key, self.radius, self.poses, self.lines = t, key, radius, poses, lines
-        self.centers, self.axes, self.half_lengths, self.radii = centers, axes, half_lengths, radii
-        self.columns, self.gaps, self.shown = columns, gaps, shown
-        self.obstacle_centers, self.obstacle_positions = obstacle_centers, obstacle_positions
-        self.line_poses, self.row_params, self.obstacle_poses = line_poses, row_params, obstacle_poses
-        self.made = {}
-        self.influence = math.inf  # set by the engine when it places (GeometryModelQuery.place)
-        self.pairs = (_EMPTY, _EMPTY, _EMPTY)
-        self.found, self.answers = {}, {}
-
-    @property
-    def at(self) -> tuple[float, float, bytes, float]:
-        """What the placement depends on: ``(t, radius, key, influence)`` (placed again only when one changes)."""
-        return self.t, self.radius, self.key, self.influence
 
 
 class RowBuilder:

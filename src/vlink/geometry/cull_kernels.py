@@ -13,7 +13,7 @@ robot shapes) in two passes, the reference's (:class:`~vlink.geometry.DistanceQu
    the reference, whose *capsule hulls* do: a cylinder or capsule lies inside the capsule of
    its radius and half-length, so the distance between the two hulls' segments less their
    radii (:func:`segment_gap`) is a lower bound of the pair's distance too, far tighter than
-   the spheres for a long shape beside another (samm's links beside its pillar: 0.6 of the
+   the spheres for a long shape beside another (samm's links beside its pillar: 0.57 of the
    0.65 GJK calls a step that ended beyond the influence distance). Any other shape's hull is
    its bounding sphere. A pair culled so is one the reference evaluates and then drops (its
    distance is at least the influence distance): the close pairs are the same.

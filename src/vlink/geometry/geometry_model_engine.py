@@ -17,7 +17,7 @@ narrow phase and Jacobians take the compiled path:
   all the culls and the clearances' branch and bound need), so 1024 mostly-far obstacles
   cost about what 16 do;
 - a placement is one ``pin.updateGeometryPlacements``; the robot's shape poses are read
-  once from ``oMg`` (:class:`~vlink.geometry.compiled_rows.Placement`), and the two culls
+  once from ``oMg`` (:class:`~vlink.geometry.placements.Placement`), and the two culls
   (AABB gaps, then bounding spheres and segments) are one pass each over the pairs of a
   matrix of rows (robot shapes, lines of sight) and columns (obstacles, robot shapes): in a
   small world over the fixed list of its pairs (``ndarray.take``, no broadcast or fancy
@@ -50,10 +50,11 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
-from vlink.geometry.compiled_rows import Close, Found, Placement, RowBuilder
+from vlink.geometry.compiled_rows import Close, Found, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
-from vlink.geometry.narrow_phase import NarrowPair, aabb_gaps, branch_and_bound, checked, configure, pair_distance
+from vlink.geometry.narrow_phase import NarrowPair, branch_and_bound, checked, configure, pair_distance
 from vlink.geometry.obstacles import World
+from vlink.geometry.placements import Placement, placed_at
 from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo
 from vlink.geometry.tolerances import CULL_MARGIN, DEFAULT_INFLUENCE, REFINE_CONTACT
@@ -64,15 +65,7 @@ from vlink.validation import as_float
 _REFINED = frozenset({("capsule", "box"), ("capsule", "cylinder"), ("box", "capsule"), ("cylinder", "capsule")})
 # Pairs Coal solves in closed form that are cheaper as a kernel than one call (closed_forms.capsule_sphere).
 _SPHERE = frozenset({("capsule", "sphere"), ("sphere", "capsule")})
-# Below this many obstacles the one-box stage of the cull costs more than it saves.
-_FEW = 32
 # The planar link's capsule: theta about z, r along x, so the capsule's z is turned onto x.
-# A large world's empty pair list and gaps for cull_kernels.place_boxes (writable, as the small
-# world's are: one array type for the kernel); no robot shapes' poses (read-only, as oMg's are).
-_NO_PAIRS = np.zeros(0, dtype=np.intp)
-_NO_GAPS = np.zeros(0)
-_NO_POSES = np.zeros((0, 4, 4))
-_NO_POSES.setflags(write=False)
 _Z_ONTO_X = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 
 
@@ -239,7 +232,7 @@ class GeometryModelQuery(DistanceQuery):
             return
         if data is None:
             raise CollisionError("the robot", "the world", "a placement without its forward kinematics (a bug)")
-        placement = self._placed_at(q, t, key, data)
+        placement = placed_at(self, q, t, key, data)
         placement.influence = influence
         self._apply(placement)
         # updateGeometryPlacements put this placement's robot poses in geometry_data, and
@@ -262,98 +255,6 @@ class GeometryModelQuery(DistanceQuery):
         if placement is None:
             raise InvalidInput("query state", "not placed", "a call to update(q) or place(q) first")
         return placement
-
-    def _placed_at(self, q: np.ndarray, t: float, key: bytes, data: pin.Data) -> Placement:
-        """One placement's attributes: the poses (as stacked arrays, read once),
-        the AABB gaps of every pair and what the bounding-sphere cull needs."""
-        bodies, obstacles, links = len(self._bodies), len(self._obstacles), len(self.chain.links)
-        geometry = self.geometry_data
-        pin.updateGeometryPlacements(self.model, data, self.geometry_model, geometry)
-        # oMg once (each attribute access wraps the vector anew), its poses stacked through
-        # their bytes (several times cheaper than np.array of the arrays; read-only).
-        poses = np.frombuffer(b"".join([pose.homogeneous for pose in geometry.oMg.tolist()[:bodies]])).reshape(
-            bodies, 4, 4) if bodies else _NO_POSES
-        rows = bodies + links
-        centers, halves = np.empty((rows, 3)), np.empty((rows, 3))  # the robot shapes' by cull_kernels.place_boxes
-        # Lines of sight: the segment from `near` in front of the camera (so that its cap
-        # does not reach behind it) to the target, on the theta joint (the reference's place()).
-        radius = self.line_of_sight_radius
-        lines, axes, half_lengths = [], np.zeros((rows, 3)), np.zeros(rows)
-        line_poses: list[float] = []  # per line of sight, its capsule's pose as the closed forms read it
-        for k in range(links):
-            r = max(float(q[self._los_q[k]]), 0.0)
-            joint = data.oMi[self._los_joint[k]].homogeneous.tolist()
-            (r00, _, r02, px), (r10, _, r12, py), (r20, _, r22, pz), _ = joint
-            near = min(radius, 0.5 * r)
-            middle, half = 0.5 * (near + r), 0.5 * (r - near)
-            ax, ay, az = (r00, r10, r20) if self._los_planar[k] else (r02, r12, r22)
-            center = (ax * middle + px, ay * middle + py, az * middle + pz)
-            lines.append((r, half, (ax, ay, az), center, (px, py, pz), joint))
-            line_poses += 0.0, 0.0, ax, center[0], 0.0, 0.0, ay, center[1], 0.0, 0.0, az, center[2], 0.0, 0.0, 0.0, 1.0
-            centers[bodies + k] = center
-            axes[bodies + k] = ax, ay, az
-            half_lengths[bodies + k] = half
-            halves[bodies + k] = half * abs(ax) + radius, half * abs(ay) + radius, half * abs(az) + radius
-        moving = bool(self._moving)
-        if moving:
-            obstacle_centers = self._obstacle_centers0 + self._obstacle_velocities * t
-            positions = self._obstacle_positions + self._obstacle_velocities * t
-        else:
-            obstacle_centers, positions = self._obstacle_centers0, self._obstacle_positions
-        if self._row_radii[0] != radius:  # the lines of sight's radius, set since the last placement
-            row_radii = np.concatenate([self._body_radii, np.full(links, radius)])
-            radii = row_radii[:, None] + self._column_radii[None, :]
-            self._row_radii = (radius, radii, radii.ravel().take(self._pair_cells))
-        obstacle_poses = self._obstacle_poses
-        if moving:
-            obstacle_poses = obstacle_poses.copy()
-            obstacle_poses[self._moving, :3, 3] = positions[self._moving]
-            obstacle_poses.setflags(write=False)
-        # The robot shapes' world AABBs, the columns (obstacles, then robot shapes) and, in a small
-        # world, each pair's AABB gap and centre offset, in one compiled pass (cull_kernels).
-        column_halves = self._column_halves  # the obstacles' are fixed; the robot shapes' set here
-        columns = np.empty((obstacles + bodies, 3))
-        small = obstacles < _FEW or not len(centers)
-        pairs = len(self._pair_rows) if small else 0
-        gaps = np.empty(self._blocked.shape) if small else _NO_GAPS  # inf but at the pairs (place_boxes)
-        pair_gaps, offsets = np.empty(pairs), np.empty((pairs, 3))
-        pair_rows, pair_columns, pair_cells = (self._pair_rows, self._pair_columns, self._pair_cells) if small else \
-            (_NO_PAIRS, _NO_PAIRS, _NO_PAIRS)
-        self._culls.place_boxes(poses, self._body_aabb_centers, self._body_aabb_halves, self._centered, centers, halves,
-                                obstacle_centers, columns, column_halves, pair_rows, pair_columns, pair_cells,
-                                gaps.reshape(-1), pair_gaps, offsets)
-        shown = None
-        if not small:
-            gaps, shown = self._cull_gaps(centers, halves, obstacle_centers, columns, column_halves)
-        line_pose_array = np.array(line_poses).reshape(links, 4, 4)
-        line_pose_array.setflags(write=False)
-        placement = Placement(t, key, radius, poses, lines, centers, axes, half_lengths, self._row_radii[1], columns,
-                              gaps, shown, obstacle_centers, positions, line_pose_array,
-                              self._body_params + [(radius, line[1]) for line in lines], obstacle_poses)
-        if shown is None:
-            placement.pairs = (pair_gaps, offsets, self._row_radii[2])
-        return placement
-
-    def _cull_gaps(self, centers: np.ndarray, halves: np.ndarray, obstacle_centers: np.ndarray,
-                   columns: np.ndarray, column_halves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A large world's AABB gaps of every row to every column (inf where no pair is), and the
-        columns that may hold a pair.
-
-        An obstacle beyond the influence distance of the box around every shape gets its gap to
-        that box (a lower bound of every pair's, one subtraction per obstacle), and only the
-        others are paired one by one.
-        """
-        bodies, obstacles = len(self._bodies), len(self._obstacles)
-        low, high = (centers - halves).min(axis=0), (centers + halves).max(axis=0)
-        outside = np.maximum(np.abs(obstacle_centers - 0.5 * (low + high)) - 0.5 * (high - low)
-                             - self._obstacle_halves, 0.0)
-        bound = np.sqrt(np.einsum("ij,ij->i", outside, outside))
-        shown = np.concatenate((np.flatnonzero(bound < self.influence), self._body_columns))
-        gaps = np.empty((len(centers), obstacles + bodies))
-        gaps[:, :obstacles] = bound
-        gaps[:, shown] = aabb_gaps(centers, halves, columns[shown], column_halves[shown]) + self._blocked[:, shown]
-        gaps[:bodies, obstacles:] = np.inf
-        return gaps, shown
 
     # -- the placement's objects, made when first asked for -----------------------------
     def _body_pose(self, i: int) -> pin.SE3:

@@ -27,7 +27,6 @@ __all__ = ["ACTIVE_TOL", "Level", "LevelResult", "Solution", "Status", "check_le
 ACTIVE_TOL = 1e-7
 
 
-
 def _read_only(array: np.ndarray) -> np.ndarray:
     array.setflags(write=False)
     return array

@@ -19,11 +19,16 @@ import numpy as np
 if TYPE_CHECKING:  # levels imports this module (it re-exports these types)
     from vlink.solvers.levels import Level
 
-# The (empty) active set of a level without inequalities, shared by every such result
-# (read-only: numpy refuses to make a view of a read-only base writable again).
-_NO_ROWS = np.zeros(0, dtype=int)
-_NO_ROWS.setflags(write=False)
-_NO_ROWS = _NO_ROWS[...]
+
+def _shared(array: np.ndarray) -> np.ndarray:
+    """A view of ``array`` once it is read-only: numpy refuses to make a view of a read-only base writable
+    again, so no holder can change what the others see (as :mod:`vlink.solvers.levels`' shared arrays)."""
+    array.setflags(write=False)
+    return array[...]
+
+
+# The (empty) active set of a level without inequalities, shared by every such result.
+_NO_ROWS = _shared(np.zeros(0, dtype=int))
 
 
 class Status(StrEnum):
