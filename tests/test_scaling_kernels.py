@@ -60,7 +60,15 @@ def assert_same_prepared(solver, levels, **options):
         return None
     got = solver.cascade.prepare(levels, **options)
     for field in want._fields:
-        _same(getattr(got, field), getattr(want, field), field)
+        if field != "plan":  # the compiled path's alone (where each level's rows sit, for its report)
+            _same(getattr(got, field), getattr(want, field), field)
+    assert want.plan is None
+    if got.plan is not None:  # each level's rows (first, first inequality, end) in the stacked rows
+        row = 0
+        for level, (first, middle, end) in zip(got.normalized, got.plan.level_rows.tolist()):
+            assert (first, middle, end) == (row, row + level.n_eq, row + level.n_eq + level.n_in)
+            row = end
+        assert row == got.rows.shape[0]
     return got
 
 

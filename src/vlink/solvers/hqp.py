@@ -57,6 +57,9 @@ from vlink.solvers.scaling import (
 from vlink.validation import as_float
 from vlink.vocabulary import DEFAULT_HQP_BACKEND
 
+# vlink.solvers.report_kernels' verdicts (that module imports numba: it is imported with the compiled prepare).
+_INFEASIBLE, _UNDECIDED = 1, 2
+
 # The backend name of DAQP's native hierarchical solver (vlink.solvers.daqp_hierarchy),
 # not a per-level QP backend: make_solver("hqp", backend="daqp") builds that solver.
 # (HierarchicalQP("daqp") would be the cascade on qpsolvers' DAQP, level by level.)
@@ -86,6 +89,9 @@ class PreparedStack(NamedTuple):
             then ``C``), read-only, the normalized levels' arrays views of it; or ``None``
             (:class:`vlink.solvers.scaling.NormalizedStack`).
         rhs: Their right-hand sides likewise (``b``, then ``d``), or ``None``.
+        plan: Where each level's rows sit in ``rows`` (:func:`vlink.solvers.scaling.stack_plan`), when the
+            stack was prepared by the compiled path (:mod:`vlink.solvers.scaling_kernels`), else ``None``:
+            :meth:`HierarchicalQP.finish` then reports the answer in one compiled call too.
     """
 
     size: int
@@ -105,6 +111,7 @@ class PreparedStack(NamedTuple):
     upper_scale: np.ndarray
     rows: np.ndarray | None = None
     rhs: np.ndarray | None = None
+    plan: Any = None
 
 
 class HierarchicalQP:
@@ -171,6 +178,7 @@ class HierarchicalQP:
         # prepare's compiled form (vlink.solvers.scaling_kernels.prepared_stack), after
         # compile_prepare() (backend "daqp" asks for it); the cascade on its own runs no kernel.
         self._compiled_prepare: Any = None
+        self._report: Any = None  # vlink.solvers.report_kernels, with the compiled prepare
 
     @property
     def backend_options(self) -> dict[str, Any] | None:
@@ -224,10 +232,12 @@ class HierarchicalQP:
     def compile_prepare(self) -> None:
         """Have :meth:`prepare` run as one compiled call from now on (:mod:`vlink.solvers.scaling_kernels`:
         the same prepared stack bit for bit), compiled or loaded from numba's cache here."""
-        from vlink.solvers import scaling_kernels
+        from vlink.solvers import report_kernels, scaling_kernels
 
         scaling_kernels.warm_up()
+        report_kernels.warm_up()
         self._compiled_prepare = scaling_kernels.prepared_stack
+        self._report = report_kernels
 
     def _backend(self, k: int) -> QPBackend:
         while len(self._backends) <= k:
@@ -366,16 +376,27 @@ class HierarchicalQP:
         status test is made here, on the normalized stack, so that every backend of
         ``hqp`` reports the same statuses for the same answer. Residuals, violations
         and active sets are computed when first read (:meth:`LevelResult.deferred`):
-        only a level's status is needed now.
+        only a level's status is needed now. A stack the compiled path prepared (backend
+        ``"daqp"``, which falls back to this cascade) is reported in one compiled call, the same
+        numbers and statuses (:mod:`vlink.solvers.report_kernels`).
         """
         levels, normalized = prepared.levels, prepared.normalized
         lower, upper, variable, status = prepared.lower, prepared.upper, prepared.variable, prepared.status
         original_lower, original_upper = prepared.given_lower, prepared.given_upper
-        # Round-off may leave y a hair (<= solver tolerance) outside: never return that.
-        y = np.minimum(np.maximum(y, lower), upper)
-        x = unscaled_answer(y, variable)
-        if status != Status.BOUNDS_INFEASIBLE:
-            x = np.minimum(np.maximum(x, original_lower), original_upper)  # the unscaled bounds, exactly
+        statuses = list(level_status[: len(levels)])
+        reported = self._reported(prepared, y, statuses) if prepared.plan is not None and self._report else None
+        if reported is not None:  # one compiled call: the numpy steps below, the same numbers
+            y, x, at_bound, verdicts = reported
+        else:
+            # Round-off may leave y a hair (<= solver tolerance) outside: never return that.
+            y = np.minimum(np.maximum(y, lower), upper)
+            x = unscaled_answer(y, variable)
+            if status != Status.BOUNDS_INFEASIBLE:
+                x = np.minimum(np.maximum(x, original_lower), original_upper)  # the unscaled bounds, exactly
+            at_bound = (prepared.finite_lower & (y <= lower + 1e-9 * prepared.lower_scale)) | (
+                prepared.finite_upper & (y >= upper - 1e-9 * prepared.upper_scale)
+            )
+            verdicts = None
         bounds_violation = 0.0
         if status == Status.BOUNDS_INFEASIBLE:
             bounds_violation = float(np.max(np.maximum(original_lower - x, x - original_upper).clip(min=0.0)))
@@ -384,12 +405,15 @@ class HierarchicalQP:
         seen_x, seen_y = x.copy(), y
         seen_x.setflags(write=False)
         seen_y.setflags(write=False)
-        statuses = list(level_status[: len(levels)])
         for k, scaled_level in enumerate(normalized):
             # Feasibility relative to the level's scale: in normalized units. The
             # violation ||max(0, C y - d)|| is 0 exactly when no row is past its bound,
-            # so it is only formed when one is.
-            if scaled_level.n_in and statuses[k] == Status.OPTIMAL:
+            # so it is only formed when one is (the compiled report decided all but the
+            # levels too close to the tolerance for its round-off to, vlink.solvers.report_kernels).
+            if verdicts is not None and verdicts[k] != _UNDECIDED:
+                if verdicts[k] == _INFEASIBLE:
+                    statuses[k] = Status.LEVEL_INFEASIBLE
+            elif scaled_level.n_in and statuses[k] == Status.OPTIMAL:
                 excess = scaled_level.C @ y - scaled_level.d
                 if excess.max() > 0.0 and float(np.linalg.norm(np.maximum(excess, 0.0))) > self.tolerance:
                     statuses[k] = Status.LEVEL_INFEASIBLE
@@ -400,12 +424,30 @@ class HierarchicalQP:
                 if candidate in present:
                     status = candidate
                     break
-        at_bound = (prepared.finite_lower & (y <= lower + 1e-9 * prepared.lower_scale)) | (
-            prepared.finite_upper & (y >= upper - 1e-9 * prepared.upper_scale)
-        )
         return Solution.of_solver(x, status, self.method, results, time.perf_counter() - start, iterations, backend,
                                   qp_solves, backend_time, bounds_violation,
                                   at_bound.nonzero()[0])  # np.flatnonzero of the 1-D mask, without its wrapper
+
+    def _reported(self, prepared: PreparedStack, y: np.ndarray,
+                  statuses: list[Status]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(y, x, at_bound, verdicts)`` of :meth:`finish` in one compiled call
+        (:func:`vlink.solvers.report_kernels.report`); raises :func:`unscaled_answer`'s error for an ``x``
+        past the largest double."""
+        if not (type(y) is np.ndarray and y.dtype == np.float64 and y.shape == (prepared.size,)):
+            return None
+        if not (y.flags.writeable and y.flags.c_contiguous):  # one array type for the kernel
+            y = np.array(y, dtype=float)
+        size, count = prepared.size, len(statuses)
+        check = np.array([status == Status.OPTIMAL for status in statuses], dtype=bool)
+        y_out, x_out, at_bound = np.empty(size), np.empty(size), np.empty(size, dtype=bool)
+        verdicts = np.empty(count, dtype=np.int8)
+        if not self._report.report(y, prepared.lower, prepared.upper, prepared.variable, prepared.given_lower,
+                                   prepared.given_upper, prepared.status != Status.BOUNDS_INFEASIBLE,
+                                   prepared.finite_lower, prepared.finite_upper, prepared.lower_scale,
+                                   prepared.upper_scale, prepared.rows, prepared.rhs, prepared.plan.level_rows, check,
+                                   self.tolerance, y_out, x_out, at_bound, verdicts):
+            unscaled_answer(y_out, prepared.variable)  # raises: x past the largest double
+        return y_out, x_out, at_bound, verdicts
 
     def _solve_level(
         self,

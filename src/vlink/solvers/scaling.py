@@ -205,6 +205,7 @@ class _Plan(NamedTuple):
     views: list[tuple[int, int, int]]  # per level: its first row, its first C row, its end
     bounds: np.ndarray  # starts, then the number of rows (int64: vlink.solvers.scaling_kernels)
     owners: np.ndarray  # owner, as int64
+    level_rows: np.ndarray  # views, as an int64 array (levels x 3: vlink.solvers.report_kernels)
 
 
 _PLANS: dict[tuple[tuple[int, int], ...], _Plan] = {}
@@ -227,7 +228,8 @@ def stack_plan(counts: tuple[tuple[int, int], ...]) -> _Plan:
             row += m + p
         starts = ends - np.array(rows, dtype=np.intp)
         plan = _PLANS[counts] = _Plan(owner, np.repeat(np.arange(len(rows)), rows), starts, views,
-                                      np.append(starts, row).astype(np.int64), np.array(owner, dtype=np.int64))
+                                      np.append(starts, row).astype(np.int64), np.array(owner, dtype=np.int64),
+                                      np.array(views, dtype=np.int64).reshape(len(counts), 3))
     return plan
 
 

@@ -158,7 +158,7 @@ def prepared_stack(levels: Sequence[Level], size: int, minimum_norm: Level, boun
     rhs.setflags(write=False)
     normalized = normalized_views(levels, powers.tolist(), variable, J, rhs, plan)
     return PreparedStack(size, list(levels), normalized, [*normalized, minimum_norm], scaled[0], scaled[1], variable,
-                         Status.OPTIMAL, bounds, lower, upper, finite[0], finite[1], scaled[2], scaled[3], J, rhs)
+                         Status.OPTIMAL, bounds, lower, upper, finite[0], finite[1], scaled[2], scaled[3], J, rhs, plan)
 
 
 def warm_up() -> None:
