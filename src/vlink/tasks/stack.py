@@ -349,15 +349,17 @@ class _StackRows:
         # One sum per array: a NaN or inf anywhere makes it non-finite (Level.from_trusted's test).
         if not math.isfinite(float(rows.sum()) + float(rhs.sum())):
             return None
-        equalities = sum(m for m, _, _ in self.sizes)
-        A, b, C, d = rows[:equalities], rhs[:equalities], rows[equalities:], rhs[equalities:]
         h = None
         if any(given is not None for given in self.h):
             h = np.concatenate([shared_ones(J.shape[0]) if given is None else given for J, given in zip(self.A, self.h)])
             if h.size and not (h.min() >= 0.0 and h.max() <= 1.0):  # NaN fails both
                 return None
-        for array in (rows, rhs, A, b, C, d) if h is None else (rows, rhs, A, b, C, d, h):
-            array.setflags(write=False)
+            h.setflags(write=False)
+        # Read-only first: every view made of them below (A, C, each level's parts) is read-only too.
+        rows.setflags(write=False)
+        rhs.setflags(write=False)
+        equalities = sum(m for m, _, _ in self.sizes)
+        A, b, C, d = rows[:equalities], rhs[:equalities], rows[equalities:], rhs[equalities:]
         built = []
         row = column = 0
         for name, (m, p, weighted) in zip(self.names, self.sizes):
