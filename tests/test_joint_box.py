@@ -130,3 +130,39 @@ def test_a_controller_s_bounds_are_the_numpy_bounds_of_its_joints(samm_chain):
             np.testing.assert_array_equal(upper, expected[1])
     with pytest.raises(vlink.InvalidInput, match="q"):
         controller.bounds(np.full(model.nq, np.nan))
+
+
+def _numpy_rates(phi_dot, limit):
+    """The command's rates as Controller._command made them before the kernel: the scale over the
+    finite limits (a Python max of the ratios), q_dot *= scale, then np.minimum(np.maximum(q_dot, -limit), limit)."""
+    q_dot = phi_dot[: limit.size].copy()
+    finite = np.isfinite(limit)
+    ratios = [abs(rate) / bound for rate, bound in zip(q_dot[finite].tolist(), limit[finite].tolist())]
+    peak = max(ratios) if ratios else 0.0
+    scale = 1.0 if peak <= 1.0 else 1.0 / peak
+    if scale < 1.0:
+        q_dot *= scale
+    return np.minimum(np.maximum(q_dot, -limit), limit), scale
+
+
+@pytest.mark.parametrize("seed", range(200))
+def test_the_command_s_rates_are_the_numpy_form_bit_for_bit(seed):
+    """limited_rates against the numpy form: inside and past the limits, infinite limits (all, some,
+    none), rates at a limit exactly, signed zeros; the same q_dot bytes and the same scale."""
+    from vlink.control.joint_box import limited_rates
+
+    rng = rng_for(5000 + seed)
+    n = int(rng.integers(1, 10))
+    limit = rng.uniform(0.1, 3.0, n)
+    limit[rng.random(n) < [0.0, 0.3, 1.0][seed % 3]] = np.inf
+    limit.setflags(write=False)
+    phi_dot = rng.standard_normal(n + int(rng.integers(0, 4))) * 10.0 ** rng.uniform(-3, 2)
+    if seed % 5 == 0 and np.isfinite(limit[0]):
+        phi_dot[0] = limit[0]  # at its limit exactly: no scale
+    if seed % 7 == 0:
+        phi_dot[rng.random(phi_dot.size) < 0.5] = -0.0
+    q_dot = np.empty(n)
+    scale = limited_rates(phi_dot, limit, q_dot)
+    expected, expected_scale = _numpy_rates(phi_dot, limit)
+    assert q_dot.tobytes() == expected.tobytes() and scale == expected_scale
+    assert np.all(np.abs(q_dot) <= limit)

@@ -168,7 +168,6 @@ class Controller:
         self._limits = np.zeros((2, 0))  # their lower and upper limits, stacked
         limits = np.array(model.velocityLimit, dtype=float)[: chain.robot_nv]
         self.velocity_limit = np.where(limits > UNSET_VELOCITY_LIMIT, limits, np.inf)
-        self._finite_limits: tuple[np.ndarray, np.ndarray | None, list[float], np.ndarray] | None = None  # _velocity_limits'
         # The method's solver, from the registry (vlink.solvers.solver): it says which
         # rows it takes and how the stack becomes its levels.
         self.solver: Solver = make_solver(self.method, weights=weights, damping=self.damping,
@@ -177,17 +176,17 @@ class Controller:
         self.solver.check_stack(stack)  # say it now, not at the first step
         self.last_command: Command | None = None
         saturates = self.joint_limits and not self.solver.uses_bounds  # _saturate's check runs
-        if self.solver.uses_bounds or saturates:  # the kernels this controller runs, compiled now
-            from vlink.control.joint_box import warm_up
+        # The kernels this controller runs (the command's limits always), compiled or loaded now.
+        from vlink.control.joint_box import limited_rates, warm_up
 
-            warm_up(bounds=self.solver.uses_bounds, check=saturates)
+        warm_up(bounds=self.solver.uses_bounds, check=saturates)
+        self._limited_rates = limited_rates
 
     @property
     def velocity_limit(self) -> np.ndarray:
         """The robot's joint velocity limits (robot_nv,), read-only; ``inf`` where a joint has none.
 
-        Set it to a new vector to change them (it is checked and copied: what the step found in
-        the old one is found again)."""
+        Set it to a new vector to change them (it is checked and copied, read-only)."""
         return self._velocity_limit
 
     @velocity_limit.setter
@@ -199,7 +198,7 @@ class Controller:
             limit = None
         if limit is None or limit.shape != (n,) or not bool((limit > 0.0).all()):  # NaN fails the test too
             raise InvalidInput("velocity_limit", value, f"{n} numbers > 0, one per robot joint (inf: no limit)")
-        limit.setflags(write=False)  # read-only: what _scale found in it stays true
+        limit.setflags(write=False)  # read-only: one array type for the command's kernel (joint_box.limited_rates)
         self._velocity_limit = limit
 
     @property
@@ -336,13 +335,13 @@ class Controller:
                 raise SolverError(f"method {self.method!r} produced a non-finite command")
             phi_dot = np.zeros(state.nv)
             status = "nonfinite"
-        q_dot = phi_dot[: self.chain.robot_nv].copy()
-        scale = self._scale(q_dot)
+        # Scaled into the velocity limits, then clipped (round-off only): one compiled call
+        # (vlink.control.joint_box.limited_rates), on one array type (a solver's fresh x is one already).
+        rates = phi_dot if phi_dot.flags.c_contiguous and phi_dot.flags.writeable else np.array(phi_dot)
+        q_dot = np.empty(self.chain.robot_nv)
+        scale = self._limited_rates(rates, self.velocity_limit, q_dot)
         if scale < 1.0:
-            q_dot *= scale
             status += "+scaled"
-        limit, _, _, negative = self._velocity_limits()
-        q_dot = np.minimum(np.maximum(q_dot, negative), limit)  # round-off only (np.clip, leaner)
         # The instance dict in one update: what the frozen dataclass's __init__ stores, at half the cost.
         command = object.__new__(Command)
         command.__dict__.update(phi_dot=phi_dot, q_dot=q_dot, scale=scale, status=status, solution=solution,
@@ -409,27 +408,6 @@ class Controller:
         return lower, upper
 
     # -- helpers ----------------------------------------------------------------------
-    def _velocity_limits(self) -> tuple[np.ndarray, np.ndarray | None, list[float], np.ndarray]:
-        """``(velocity_limit, its finite entries' mask or None when all are, those entries as floats,
-        -velocity_limit)``, found once per limits array."""
-        limit = self.velocity_limit
-        found = self._finite_limits
-        if found is None or found[0] is not limit:
-            finite = np.isfinite(limit)
-            negative = -limit
-            negative.setflags(write=False)
-            found = self._finite_limits = (limit, None if finite.all() else finite, limit[finite].tolist(), negative)
-        return found
-
-    def _scale(self, q_dot: np.ndarray) -> float:
-        _, finite, limits, _ = self._velocity_limits()
-        if not limits:
-            return 1.0
-        # A few floats: Python's loop costs less than numpy's four calls.
-        rates = q_dot.tolist() if finite is None else q_dot[finite].tolist()
-        peak = max([abs(rate) / bound for rate, bound in zip(rates, limits)])
-        return 1.0 if peak <= 1.0 else 1.0 / peak
-
     def _set_target_velocities(self, target_velocities: Any) -> None:
         levels = self.stack.levels
         if self._closures is None or self._closures[0] is not levels:  # found once per stack layout
