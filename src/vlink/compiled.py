@@ -9,8 +9,10 @@ loads SciPy. Kernels run in every step of the default distance engine
 (:class:`~vlink.GeometryModelQuery`: its culls, closed forms and rate rows), in the ``paper``
 and ``priority`` laws, in ``hqp``'s default backend ``"daqp"`` (its stack preparation,
 :mod:`vlink.solvers.scaling_kernels`, its certificate,
-:mod:`vlink.solvers.daqp_certificate`, and its report of the answer, :mod:`vlink.solvers.report_kernels`) and in the closed-form laws' joint-limit check; the
-ProxSuite cascade's solve runs none. The ``priority`` recursion and the certificate
+:mod:`vlink.solvers.daqp_certificate`, and its report of the answer, :mod:`vlink.solvers.report_kernels`),
+in ``hqp``'s assembly of a stack of built-in tasks (:mod:`vlink.tasks.assembly_kernels`), in the
+closed-form laws' joint-limit check and in every controller's velocity limits
+(:mod:`vlink.control.joint_box`); the ProxSuite cascade's solve runs none. The ``priority`` recursion and the certificate
 decompose inside their kernels (numba's ``np.linalg``); ``paper`` keeps its one SVD in numpy
 between two kernels. Products are written as loops (numba's ``@`` takes BLAS). A loop adds
 in its own order: where a product feeds DAQP or the certificate it stays numpy's (a loop

@@ -18,6 +18,7 @@ from vlink.exceptions import InvalidInput, ModelMismatch, NameNotFound
 from vlink.solvers.levels import Level, empty_part, identity_rows, shared_ones
 from vlink.model.state import State
 from vlink.tasks.closure_task import TargetClosure
+from vlink.tasks.compiled_assembly import Plan, compiled_levels, plan_of
 from vlink.tasks.joint_limits_task import JointLimits
 from vlink.tasks.search_task import Search
 from vlink.tasks.task import Task
@@ -47,6 +48,7 @@ class TaskStack:
         self.levels: tuple[tuple[Task, ...], ...] = tuple(grouped)
         self._plan: tuple[Any, list[tuple[Task, object]]] | None = None  # _paper_plan's, for these levels
         self._named: tuple[Any, list[str], tuple[str, ...]] | None = None  # _labels', for these levels and names
+        self._compiled: tuple[Any, Plan | None] | None = None  # _compiled_plan's, for these levels
         names = [task.name for task in self.tasks]
         duplicates = sorted({name for name in names if names.count(name) > 1})
         if duplicates:
@@ -100,12 +102,30 @@ class TaskStack:
         levels with zero rows, so level indices stay those of the stack. Each
         equality row's activation (:attr:`vlink.tasks.Equality.activation`, 1 when
         the task gives none) goes into :attr:`vlink.Level.activation`.
+
+        With inequalities, a stack of built-in tasks (:mod:`vlink.tasks.compiled_assembly`: closure,
+        tracking, posture, joint limits, damper-form proximity) is written by one compiled call, the
+        same levels bit for bit; any other stack by its tasks' ``compute_*``.
         """
+        if inequalities:  # a stack of built-in tasks: one compiled call (vlink.tasks.compiled_assembly)
+            compiled = self._compiled_plan()
+            if compiled is not None:
+                built = compiled_levels(compiled, self._labels(), state, dt)
+                if built is not None:
+                    return built
         rows = self._rows(state, dt, inequalities)
         levels = rows.levels() if rows is not None else None
         if levels is None:  # a task's rows are malformed or not finite: the checked path says which
             levels = self._checked_levels(state, dt, inequalities)
         return levels
+
+    def _compiled_plan(self) -> Plan | None:
+        """:func:`~vlink.tasks.compiled_assembly.plan_of` these levels (made once per layout; ``None``: a
+        task the compiled assembly does not write)."""
+        cached = self._compiled
+        if cached is None or cached[0] is not self.levels:
+            cached = self._compiled = (self.levels, plan_of(self.levels))
+        return cached[1]
 
     def _rows(self, state: State, dt: float, inequalities: bool) -> _StackRows | None:
         """Every task's rows at ``state``, gathered for :meth:`_StackRows.levels`; ``None`` when a
