@@ -33,7 +33,8 @@ from vlink.tasks.tracking_task import Tracking
 from vlink.tasks.visibility_task import CAMERA_END_FRACTION, ObstacleAvoidance, ProximityTask, Visibility
 from vlink.validation import as_float
 
-_PROXIMITY_TYPES = (ProximityTask, Visibility, ObstacleAvoidance)
+# The classes whose rows the kernel writes (each exactly: a subclass may override its rows).
+_WRITTEN = frozenset({TargetClosure, Tracking, Posture, JointLimits, ProximityTask, Visibility, ObstacleAvoidance})
 _PAIR_KINDS = {"robot": 0, "line_of_sight": 1, "all": 2}  # assembly_kernels' ROBOT, LINE_OF_SIGHT, ALL
 
 
@@ -54,10 +55,22 @@ class Plan(NamedTuple):
 
 
 def plan_of(levels: tuple[tuple[Task, ...], ...]) -> Plan | None:
-    """The compiled assembly's plan of a stack's ``levels``, or ``None`` when a task is not one it writes."""
+    """The compiled assembly's plan of a stack's ``levels``, or ``None`` when a task is not one it writes
+    (numba is loaded, and the kernel compiled, only for a stack it writes)."""
+    tasks: list[Task] = []
+    closures = postures = 0
+    for level in levels:
+        for task in level:
+            kind = type(task)  # exactly the class: a subclass may give other rows
+            if kind not in _WRITTEN:
+                return None
+            closures += kind is TargetClosure
+            postures += kind is Posture
+            tasks.append(task)
+    if not tasks or closures > 1 or postures > 1:
+        return None
     from vlink.tasks import assembly_kernels as kernels
 
-    tasks: list[Task] = []
     kinds: list[tuple[int, int, int, int]] = []
     ints: list[int] = []
     owners: list[int] = []
@@ -69,33 +82,25 @@ def plan_of(levels: tuple[tuple[Task, ...], ...]) -> Plan | None:
     for index, level in enumerate(levels):
         rows = 0
         for task in level:
-            kind = type(task)  # exactly the class: a subclass may give other rows
-            if isinstance(task, TargetClosure) and kind is TargetClosure:
-                if closure is not None:
-                    return None
+            if isinstance(task, TargetClosure):
                 closure = task
                 kinds.append((kernels.CLOSURE, 0, task.dim, 0))
                 rows += task.dim
-            elif isinstance(task, Tracking) and kind is Tracking:
+            elif isinstance(task, Tracking):
                 kinds.append((kernels.TRACKING, len(ints), task.q_columns.size, 0))
                 ints += [*task.q_columns.tolist(), *task.v_columns.tolist()]
                 rows += task.q_columns.size
-            elif isinstance(task, Posture) and kind is Posture:
-                if posture is not None:
-                    return None
+            elif isinstance(task, Posture):
                 posture = task
                 kinds.append((kernels.POSTURE, 0, task.chain.robot_nv, 0))
                 rows += task.chain.robot_nv
-            elif isinstance(task, JointLimits) and kind is JointLimits:
+            elif isinstance(task, JointLimits):
                 kinds.append((kernels.JOINT_LIMITS, len(ints), task.q_columns.size, 0))
                 ints += [*task.q_columns.tolist(), *task.v_columns.tolist()]
                 joint_limit_rows += 2 * task.q_columns.size
-            elif isinstance(task, ProximityTask) and kind in _PROXIMITY_TYPES:
+            elif isinstance(task, ProximityTask):
                 proximity.append(task)
                 kinds.append((kernels.PROXIMITY, 0, 0, 0))
-            else:
-                return None
-            tasks.append(task)
             owners.append(index)
         equalities.append(rows)
     kernels.warm_up()
@@ -107,8 +112,8 @@ def plan_of(levels: tuple[tuple[Task, ...], ...]) -> Plan | None:
 def compiled_levels(plan: Plan, names: tuple[str, ...], state: State, dt: float) -> list[Level] | None:
     """The step's levels from ``plan``, or ``None`` where the Python path must decide (a proximity task no
     longer in its damper form, rows that are not finite)."""
-    chain = plan.tasks[0].chain if plan.tasks else None
-    if chain is None or (state.chain is not chain and state.model is not chain.model):
+    chain = plan.tasks[0].chain
+    if state.chain is not chain and state.model is not chain.model:
         return None  # the tasks' check_state names the mismatch
     dt = as_float("dt", dt, positive=True)  # JointLimits' check, and its error, as on the Python path
     floats: list[float] = []
