@@ -157,3 +157,35 @@ def test_one_compiled_version_over_a_run():
     for k in range(built.simulation.steps):
         built.simulation.step(k)
     assert len(assembly_kernels.stack_rows.signatures) == 1
+
+
+def test_mixed_levels_and_several_tasks_of_a_kind(samm_chain):
+    """Equality and inequality tasks sharing a level, a partial tracking selection, two joint-limit tasks
+    and three proximity tasks (robot, line of sight, all), on random samm states near a world of obstacles."""
+    world = vlink.World([vlink.Cylinder(0.12, 2.0, position=(1.2, 0.0, 1.0), name="pillar"),
+                         vlink.Sphere(0.15, position=(0.7, -0.4, 1.1), name="ball")])
+    engine = vlink.DistanceQuery(samm_chain, world, influence=0.8, line_of_sight_radius=0.02)
+    stack = TaskStack([
+        [vlink.TargetClosure(samm_chain, gain=0.5), ProximityTask(samm_chain, "robot", form="damper", name="robot")],
+        [Tracking(samm_chain, range_goal=1.2, select=("pan", "range")),
+         vlink.JointLimits(samm_chain, gain=None, name="limits"),
+         ProximityTask(samm_chain, "line_of_sight", form="damper", influence=0.6, name="sight")],
+        [ProximityTask(samm_chain, "all", form="damper", influence=0.7, safety=0.1, name="every pair"),
+         vlink.JointLimits(samm_chain, gain=2.0, margin=0.2, include_virtual=True, name="virtual limits")],
+        vlink.Posture(samm_chain, gain=0.3),
+    ])
+    assert stack._compiled_plan() is not None
+    rng = np.random.default_rng(8)
+    q0 = np.r_[0.0, 0.15005, 0.0, np.radians([0, 70, -193, 0, 33, -90])]
+    active = 0
+    for _ in range(30):
+        q_robot = q0 + rng.uniform(-0.6, 0.6, q0.shape)
+        camera = samm_chain.camera_pose(q_robot)
+        q = samm_chain.configuration(q_robot, camera.act(np.r_[rng.uniform(-0.4, 0.4, 2), rng.uniform(0.6, 3.0)]))
+        state = vlink.State(samm_chain, distances=engine).update(q)
+        stack.tasks[0].set_target_position(camera.act(np.r_[0.0, 0.0, 1.0]) if rng.random() < 0.5 else None)
+        got = stack.build(state, 0.02)
+        _assert_same_levels(got, _python_levels(stack, state, 0.02))
+        limit_rows = sum(2 * task.q_columns.size for task in stack.tasks if isinstance(task, vlink.JointLimits))
+        active += sum(level.n_in for level in got) - limit_rows  # the proximity tasks' rows
+    assert active > 0  # some states have close pairs: the proximity rows are compared too
