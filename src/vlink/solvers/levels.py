@@ -21,7 +21,7 @@ from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.validation import as_matrix, as_vector
 
 __all__ = ["ACTIVE_TOL", "Level", "LevelResult", "Solution", "Status", "check_levels", "empty_part", "fully_active",
-           "identity_rows", "shared_ones"]
+           "identity_rows", "shared_ones", "stacked_levels"]
 
 # Rows of C x <= d with C x - d above -ACTIVE_TOL count as active (at or past the bound).
 ACTIVE_TOL = 1e-7
@@ -288,6 +288,23 @@ def fully_active(activation: np.ndarray) -> bool:
 def _empty_like_rows(A: np.ndarray) -> np.ndarray:
     """A read-only (0, n) matrix with as many columns as ``A`` (:func:`empty_part`'s)."""
     return empty_part(A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0)[0]
+
+
+def stacked_levels(rows: np.ndarray, rhs: np.ndarray, equalities: int, names: Sequence[str],
+                   sizes: Sequence[tuple[int, int, bool]], activation: np.ndarray | None = None) -> list[Level]:
+    """One step's levels as views of its stacked rows: ``rows`` and ``rhs`` read-only, every equality row
+    (the first ``equalities``) then every inequality row, in stack order; per level ``(m, p, weighted)`` in
+    ``sizes``, its activation a view of ``activation`` (the equality rows') when ``weighted``, else the
+    shared ones. The caller has verified the rows (:meth:`Level.from_verified`)."""
+    A, b, C, d = rows[:equalities], rhs[:equalities], rows[equalities:], rhs[equalities:]
+    built = []
+    row = column = 0
+    for name, (m, p, weighted) in zip(names, sizes):
+        h = activation[row:row + m] if weighted and activation is not None else None  # None: the shared ones
+        built.append(Level.from_verified(A[row:row + m], b[row:row + m], C[column:column + p], d[column:column + p],
+                                         name, h))
+        row, column = row + m, column + p
+    return built
 
 
 def empty_part(n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -29,8 +29,9 @@ from vlink.compiled import kernel
 
 # tasks[:, 0]: the task's kind.
 CLOSURE, TRACKING, POSTURE, JOINT_LIMITS, PROXIMITY = 0, 1, 2, 3, 4
-# A proximity task's pair kind (floats[first]) and a pair's kind (pair_kinds).
+# A proximity task's pair kind (floats[first]) and a pair's kind (pairs[:, 0]); by their names.
 ROBOT, LINE_OF_SIGHT, ALL = 0, 1, 2
+PAIR_KINDS = {"robot": ROBOT, "line_of_sight": LINE_OF_SIGHT, "all": ALL}
 
 
 @kernel
@@ -105,19 +106,21 @@ def stack_rows(q: np.ndarray, tasks: np.ndarray, ints: np.ndarray, floats: np.nd
                 p += 1
                 level_inequalities[levels[t]] += 1
     # Every entry finite, or the Python path's test (a sum of them) sends the step to its checked path.
-    for r in range(e):
-        if not math.isfinite(eq_rhs[r]):
-            return -1
-        for j in range(nv):
-            if not math.isfinite(eq_rows[r, j]):
-                return -1
-    for r in range(p):
-        if not math.isfinite(in_rhs[r]):
-            return -1
-        for j in range(nv):
-            if not math.isfinite(in_rows[r, j]):
-                return -1
+    if not (_finite(eq_rows, eq_rhs, e) and _finite(in_rows, in_rhs, p)):
+        return -1
     return p
+
+
+@kernel
+def _finite(rows: np.ndarray, rhs: np.ndarray, count: int) -> bool:
+    """Whether the first ``count`` rows and right-hand sides are all finite."""
+    for r in range(count):
+        if not math.isfinite(rhs[r]):
+            return False
+        for j in range(rows.shape[1]):
+            if not math.isfinite(rows[r, j]):
+                return False
+    return True
 
 
 def warm_up() -> None:

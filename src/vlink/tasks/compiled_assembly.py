@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.model.state import State
-from vlink.solvers.levels import Level
+from vlink.solvers.levels import Level, stacked_levels
 from vlink.tasks.closure_task import TargetClosure
 from vlink.tasks.joint_limits_task import JointLimits
 from vlink.tasks.posture_task import Posture
@@ -35,7 +35,6 @@ from vlink.validation import as_float
 
 # The classes whose rows the kernel writes (each exactly: a subclass may override its rows).
 _WRITTEN = frozenset({TargetClosure, Tracking, Posture, JointLimits, ProximityTask, Visibility, ObstacleAvoidance})
-_PAIR_KINDS = {"robot": 0, "line_of_sight": 1, "all": 2}  # assembly_kernels' ROBOT, LINE_OF_SIGHT, ALL
 
 
 class Plan(NamedTuple):
@@ -118,6 +117,7 @@ def compiled_levels(plan: Plan, names: tuple[str, ...], state: State, dt: float)
     dt = as_float("dt", dt, positive=True)  # JointLimits' check, and its error, as on the Python path
     floats: list[float] = []
     kinds = plan.kinds.copy()
+    pair_kinds = plan.kernels.PAIR_KINDS
     for row, task in enumerate(plan.tasks):  # each of exactly its class (plan_of)
         kinds[row, 3] = len(floats)
         if isinstance(task, TargetClosure):
@@ -135,14 +135,14 @@ def compiled_levels(plan: Plan, names: tuple[str, ...], state: State, dt: float)
         elif isinstance(task, ProximityTask):
             if type(task.form_model) is not DamperForm:  # another form since the plan was made
                 return None
-            floats += [_PAIR_KINDS[task.pair_kind], task.influence, task.safety, task.gain]
+            floats += [pair_kinds[task.pair_kind], task.influence, task.safety, task.gain]
     nv = state.nv
     pairs = state.proximities
     count = len(pairs)
     pair_rows = np.array([pair.distance_rate_row for pair in pairs]).reshape(count, nv)
     # Per pair: its kind, distance, obstacle rate and fraction (0 where it has none: active_pairs' rule).
     pair_values = np.array([value for pair in pairs for value in (
-        _PAIR_KINDS[pair.kind], pair.distance, pair.obstacle_rate, pair.fraction or 0.0)], dtype=float).reshape(count, 4)
+        pair_kinds[pair.kind], pair.distance, pair.obstacle_rate, pair.fraction or 0.0)], dtype=float).reshape(count, 4)
     closure, posture = plan.closure, plan.posture
     if closure is not None:  # copies, as the task's compute_equality reads them
         jacobian, position = state.target_jacobian(closure.link_index), state.target_position(closure.link_index)
@@ -163,14 +163,8 @@ def compiled_levels(plan: Plan, names: tuple[str, ...], state: State, dt: float)
     rows, rhs = rows[: equalities + written], rhs[: equalities + written]
     rows.setflags(write=False)
     rhs.setflags(write=False)
-    A, b, C, d = rows[:equalities], rhs[:equalities], rows[equalities:], rhs[equalities:]
-    built = []
-    row = column = 0
-    for name, m, p in zip(names, plan.equalities, inequalities_of.tolist()):
-        built.append(Level.from_verified(A[row:row + m], b[row:row + m], C[column:column + p], d[column:column + p],
-                                         name, None))
-        row, column = row + m, column + p
-    return built
+    return stacked_levels(rows, rhs, equalities, names,
+                          [(m, p, False) for m, p in zip(plan.equalities, inequalities_of.tolist())])
 
 
 _NO_JACOBIAN = np.zeros((0, 0))

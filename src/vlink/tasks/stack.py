@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from vlink.exceptions import InvalidInput, ModelMismatch, NameNotFound
-from vlink.solvers.levels import Level, empty_part, identity_rows, shared_ones
+from vlink.solvers.levels import Level, empty_part, identity_rows, shared_ones, stacked_levels
 from vlink.model.state import State
 from vlink.tasks.closure_task import TargetClosure
 from vlink.tasks.compiled_assembly import Plan, compiled_levels, plan_of
@@ -378,16 +378,7 @@ class _StackRows:
         # Read-only first: every view made of them below (A, C, each level's parts) is read-only too.
         rows.setflags(write=False)
         rhs.setflags(write=False)
-        equalities = sum(m for m, _, _ in self.sizes)
-        A, b, C, d = rows[:equalities], rhs[:equalities], rows[equalities:], rhs[equalities:]
-        built = []
-        row = column = 0
-        for name, (m, p, weighted) in zip(self.names, self.sizes):
-            activation = h[row:row + m] if weighted and h is not None else None  # None: the shared ones
-            built.append(Level.from_verified(A[row:row + m], b[row:row + m], C[column:column + p], d[column:column + p],
-                                             name, activation))
-            row, column = row + m, column + p
-        return built
+        return stacked_levels(rows, rhs, sum(m for m, _, _ in self.sizes), self.names, self.sizes, h)
 
 
 def _yielding(motion: np.ndarray, safety: list[np.ndarray]) -> np.ndarray:
