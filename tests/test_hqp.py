@@ -339,6 +339,28 @@ def test_bad_solve_arguments_are_typed_errors():
         vlink.HierarchicalQP(strict="yes")
 
 
+@pytest.mark.parametrize("n", [3, 100])  # bounds tested on their floats, and by numpy (more than bounds._FEW)
+def test_float_vector_bounds_are_checked_and_copied(n):
+    """A controller's bounds (float vectors of length n) take check_bounds' short path: the same
+    errors as any other input, and copies (the caller may change its arrays after the solve)."""
+    from vlink.solvers.bounds import check_bounds
+
+    lower, upper = -np.ones(n), np.ones(n)
+    for side, bad, match in ((0, np.nan, "(?s)bounds.lower.*NaN"), (1, np.nan, "(?s)bounds.upper.*NaN"),
+                             (0, np.inf, "(?s)bounds.lower.*no inf"), (1, -np.inf, "(?s)bounds.upper.*no -inf")):
+        vectors = [lower.copy(), upper.copy()]
+        vectors[side][n // 2] = bad
+        with pytest.raises(vlink.InvalidInput, match=match):
+            check_bounds(tuple(vectors), n)
+    lower[0], upper[-1] = -np.inf, np.inf  # no bound: allowed
+    got_lower, got_upper = check_bounds((lower, upper), n)
+    assert got_lower is not lower and got_upper is not upper
+    np.testing.assert_array_equal(got_lower, lower)
+    np.testing.assert_array_equal(got_upper, upper)
+    lower[1] = 5.0
+    assert got_lower[1] == -1.0
+
+
 def test_solution_fields():
     rng = rng_for(9)
     levels = random_mixed_stack(rng, n=14, n_levels=3)

@@ -69,6 +69,8 @@ def assert_same_prepared(solver, levels, **options):
             assert (first, middle, end) == (row, row + level.n_eq, row + level.n_eq + level.n_in)
             row = end
         assert row == got.rows.shape[0]
+        # The shape the plan is of (the fast path's DAQP layout is found by it, its levels unread).
+        assert got.plan.counts == tuple((level.n_eq, level.n_in) for level in got.normalized)
     return got
 
 

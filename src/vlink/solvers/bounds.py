@@ -22,6 +22,10 @@ DUAL_TOL = 1e-9
 # and become equalities for the lower levels.
 STRONG_TOL = 1e-7
 
+_INF, _MINUS_INF = float("inf"), float("-inf")
+# Up to this many bounds are tested on their floats (numpy's calls cost more on short vectors).
+_FEW = 64
+
 
 def check_bounds(bounds: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
     r"""Return ``(lower, upper)`` as float vectors of length ``n`` (``None`` -> :math:`\mp\infty`).
@@ -36,6 +40,15 @@ def check_bounds(bounds: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
         return np.full(n, -np.inf), np.full(n, np.inf)
     if not isinstance(bounds, (tuple, list)) or len(bounds) != 2:
         raise InvalidInput("bounds", bounds, "None or a pair (lower, upper) of vectors of length n")
+    lower, upper = bounds
+    if (type(lower) is np.ndarray and type(upper) is np.ndarray and lower.dtype == np.float64
+            and upper.dtype == np.float64 and lower.shape == upper.shape == (n,)):
+        # What a controller passes every step (issue 15): float vectors of the right length, tested on
+        # their floats in one pass each (no NaN, no +inf lower, no -inf upper: each comparison is False
+        # for NaN); any failure goes the long way below, for the error that names what is wrong.
+        if (all(map(_INF.__gt__, lower.tolist())) and all(map(_MINUS_INF.__lt__, upper.tolist())) if n <= _FEW
+                else bool((lower < np.inf).all() and (upper > -np.inf).all())):
+            return lower.copy(), upper.copy()
     vectors = []
     for side, value, default in (("lower", bounds[0], -np.inf), ("upper", bounds[1], np.inf)):
         name = f"bounds.{side}"

@@ -287,16 +287,20 @@ class StackedRows(NamedTuple):
 
     @classmethod
     def of(cls, prepared: PreparedStack) -> StackedRows:
-        levels = prepared.normalized
-        shape = (prepared.size, *[(level.A.shape[0], level.C.shape[0]) for level in levels])  # (n_eq, n_in) each
+        plan = prepared.plan
+        if plan is not None:  # the compiled prepare's plan knows the shape (its levels are made when read)
+            counts = plan.counts
+        else:
+            counts = tuple([(level.A.shape[0], level.C.shape[0]) for level in prepared.normalized])  # (n_eq, n_in)
+        shape = (prepared.size, counts)
         layout = _LAYOUTS.get(shape)
         if layout is None:
             if len(_LAYOUTS) >= MAX_LAYOUTS:  # a long run of ever new shapes: start over, not grow
                 _LAYOUTS.clear()
-            layout = _LAYOUTS[shape] = _layout(prepared.size, [(level.n_eq, level.n_in) for level in levels])
+            layout = _LAYOUTS[shape] = _layout(prepared.size, list(counts))
         if prepared.rows is not None and prepared.rhs is not None:  # stacked already (prepare)
             return cls(prepared.rows, prepared.rhs, layout)
-        matrices, vectors, _ = stacked_parts(levels)
+        matrices, vectors, _ = stacked_parts(prepared.normalized)
         if matrices:
             J, rhs = np.vstack(matrices), np.concatenate(vectors)
         else:

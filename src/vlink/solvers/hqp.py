@@ -72,8 +72,10 @@ class PreparedStack(NamedTuple):
     Attributes:
         size: Number of variables.
         levels: The caller's levels.
-        normalized: The levels divided by their scales (:mod:`vlink.solvers.scaling`).
-        stack: ``normalized`` and the minimum-norm level last.
+        normalized: The levels divided by their scales (:mod:`vlink.solvers.scaling`): a list, or for
+            a stack the compiled path prepared, a :class:`~vlink.solvers.scaling.NormalizedViews` that
+            makes them when first read.
+        stack: ``normalized`` and the minimum-norm level last (likewise).
         lower: Lower bounds of ``y = x / 2^variable`` (crossed bounds at their midpoints).
         upper: Upper bounds of ``y``.
         variable: The exponent of the size of ``x``: ``x = 2^variable y``.
@@ -96,8 +98,8 @@ class PreparedStack(NamedTuple):
 
     size: int
     levels: list[Level]
-    normalized: list[Level]
-    stack: list[Level]
+    normalized: Sequence[Level]
+    stack: Sequence[Level]
     lower: np.ndarray
     upper: np.ndarray
     variable: int
@@ -405,15 +407,16 @@ class HierarchicalQP:
         seen_x, seen_y = x.copy(), y
         seen_x.setflags(write=False)
         seen_y.setflags(write=False)
-        for k, scaled_level in enumerate(normalized):
+        for k in range(len(levels)):
             # Feasibility relative to the level's scale: in normalized units. The
             # violation ||max(0, C y - d)|| is 0 exactly when no row is past its bound,
             # so it is only formed when one is (the compiled report decided all but the
-            # levels too close to the tolerance for its round-off to, vlink.solvers.report_kernels).
+            # levels too close to the tolerance for its round-off to, vlink.solvers.report_kernels;
+            # the normalized level is read only then).
             if verdicts is not None and verdicts[k] != _UNDECIDED:
                 if verdicts[k] == _INFEASIBLE:
                     statuses[k] = Status.LEVEL_INFEASIBLE
-            elif scaled_level.n_in and statuses[k] == Status.OPTIMAL:
+            elif statuses[k] == Status.OPTIMAL and (scaled_level := normalized[k]).n_in:
                 excess = scaled_level.C @ y - scaled_level.d
                 if excess.max() > 0.0 and float(np.linalg.norm(np.maximum(excess, 0.0))) > self.tolerance:
                     statuses[k] = Status.LEVEL_INFEASIBLE

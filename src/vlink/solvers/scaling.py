@@ -37,7 +37,7 @@ largest double (:class:`~vlink.InvalidInput` naming the levels).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -206,6 +206,7 @@ class _Plan(NamedTuple):
     bounds: np.ndarray  # starts, then the number of rows (int64: vlink.solvers.scaling_kernels)
     owners: np.ndarray  # owner, as int64
     level_rows: np.ndarray  # views, as an int64 array (levels x 3: vlink.solvers.report_kernels)
+    counts: tuple[tuple[int, int], ...]  # per level (m, p): the shape this plan is of
 
 
 _PLANS: dict[tuple[tuple[int, int], ...], _Plan] = {}
@@ -229,7 +230,7 @@ def stack_plan(counts: tuple[tuple[int, int], ...]) -> _Plan:
         starts = ends - np.array(rows, dtype=np.intp)
         plan = _PLANS[counts] = _Plan(owner, np.repeat(np.arange(len(rows)), rows), starts, views,
                                       np.append(starts, row).astype(np.int64), np.array(owner, dtype=np.int64),
-                                      np.array(views, dtype=np.int64).reshape(len(counts), 3))
+                                      np.array(views, dtype=np.int64).reshape(len(counts), 3), counts)
     return plan
 
 
@@ -316,6 +317,53 @@ def normalized_views(levels: Sequence[Level], powers: Sequence[int], variable: i
     return [level if power == 0 and variable == 0 else
             verified(J[row:middle], rhs[row:middle], J[middle:end], rhs[middle:end], level.name, level.activation)
             for level, power, (row, middle, end) in zip(levels, powers, plan.views)]
+
+
+class NormalizedViews(Sequence[Level]):
+    """:func:`normalized_views` of a stack, made when first read (then kept), optionally followed by one
+    more level (the minimum norm of :attr:`~vlink.solvers.hqp.PreparedStack.stack`).
+
+    hqp's fast path (backend ``"daqp"``) reads the stacked rows, not the levels: a step whose
+    caller reads only the command makes none of these views (issue 15). A second sequence made
+    with :meth:`followed_by` shares the first's views.
+    """
+
+    __slots__ = ("_arguments", "_base", "_last", "_made")
+
+    def __init__(self, levels: Sequence[Level], powers: Sequence[int], variable: int, J: np.ndarray,
+                 rhs: np.ndarray, plan: _Plan) -> None:
+        self._arguments = (levels, powers, variable, J, rhs, plan)
+        self._base: NormalizedViews | None = None
+        self._last: Level | None = None
+        self._made: list[Level] | None = None
+
+    def followed_by(self, last: Level) -> NormalizedViews:
+        """These levels, then ``last``."""
+        joined = NormalizedViews(*self._arguments)
+        joined._base, joined._last = self, last
+        return joined
+
+    def _views(self) -> list[Level]:
+        made = self._made
+        if made is None:
+            if self._base is not None and self._last is not None:
+                made = [*self._base._views(), self._last]
+            else:
+                made = normalized_views(*self._arguments)
+            self._made = made
+        return made
+
+    def __len__(self) -> int:
+        return len(self._arguments[0]) + (self._last is not None)
+
+    def __getitem__(self, index):  # type: ignore[no-untyped-def, override]  # Sequence's int and slice forms
+        return self._views()[index]
+
+    def __iter__(self) -> Iterator[Level]:
+        return iter(self._views())
+
+    def __repr__(self) -> str:
+        return f"NormalizedViews({self._views()!r})"
 
 
 def normalized_level(level: Level, power: int, variable: int) -> Level:

@@ -42,7 +42,7 @@ import numpy as np
 from vlink.compiled import interruptible, kernel
 from vlink.solvers.hqp import PreparedStack
 from vlink.solvers.levels import Level
-from vlink.solvers.scaling import MAX_EXPONENT, normalized_views, stack_plan, stacked_parts
+from vlink.solvers.scaling import MAX_EXPONENT, NormalizedViews, stack_plan, stacked_parts
 from vlink.solvers.solution import Status
 
 # _normalize's answers: done; bounds crossed (nothing written); a product past the largest double.
@@ -156,8 +156,9 @@ def prepared_stack(levels: Sequence[Level], size: int, minimum_norm: Level, boun
         return None
     J.setflags(write=False)
     rhs.setflags(write=False)
-    normalized = normalized_views(levels, powers.tolist(), variable, J, rhs, plan)
-    return PreparedStack(size, list(levels), normalized, [*normalized, minimum_norm], scaled[0], scaled[1], variable,
+    # The normalized levels are made when first read (the fast path reads J and rhs).
+    normalized = NormalizedViews(levels, powers.tolist(), variable, J, rhs, plan)
+    return PreparedStack(size, list(levels), normalized, normalized.followed_by(minimum_norm), scaled[0], scaled[1], variable,
                          Status.OPTIMAL, bounds, lower, upper, finite[0], finite[1], scaled[2], scaled[3], J, rhs, plan)
 
 

@@ -12,7 +12,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -85,9 +85,10 @@ class LevelResult:
     _equality_residual: float
     _inequality_violation: float
     _active_set: np.ndarray
-    # (level, x, normalized level, y): x in the caller's units (residual, violation),
-    # the active set from the normalized level at y (hqp tests activity there).
-    _deferred: tuple[Level, np.ndarray, Level, np.ndarray] | None
+    # (level, x, normalized levels, k, y): x in the caller's units (residual, violation), the
+    # active set from the normalized level (normalized levels[k], looked up when first read: a
+    # solver's may be made only then) at y (hqp tests activity there).
+    _deferred: tuple[Level, np.ndarray, Sequence[Level] | None, int, np.ndarray | None] | None
 
     def __init__(self, name: str, equality_residual: float, inequality_violation: float, active_set: np.ndarray,
                  status: Status = Status.OPTIMAL, iterations: int = 0) -> None:
@@ -110,22 +111,23 @@ class LevelResult:
         if copy:
             x = np.array(x, dtype=float)  # a copy: x may change later
             y = None if y is None else np.array(y, dtype=float)
-        return _deferred_result(cls, level, x, normalized, y, status)
+        return _deferred_result(cls, level, x, None if normalized is None else (normalized,), 0, y, status)
 
     @classmethod
     def deferred_levels(cls, levels: Sequence[Level], x: np.ndarray, normalized: Sequence[Level], y: np.ndarray,
                         statuses: Sequence[Status]) -> tuple[LevelResult, ...]:
         """:meth:`deferred` results (``copy=False``: ``x`` and ``y`` read-only already) of each level with its
-        normalized level and status, in one call (a solver's every level, every solve)."""
-        return tuple(_deferred_result(cls, level, x, scaled, y, status)
-                     for level, scaled, status in zip(levels, normalized, statuses))
+        normalized level and status, in one call (a solver's every level, every solve). ``normalized[k]``
+        is read when result ``k`` is first read, not now (hqp's normalized levels are made then)."""
+        return tuple(_deferred_result(cls, level, x, normalized, k, y, status)
+                     for k, (level, status) in enumerate(zip(levels, statuses)))
 
     @classmethod
     def deferred_equalities(cls, levels: Sequence[Level], x: np.ndarray) -> tuple[LevelResult, ...]:
         """:meth:`deferred` results of equality ``levels`` at ``x``, all reading one read-only copy of it."""
         kept = np.array(x, dtype=float)
         kept.setflags(write=False)
-        return tuple(_deferred_result(cls, level, kept, None, None, Status.OPTIMAL) for level in levels)
+        return tuple(_deferred_result(cls, level, kept, None, 0, None, Status.OPTIMAL) for level in levels)
 
     def _evaluate(self) -> None:
         deferred = self._deferred
@@ -134,11 +136,12 @@ class LevelResult:
         # Imported here: vlink.solvers.scaling imports this module.
         from vlink.solvers.scaling import equality_residual, inequality_violation
 
-        level, x, normalized, y = deferred
+        level, x, source, k, y = deferred
+        normalized = None if source is None else source[k]
         object.__setattr__(self, "_equality_residual", equality_residual(level, x))
         if normalized is not None and level.n_in:
             object.__setattr__(self, "_inequality_violation", inequality_violation(level, x))
-            object.__setattr__(self, "_active_set", normalized.active_set(y))
+            object.__setattr__(self, "_active_set", normalized.active_set(cast(np.ndarray, y)))  # given with it
         elif normalized is not None:
             object.__setattr__(self, "_inequality_violation", 0.0)
         object.__setattr__(self, "_deferred", None)
@@ -184,8 +187,8 @@ _SET_NAME, _SET_RESIDUAL, _SET_VIOLATION, _SET_ACTIVE, _SET_STATUS, _SET_ITERATI
         "name", "_equality_residual", "_inequality_violation", "_active_set", "status", "iterations", "_deferred"))
 
 
-def _deferred_result(cls: type[LevelResult], level: Level, x: np.ndarray, normalized: Level | None,
-                     y: np.ndarray | None, status: Status) -> LevelResult:
+def _deferred_result(cls: type[LevelResult], level: Level, x: np.ndarray, normalized: Sequence[Level] | None,
+                     k: int, y: np.ndarray | None, status: Status) -> LevelResult:
     """What ``cls(level.name, nan, 0 or nan, no rows, status)`` and its ``_deferred`` give, without ``__init__``."""
     result = object.__new__(cls)
     _SET_NAME(result, level.name)
@@ -194,7 +197,7 @@ def _deferred_result(cls: type[LevelResult], level: Level, x: np.ndarray, normal
     _SET_ACTIVE(result, _NO_ROWS)
     _SET_STATUS(result, status)
     _SET_ITERATIONS(result, 0)
-    _SET_DEFERRED(result, (level, x, normalized, y))
+    _SET_DEFERRED(result, (level, x, normalized, k, y))
     return result
 
 
