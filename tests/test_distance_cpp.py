@@ -290,3 +290,55 @@ def test_the_engine_s_record_maker_gives_what_the_dataclass_constructor_gives():
         assert getattr(made, field.name) is value is getattr(built, field.name), field.name
     with pytest.raises(dataclasses.FrozenInstanceError):
         made.distance = 1.0  # type: ignore[misc]
+
+
+def _same_records(found, expected):
+    assert [_key(p) for p in found] == [_key(p) for p in expected]
+    for a, b in zip(expected, found):
+        assert (a.distance, a.obstacle_rate, a.fraction) == (b.distance, b.obstacle_rate, b.fraction)
+        for name in ("point_body", "point_obstacle", "normal", "distance_rate_row", "jacobian", "jacobian_obstacle"):
+            np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+
+
+@pytest.mark.parametrize("options", [dict(line_of_sight_radius=0.0, influence=math.inf),
+                                     dict(line_of_sight_radius=0.03, influence=0.4),
+                                     dict(line_of_sight_radius=0.02, influence=math.inf, collision="convex")])
+def test_refresh_gives_the_records_arrays_and_the_records_when_read(samm_chain, options):
+    """refresh's arrays are each record's numbers (ClosePairs.of_records of update's records, bit for bit),
+    and its records, made when read, are update's."""
+    from vlink.geometry.close_pairs import ClosePairs
+
+    world = _samm_world(moving=True)
+    lazy, eager = GeometryModelQuery(samm_chain, world, **options), GeometryModelQuery(samm_chain, world, **options)
+    data = samm_chain.model.createData()
+    counted = 0
+    for n, q in enumerate(_samm_states(samm_chain, seed=51)):
+        pin.computeJointJacobians(samm_chain.model, data, q)
+        pairs, expected = lazy.refresh(q, 0.25 * n, data=data), eager.update(q, 0.25 * n, data=data)
+        arrays = ClosePairs.of_records(expected, samm_chain.model.nv)
+        np.testing.assert_array_equal(pairs.rows, arrays.rows)
+        np.testing.assert_array_equal(pairs.values, arrays.values)
+        assert not pairs.rows.flags.writeable and not pairs.values.flags.writeable
+        _same_records(pairs.records(), expected)
+        assert pairs.records() is pairs.records() and lazy.proximities is pairs.records()
+        counted += len(pairs)
+    assert counted > 20
+
+
+def test_a_state_keeps_the_pairs_of_its_own_update(samm_chain):
+    """The state's records are those of its update, made when first read, even after the engine moved on;
+    an engine without refresh (the reference) gives the same arrays from its records."""
+    world = _samm_world(moving=False)
+    compiled = vlink.State(samm_chain, GeometryModelQuery(samm_chain, world, influence=math.inf))
+    reference = vlink.State(samm_chain, DistanceQuery(samm_chain, world, influence=math.inf))
+    first, second = _samm_states(samm_chain, seed=61, count=2)
+    compiled.update(first)
+    reference.update(first)
+    assert reference.close_pairs is None and compiled.close_pairs is not None
+    pairs = compiled.close_pairs
+    expected = GeometryModelQuery(samm_chain, world, influence=math.inf).update(first, data=compiled.data)
+    compiled.distances.refresh(second, data=compiled.data)  # the engine at another q: the state's pairs stay
+    _same_records(compiled.proximities, expected)
+    assert compiled.close_pairs is pairs and len(pairs) == len(expected) > 0
+    # The reference's records and the compiled ones: the same pairs (test_samm_pairs_match_the_reference's tolerances).
+    assert [_key(p) for p in reference.proximities] == [_key(p) for p in expected]

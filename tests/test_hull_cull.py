@@ -13,6 +13,7 @@ inside its bounding sphere, so the distance between two hulls is a lower bound o
 from __future__ import annotations
 
 import math
+import zlib
 
 import coal
 import numpy as np
@@ -23,7 +24,7 @@ import vlink
 from vlink.geometry import cull_kernels
 from vlink.geometry.distance_query import DistanceQuery
 from vlink.geometry.geometry_model_engine import GeometryModelQuery
-from vlink.geometry.narrow_phase import bounding_radius
+from vlink.geometry.narrow_phase import bounding_radius, pair_distance
 from vlink.geometry.shapes import ShapeInfo
 
 GAP_TOL = 1e-12
@@ -115,17 +116,22 @@ def _shape(kind: str, rng: np.random.Generator) -> ShapeInfo:
 @pytest.mark.parametrize("first", ["cylinder", "capsule", "sphere", "box"])
 @pytest.mark.parametrize("second", ["cylinder", "capsule", "sphere", "box"])
 def test_the_hull_bound_never_exceeds_the_distance(first: str, second: str) -> None:
-    """Every shape inside its hull: the hulls' distance is at most Coal's distance of the shapes
-    (at random poses, near and far, overlapping ones left out: Coal's depth is no distance)."""
-    rng = np.random.default_rng(hash((first, second)) % 2**32)
-    request = coal.DistanceRequest()
-    request.gjk_tolerance = 1e-12
+    """Every shape inside its hull: the hulls' distance is at most the shapes' distance (at random
+    poses, near and far, overlapping ones left out: a depth is no distance).
+
+    The shapes' distance is the engines' narrow phase (``narrow_phase.pair_distance``: Coal with
+    its witness points checked on their shapes, other settings where they are not). Coal alone at
+    ``gjk_tolerance=1e-12`` returns, for about one cylinder pair in 40 000 here, a distance ~0.1 m
+    short, its witness points off the cylinders (a hull bound above it is then no error).
+    Seeded by the shapes' names (``hash`` of a str changes with every process)."""
+    rng = np.random.default_rng(zlib.crc32(f"{first}-{second}".encode()))
     checked = 0
-    for _ in range(150):
+    for _ in range(600):
         a, b = _shape(first, rng), _shape(second, rng)
         pose_a = _frame(_unit(rng), np.zeros(3))
         pose_b = _frame(_unit(rng), rng.normal(scale=0.8, size=3))
-        distance = coal.distance(a.geometry, pose_a, b.geometry, pose_b, request, coal.DistanceResult())
+        distance = pair_distance(a, pin.SE3(pose_a.getRotation(), pose_a.getTranslation()), b,
+                                 pin.SE3(pose_b.getRotation(), pose_b.getTranslation()))[0]
         if distance <= 1e-6:
             continue
         a_half, a_radius = cull_kernels.hull(a.kind, a.params, bounding_radius(a))
@@ -134,7 +140,7 @@ def test_the_hull_bound_never_exceeds_the_distance(first: str, second: str) -> N
         gap = cull_kernels.segment_gap(*offset, *pose_a.getRotation()[:, 2], a_half, *pose_b.getRotation()[:, 2], b_half)
         assert gap - a_radius - b_radius <= distance + BOUND_TOL, (a.params, b.params)
         checked += 1
-    assert checked > 50
+    assert checked > 200
 
 
 def _slanted_world() -> vlink.World:

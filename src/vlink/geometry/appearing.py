@@ -17,6 +17,7 @@ import pinocchio as pin
 
 from vlink.geometry.distance_query import DistanceQuery
 from vlink.geometry.geometry_model_engine import GeometryModelQuery
+from vlink.geometry.close_pairs import ClosePairs
 from vlink.geometry.obstacles import World, as_world
 from vlink.geometry.proximity import Proximity
 from vlink.model.virtual_link import Chain
@@ -48,6 +49,7 @@ class AppearingDistances:
     def __init__(self, chain: Chain, world: Any, appear_times: Sequence[float | None],
                  engine: type[DistanceQuery] | None = None, **options: Any) -> None:
         self.world = as_world(world)
+        self._nv = int(chain.model.nv)
         times = list(appear_times)
         if len(times) != len(self.world):
             raise InvalidInput("appear_times", times, f"one time [s] or None per obstacle ({len(self.world)})")
@@ -83,6 +85,15 @@ class AppearingDistances:
     @property
     def proximities(self) -> tuple[Proximity, ...]:
         return self._active.proximities
+
+    def refresh(self, q: Any, t: float = 0.0, data: pin.Data | None = None) -> ClosePairs:
+        """:meth:`update`'s close pairs as arrays, their records when first read (the active set's
+        ``refresh`` if its engine has one: :class:`vlink.GeometryModelQuery`)."""
+        self._active = self.query_at(t)
+        refresh = getattr(self._active, "refresh", None)
+        if refresh is not None:
+            return refresh(q, t, data)
+        return ClosePairs.of_records(self._active.update(q, t, data), self._nv)
 
     # What a distance engine offers (vlink.geometry.DistanceEngine), at the active set.
     def line_of_sight_clearance(self, link: int | str = 0, obstacles: bool = True, robot: bool = True) -> float:

@@ -1,7 +1,8 @@
 r"""The close pairs' records the compiled engine builds from a placement (:mod:`vlink.geometry.placements`).
 
-:class:`RowBuilder` turns the close pairs of an update into :class:`~vlink.Proximity`
-records. The velocity of a point H fixed on a joint's body is :math:`J_{lin} - [H]_\times J_{ang}`
+:class:`RowBuilder` turns the close pairs of an update into their rate rows and values
+(:class:`~vlink.geometry.close_pairs.ClosePairs`), and their :class:`~vlink.Proximity`
+records when first read. The velocity of a point H fixed on a joint's body is :math:`J_{lin} - [H]_\times J_{ang}`
 over the columns of the joints that move it (``data.J``, the WORLD joint Jacobians that
 ``computeJointJacobians`` leaves, masked by the joint's support), so a pair's rate row is
 :math:`v^T (J_H - J_P) = [v; H \times v]^T J - [v; P \times v]^T J'` (eq. 7): each pair's
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from vlink.geometry.close_pairs import LINE_OF_SIGHT_PAIR, ROBOT_PAIR, ClosePairs, no_pairs
 from vlink.geometry.proximity import PointJacobians, Proximity, made_proximity
 
 if TYPE_CHECKING:  # placements imports this module's Found
@@ -62,10 +64,11 @@ class RowBuilder:
         self._range_columns = np.array(self.range_columns, dtype=np.intp)
         self._no_lines = np.zeros((0, 9))
 
-    def records(self, close: list[Close], placement: Placement, data: pin.Data) -> list[Proximity]:
-        """One :class:`Proximity` per close pair, in order (``data``: the placement's kinematics and Jacobians)."""
+    def pairs(self, close: list[Close], placement: Placement, data: pin.Data) -> ClosePairs:
+        """The close pairs, in order, as arrays now and :class:`Proximity` records when first read
+        (:mod:`vlink.geometry.close_pairs`; ``data``: the placement's kinematics and Jacobians)."""
         if not close:
-            return []
+            return no_pairs(self.nv)
         count, nv, body_joints, link_joints = len(close), self.nv, self.body_joints, self.link_joints
         joints: list[int] = []
         others: list[int] = []
@@ -74,13 +77,22 @@ class RowBuilder:
         points: list[float] = []
         obstacle_points: list[float] = []
         normals: list[float] = []
-        for k, i, j, robot, (_, point, obstacle_point, normal) in close:
+        values: list[float] = []  # per pair: kind, distance, obstacle rate (the fraction after the kernel)
+        velocities = self.velocities
+        for k, i, j, robot, (distance, point, obstacle_point, normal) in close:
             points.extend(point)
             obstacle_points.extend(obstacle_point)
             normals.extend(normal)
             joints.append(body_joints[i] if k is None else link_joints[k])
             others.append(body_joints[j] if robot else -1)  # P's joint on a self-occlusion pair
             links.append(-1 if k is None else k)
+            if robot:
+                rate = 0.0
+            else:  # -v^T P_dot, the obstacle's own velocity
+                vx, vy, vz = normal
+                wx, wy, wz = velocities[j]
+                rate = -(vx * wx + vy * wy + vz * wz)
+            values += (ROBOT_PAIR if k is None else LINE_OF_SIGHT_PAIR, distance, rate)
         # A copy: data.J is the kinematics' own buffer, and the point Jacobians are built later.
         world = data.J.copy()
         stacked = np.array(points + obstacle_points + normals).reshape(-1, 3)
@@ -89,11 +101,21 @@ class RowBuilder:
         rows, coefficients, fractions = np.empty((count, nv)), np.empty(count), np.empty(count)
         self._kernels.rate_rows(stacked, np.array(joints), np.array(others), np.array(links), world, self.supports,
                                 terms, radius, self._range_columns, rows, coefficients, fractions)
+        table = np.empty((count, 4))
+        table[:, :3] = np.array(values).reshape(count, 3)
+        table[:, 3] = fractions  # 0 for a robot pair (the kernel's)
+        return ClosePairs(rows, table, lambda: self._records(close, world, stacked, rows, values, coefficients,
+                                                             fractions, joints, others, lines))
+
+    def _records(self, close: list[Close], world: np.ndarray, stacked: np.ndarray, rows: np.ndarray,
+                 values: list[float], coefficients: np.ndarray, fractions: np.ndarray, joints: list[int],
+                 others: list[int], lines: list[Any]) -> list[Proximity]:
+        """:meth:`pairs`' records, from what it computed."""
+        count, nv = len(close), self.nv
         proximities = []
         fraction: float | None
-        for n, ((k, i, j, robot, (distance, point_body, point_obstacle, normal)), coefficient, along) in enumerate(
+        for n, ((k, i, j, robot, (distance, point_body, point_obstacle, _)), coefficient, along) in enumerate(
                 zip(close, coefficients.tolist(), fractions.tolist())):
-            vx, vy, vz = normal
             joint = joints[n]
             if k is None:
                 body, obstacle, column, fraction = self.body_names[i], self.obstacle_names[j], None, None
@@ -104,18 +126,16 @@ class RowBuilder:
                 ax, ay, az = lines[k][2]  # the line's axis u: dH/dr = c u
                 column = (self.range_columns[k], (coefficient * ax, coefficient * ay, coefficient * az))
             if robot:
-                rate, other = 0.0, others[n]
+                other = others[n]
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column,
                                            world if other else None, point_obstacle, self.supports[joint],
                                            self.supports[other])
             else:
-                wx, wy, wz = self.velocities[j]
-                rate = -(vx * wx + vy * wy + vz * wz)
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column, None, None,
                                            self.supports[joint])
             proximities.append(made_proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
-                                         stacked[n], stacked[count + n], stacked[2 * count + n], rows[n], rate, robot,
-                                         fraction, jacobians))
+                                              stacked[n], stacked[count + n], stacked[2 * count + n], rows[n],
+                                              values[3 * n + 2], robot, fraction, jacobians))
         return proximities
 
 

@@ -4,6 +4,12 @@
 one per set of present obstacles. Anything else that meets :class:`DistanceEngine`
 (say, a faster engine) can stand in for them in :class:`vlink.State`,
 :class:`vlink.Controller` and :class:`vlink.Simulation`.
+
+An engine may also offer ``refresh(q, t, data)``: :meth:`DistanceEngine.update` but for
+the records, answering a :class:`vlink.geometry.close_pairs.ClosePairs` (the close pairs'
+rate rows and values as arrays, their :class:`~vlink.Proximity` records made when first
+read). :class:`vlink.State` calls it where it exists (issue 15: a step whose caller reads
+no record makes none); it is not part of the protocol, so an engine without it still is one.
 """
 
 from __future__ import annotations

@@ -50,6 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
+from vlink.geometry.close_pairs import ClosePairs
 from vlink.geometry.compiled_rows import Close, Found, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
 from vlink.geometry.narrow_phase import NarrowPair, branch_and_bound, checked, configure, pair_distance
@@ -441,6 +442,24 @@ class GeometryModelQuery(DistanceQuery):
     # -- update ---------------------------------------------------------------------
     def update(self, q: Any, t: float = 0.0, data: pin.Data | None = None) -> tuple[Proximity, ...]:
         """:meth:`DistanceQuery.update`: the same pairs, in the same order."""
+        self.refresh(q, t, data)
+        return self.proximities
+
+    @property
+    def proximities(self) -> tuple[Proximity, ...]:
+        """The close pairs of the last update (their records made when first read: :meth:`refresh`)."""
+        pairs = self._close_pairs
+        return self._given_pairs if pairs is None else pairs.records()
+
+    @proximities.setter
+    def proximities(self, records: tuple[Proximity, ...]) -> None:
+        self._close_pairs: ClosePairs | None = None
+        self._given_pairs = tuple(records)
+
+    def refresh(self, q: Any, t: float = 0.0, data: pin.Data | None = None) -> ClosePairs:
+        """:meth:`update` but for the records: the close pairs' rate rows and values as arrays, their
+        :class:`Proximity` records made when :attr:`proximities` (or the answer's ``records()``) is
+        first read (:mod:`vlink.geometry.close_pairs`: a control step's compiled assembly reads the arrays)."""
         self.place(q, t, data, jacobians=True)
         limit, bodies, obstacles, placement = self.influence, len(self._bodies), len(self._obstacles), self._at
         first = 0 if self.robot_pairs else bodies
@@ -476,11 +495,10 @@ class GeometryModelQuery(DistanceQuery):
                         close.append((row - bodies, row - bodies, column, False, found))
                     else:
                         close.append((row - bodies, row - bodies, column - obstacles, True, found))
-        found_all = self._rows.records(close, placement, self._data_step)
-        found_robot = sorted(found_all[:robot_count], key=_by_distance)
-        found_los = sorted(found_all[robot_count:], key=_by_distance)
-        self.proximities = tuple(found_robot + found_los)
-        return self.proximities
+        # The robot's pairs, then the lines of sight's, each by distance (a stable sort: the reference's order).
+        close = sorted(close[:robot_count], key=_by_distance) + sorted(close[robot_count:], key=_by_distance)
+        pairs = self._close_pairs = self._rows.pairs(close, placement, self._data_step)
+        return pairs
 
 
 def _arrays(found: Found) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
@@ -488,5 +506,5 @@ def _arrays(found: Found) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     return distance, np.array(point_a), np.array(point_b), np.array(normal)
 
 
-def _by_distance(proximity: Proximity) -> float:
-    return proximity.distance
+def _by_distance(pair: Close) -> float:
+    return pair[4][0]

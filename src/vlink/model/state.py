@@ -37,7 +37,12 @@ class State:
         chain: The chain.
         data: Pinocchio data, valid for the last ``update``.
         t: Time of the last update [s].
-        proximities: Close pairs of the last update (empty without a distance engine).
+        proximities: Close pairs of the last update (empty without a distance engine); an engine
+            with a ``refresh`` (:class:`vlink.GeometryModelQuery`) makes their records when this is
+            first read.
+        close_pairs: The last update's close pairs as the engine's ``refresh`` gave them (their rate
+            rows and values as arrays: :class:`vlink.geometry.close_pairs.ClosePairs`), or ``None``
+            (no engine, or one without ``refresh``).
     """
 
     def __init__(self, chain: Chain, distances: DistanceEngine | None = None, timer: PhaseTimer | None = None) -> None:
@@ -48,7 +53,8 @@ class State:
         self.data = chain.model.createData()
         self.distances = distances
         self.t = 0.0
-        self.proximities: tuple[Any, ...] = ()
+        self._proximities: tuple[Any, ...] | None = ()
+        self.close_pairs: Any = None
         self._q = chain.neutral()
         self._q.setflags(write=False)
         self._target_positions: list[np.ndarray] = []
@@ -84,13 +90,32 @@ class State:
             self._target_jacobians.append(jacobian)
         if self.distances is not None:
             if self.timer is None:
-                self.distances.update(q, self.t, data=self.data)
+                self._update_distances(q)
             else:
                 with self.timer.phase("distances"):
-                    self.distances.update(q, self.t, data=self.data)
-            self.proximities = tuple(self.distances.proximities)
+                    self._update_distances(q)
         self._updated = True
         return self
+
+    def _update_distances(self, q: np.ndarray) -> None:
+        engine = self.distances
+        if engine is None:
+            return
+        refresh = getattr(engine, "refresh", None)  # an engine that can defer its records (issue 15)
+        if refresh is not None:
+            self.close_pairs = refresh(q, self.t, data=self.data)
+            self._proximities = None  # the records of these pairs, made when first read
+        else:
+            engine.update(q, self.t, data=self.data)
+            self.close_pairs = None
+            self._proximities = tuple(engine.proximities)
+
+    @property
+    def proximities(self) -> tuple[Any, ...]:
+        """Close pairs of the last update (see the class's attributes)."""
+        if self._proximities is None:
+            self._proximities = tuple(self.close_pairs.records())
+        return self._proximities
 
     def target_position(self, link: int = 0) -> np.ndarray:
         """Eq. (2): target position of virtual link ``link`` in the world [m]."""

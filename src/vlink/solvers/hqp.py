@@ -66,6 +66,11 @@ _INFEASIBLE, _UNDECIDED = 1, 2
 DAQP_HIERARCHY = "daqp"
 
 
+# _reported's mask of the levels to test when every level was solved, per level count (the kernel only
+# reads it; writable, the one array type its compiled version takes).
+_ALL_CHECKED: dict[int, np.ndarray] = {}
+
+
 class PreparedStack(NamedTuple):
     """A stack checked and scale-normalized for ``hqp`` (:meth:`HierarchicalQP.prepare`).
 
@@ -441,7 +446,12 @@ class HierarchicalQP:
         if not (y.flags.writeable and y.flags.c_contiguous):  # one array type for the kernel
             y = np.array(y, dtype=float)
         size, count = prepared.size, len(statuses)
-        check = np.array([status == Status.OPTIMAL for status in statuses], dtype=bool)
+        if statuses.count(Status.OPTIMAL) == count:  # every level solved (the fast path's): one kept mask
+            check = _ALL_CHECKED.get(count)
+            if check is None:
+                check = _ALL_CHECKED[count] = np.ones(count, dtype=bool)
+        else:
+            check = np.array([status == Status.OPTIMAL for status in statuses], dtype=bool)
         y_out, x_out, at_bound = np.empty(size), np.empty(size), np.empty(size, dtype=bool)
         verdicts = np.empty(count, dtype=np.int8)
         if not self._report.report(y, prepared.lower, prepared.upper, prepared.variable, prepared.given_lower,

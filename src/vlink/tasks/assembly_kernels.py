@@ -26,11 +26,13 @@ import math
 import numpy as np
 
 from vlink.compiled import kernel
+from vlink.geometry.close_pairs import LINE_OF_SIGHT_PAIR, ROBOT_PAIR
 
 # tasks[:, 0]: the task's kind.
 CLOSURE, TRACKING, POSTURE, JOINT_LIMITS, PROXIMITY = 0, 1, 2, 3, 4
-# A proximity task's pair kind (floats[first]) and a pair's kind (pairs[:, 0]); by their names.
-ROBOT, LINE_OF_SIGHT, ALL = 0, 1, 2
+# A proximity task's pair kind (floats[first]) and a pair's kind (pairs[:, 0], the distance engine's codes:
+# vlink.geometry.close_pairs); by their names.
+ROBOT, LINE_OF_SIGHT, ALL = ROBOT_PAIR, LINE_OF_SIGHT_PAIR, 2
 PAIR_KINDS = {"robot": ROBOT, "line_of_sight": LINE_OF_SIGHT, "all": ALL}
 
 
@@ -129,6 +131,9 @@ def warm_up() -> None:
     q = np.zeros(2)
     q.setflags(write=False)
     tasks = np.array([[POSTURE, 0, 2, 0]], dtype=np.int64)
+    pair_rows, pairs = np.zeros((0, 2)), np.zeros((0, 4))  # read-only, as ClosePairs holds them
+    pair_rows.setflags(write=False)
+    pairs.setflags(write=False)
     stack_rows(q, tasks, np.zeros(0, dtype=np.int64), np.ones(1), np.zeros(1, dtype=np.int64), np.zeros((0, 2)),
-               np.zeros(0), np.zeros(2), np.zeros((0, 2)), np.zeros((0, 4)), 1e-3, 0.01, np.empty((2, 2)), np.empty(2),
+               np.zeros(0), np.zeros(2), pair_rows, pairs, 1e-3, 0.01, np.empty((2, 2)), np.empty(2),
                np.empty((0, 2)), np.empty(0), np.zeros(1, dtype=np.int64))

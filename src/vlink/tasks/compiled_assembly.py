@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from vlink.geometry.close_pairs import ClosePairs
 from vlink.model.state import State
 from vlink.solvers.levels import Level, stacked_levels
 from vlink.tasks.closure_task import TargetClosure
@@ -137,12 +138,14 @@ def compiled_levels(plan: Plan, names: tuple[str, ...], state: State, dt: float)
                 return None
             floats += [pair_kinds[task.pair_kind], task.influence, task.safety, task.gain]
     nv = state.nv
-    pairs = state.proximities
+    # The close pairs' rate rows and, per pair, its kind, distance, obstacle rate and fraction (0 where
+    # it has none: active_pairs' rule), as the engine gave them (vlink.geometry.close_pairs: its records
+    # are not made), or made from the records of an engine that gives only those.
+    pairs = state.close_pairs
+    if pairs is None:
+        pairs = ClosePairs.of_records(state.proximities, nv)
     count = len(pairs)
-    pair_rows = np.array([pair.distance_rate_row for pair in pairs]).reshape(count, nv)
-    # Per pair: its kind, distance, obstacle rate and fraction (0 where it has none: active_pairs' rule).
-    pair_values = np.array([value for pair in pairs for value in (
-        pair_kinds[pair.kind], pair.distance, pair.obstacle_rate, pair.fraction or 0.0)], dtype=float).reshape(count, 4)
+    pair_rows, pair_values = pairs.rows, pairs.values
     closure, posture = plan.closure, plan.posture
     if closure is not None:  # copies, as the task's compute_equality reads them
         jacobian, position = state.target_jacobian(closure.link_index), state.target_position(closure.link_index)
