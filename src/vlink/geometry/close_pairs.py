@@ -27,24 +27,44 @@ KIND_CODES = {"robot": ROBOT_PAIR, "line_of_sight": LINE_OF_SIGHT_PAIR}
 class ClosePairs:
     """The close pairs of one update, in the order of its records.
 
+    Args:
+        rows: Each pair's ``distance_rate_row``, ``(count, nv)`` (made read-only here).
+        values: The :attr:`values` array, or a function that makes it (called at the first read).
+        records: The pairs' records, or a function that makes them (called at the first :meth:`records`).
+
     Attributes:
         rows: ``(count, nv)``, read-only: each pair's ``distance_rate_row``.
         values: ``(count, 4)``, read-only: each pair's kind (:data:`KIND_CODES`), ``distance``,
-            ``obstacle_rate`` and ``fraction`` (0 where it has none).
+            ``obstacle_rate`` and ``fraction`` (0 where it has none); made when first read.
     """
 
-    __slots__ = ("rows", "values", "_make", "_records")
+    __slots__ = ("rows", "_values", "_make_values", "_make", "_records")
 
-    def __init__(self, rows: np.ndarray, values: np.ndarray,
+    def __init__(self, rows: np.ndarray, values: np.ndarray | Callable[[], np.ndarray],
                  records: Callable[[], Sequence[Proximity]] | Sequence[Proximity]) -> None:
         rows.setflags(write=False)
-        values.setflags(write=False)
-        self.rows, self.values = rows, values
+        self.rows = rows
+        self._values: np.ndarray | None = None
+        self._make_values: Callable[[], np.ndarray] | None = None
+        if callable(values):
+            self._make_values = values
+        else:
+            values.setflags(write=False)
+            self._values = values
         if callable(records):
             self._make: Callable[[], Sequence[Proximity]] | None = records
             self._records: tuple[Proximity, ...] | None = None
         else:
             self._make, self._records = None, tuple(records)
+
+    @property
+    def values(self) -> np.ndarray:
+        if self._values is None:
+            make, self._make_values = self._make_values, None
+            values = make() if make is not None else np.zeros((0, 4))
+            values.setflags(write=False)
+            self._values = values
+        return self._values
 
     @classmethod
     def of_records(cls, records: Sequence[Proximity], nv: int) -> ClosePairs:

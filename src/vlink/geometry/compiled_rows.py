@@ -101,11 +101,9 @@ class RowBuilder:
         rows, coefficients, fractions = np.empty((count, nv)), np.empty(count), np.empty(count)
         self._kernels.rate_rows(stacked, np.array(joints), np.array(others), np.array(links), world, self.supports,
                                 terms, radius, self._range_columns, rows, coefficients, fractions)
-        table = np.empty((count, 4))
-        table[:, :3] = np.array(values).reshape(count, 3)
-        table[:, 3] = fractions  # 0 for a robot pair (the kernel's)
-        return ClosePairs(rows, table, lambda: self._records(close, world, stacked, rows, values, coefficients,
-                                                             fractions, joints, others, lines))
+        return ClosePairs(rows, lambda: _table(values, fractions),
+                          lambda: self._records(close, world, stacked, rows, values, coefficients, fractions, joints,
+                                                others, lines))
 
     def _records(self, close: list[Close], world: np.ndarray, stacked: np.ndarray, rows: np.ndarray,
                  values: list[float], coefficients: np.ndarray, fractions: np.ndarray, joints: list[int],
@@ -137,6 +135,15 @@ class RowBuilder:
                                               stacked[n], stacked[count + n], stacked[2 * count + n], rows[n],
                                               values[3 * n + 2], robot, fraction, jacobians))
         return proximities
+
+
+def _table(values: list[float], fractions: np.ndarray) -> np.ndarray:
+    """:attr:`ClosePairs.values`: per pair its kind, distance and obstacle rate (``values``), and its fraction."""
+    count = fractions.size
+    table = np.empty((count, 4))
+    table[:, :3] = np.array(values).reshape(count, 3)
+    table[:, 3] = fractions  # 0 for a robot pair (the kernel's)
+    return table
 
 
 def _link_terms(line: tuple[Any, ...], radius: float) -> tuple[float, ...]:
