@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import vlink
@@ -42,8 +42,9 @@ WIDE_DECADES = (-300, -250, -200, -154, 154, 200, 250, 300)
 SETTINGS = settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def assert_scaled(reference: vlink.Solution, solution: vlink.Solution, s: float, mode: str, context) -> None:
-    """``solution`` is ``reference`` scaled as the math says: x, statuses, residuals."""
+def assert_scaled(reference: vlink.Solution, solution: vlink.Solution, s: float, mode: str, context,
+                  levels) -> None:
+    """``solution`` is ``reference`` (the solution of ``levels``) scaled as the math says: x, statuses, residuals."""
     factor = expected_factor(s, mode)
     x, expected = solution.x, reference.x * factor
     assert np.all(np.isfinite(x)), context
@@ -54,7 +55,12 @@ def assert_scaled(reference: vlink.Solution, solution: vlink.Solution, s: float,
     # Residuals are in the rows' units: times s in both modes (A x - b scales by s).
     residuals = solution.residuals / s
     assert np.all(np.isfinite(residuals)), context
-    assert np.allclose(residuals, reference.residuals, rtol=SCALE_TOL, atol=SCALE_TOL * (1.0 + reference.residuals.max(initial=0.0))), context
+    # A level's residual moves with x by at most ||[A; C]||_2 ||x' - x|| (both norms are 1-Lipschitz in
+    # their rows' values): the x just found within SCALE_TOL may move it that much. An ill-conditioned
+    # random stack asks for |x| ~ 1e5 (seed 303, the example below), and then that is above SCALE_TOL.
+    moved = error * np.array([np.linalg.norm(np.vstack([level.A, level.C]), 2) for level in levels])
+    tolerance = SCALE_TOL * (np.abs(reference.residuals) + 1.0 + reference.residuals.max(initial=0.0)) + moved
+    assert np.all(np.abs(residuals - reference.residuals) <= tolerance), (context, residuals, reference.residuals)
 
 
 def solve(levels, method, bounds=None, **options):
@@ -72,7 +78,7 @@ def test_equality_stacks_scale(method, mode, seed):
     reference = solve(levels, method)
     for decade in DECADES:
         s = 10.0**decade
-        assert_scaled(reference, solve(scaled_levels(levels, s, mode), method), s, mode, (seed, decade))
+        assert_scaled(reference, solve(scaled_levels(levels, s, mode), method), s, mode, (seed, decade), levels)
 
 
 @pytest.mark.parametrize("method", ["priority", "hqp"])
@@ -84,7 +90,7 @@ def test_levels_scale_over_the_whole_double_range(method, seed):
     reference = solve(levels, method)
     for decade in WIDE_DECADES:
         s = 10.0**decade
-        assert_scaled(reference, solve(scaled_levels(levels, s, "levels"), method), s, "levels", (seed, decade))
+        assert_scaled(reference, solve(scaled_levels(levels, s, "levels"), method), s, "levels", (seed, decade), levels)
 
 
 @pytest.mark.parametrize("method", ["priority", "hqp"])
@@ -103,7 +109,7 @@ def test_answers_scale_over_the_whole_double_range(method, seed):
     for decade in WIDE_DECADES:
         s = 10.0**decade
         solution = solve(scaled_levels(levels, s, "answer"), method, scaled_bounds(bounds, s, "answer"))
-        assert_scaled(reference, solution, s, "answer", (seed, decade))
+        assert_scaled(reference, solution, s, "answer", (seed, decade), levels)
 
 
 @pytest.mark.parametrize("mode", ["levels", "answer"])
@@ -116,7 +122,7 @@ def test_damped_priority_scales_with_damping_in_task_units(mode):
         s = 10.0**decade
         unit = s if mode == "levels" else 1.0
         solution = solve(scaled_levels(levels, s, mode), "priority", damping=0.05 * unit, damping_threshold=0.2 * unit)
-        assert_scaled(reference, solution, s, mode, decade)
+        assert_scaled(reference, solution, s, mode, decade, levels)
 
 
 # --- inequality levels with bounds: hqp ---------------------------------------------
@@ -140,7 +146,7 @@ def test_inequality_stacks_with_bounds_scale(mode, seed, wide):
     for decade in DECADES:
         s = 10.0**decade
         solution = solve(scaled_levels(levels, s, mode), "hqp", scaled_bounds(bounds, s, mode))
-        assert_scaled(reference, solution, s, mode, (seed, decade))
+        assert_scaled(reference, solution, s, mode, (seed, decade), levels)
         lower, upper = scaled_bounds(bounds, s, mode)
         assert np.all(solution.x >= lower) and np.all(solution.x <= upper), (seed, decade)
 
@@ -153,7 +159,8 @@ def test_inequality_levels_scale_over_the_whole_double_range(seed):
     reference = solve(levels, "hqp", bounds)
     for decade in WIDE_DECADES:
         s = 10.0**decade
-        assert_scaled(reference, solve(scaled_levels(levels, s, "levels"), "hqp", bounds), s, "levels", (seed, decade))
+        assert_scaled(reference, solve(scaled_levels(levels, s, "levels"), "hqp", bounds), s, "levels", (seed, decade),
+                      levels)
 
 
 def test_a_violated_inequality_is_never_optimal_at_small_scale():
@@ -213,6 +220,8 @@ def test_paper_law_scales(mode, damping):
 @SETTINGS
 @given(seed=st.integers(0, 2**32 - 1), decade=st.integers(-150, 150), mode=st.sampled_from(["levels", "answer"]),
        method=st.sampled_from(["priority", "hqp"]), bounded=st.booleans())
+# Found by hypothesis: x ~ 1e5, its 1e-6 relative moving the residuals by ~1e-6 (assert_scaled).
+@example(seed=303, decade=-1, mode="levels", method="priority", bounded=False)
 def test_any_stack_at_any_scale(seed, decade, mode, method, bounded):
     rng = rng_for(seed)
     n = int(rng.integers(5, 13))
@@ -224,7 +233,7 @@ def test_any_stack_at_any_scale(seed, decade, mode, method, bounded):
     s = 10.0 ** decade
     reference = solve(levels, method, bounds)
     solution = solve(scaled_levels(levels, s, mode), method, scaled_bounds(bounds, s, mode))
-    assert_scaled(reference, solution, s, mode, (seed, decade))
+    assert_scaled(reference, solution, s, mode, (seed, decade), levels)
 
 
 # --- what cannot be represented, and the options' ranges ------------------------------
