@@ -4,15 +4,26 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import vlink
 # vlink.mujoco chooses the offscreen GL backend (MUJOCO_GL) before MuJoCo is first imported;
 # mink (tests/interop) imports MuJoCo itself, and MuJoCo fixes its backend at that first
 # import, so the choice is made here, before any test module is collected.
 import vlink.mujoco  # noqa: E402,F401
+
+
+# The property tests explore new examples at every local run (hypothesis' default), and run the
+# examples fixed by each test's own code in CI (.ci/run sets CI): a red CI then says the code
+# changed, not that a random draw found an old corner. A draw that fails locally is kept as an
+# @example of its test (tests/test_solver_scale.py has one).
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 
 @functools.lru_cache(maxsize=None)
