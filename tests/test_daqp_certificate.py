@@ -211,3 +211,29 @@ def test_two_held_rows_nearly_parallel(apart: float) -> None:
     _, daqp = vlink.solve_levels(levels, bounds=bounds, backend="daqp")
     assert_same(cascade, daqp, apart, bounds)
     assert daqp.backend == ("daqp" if fast else "daqp->proxsuite")
+
+
+def test_the_certificate_s_qr_is_lapack_s() -> None:
+    """The kernel's Householder QR (daqp_certificate._distance, _reflect) against numpy's (LAPACK):
+    the same R, signs included, and the same Q^T g, to round-off; the distances |R_cc| before each
+    reflection are R's diagonal; a column with nothing below its diagonal is left as it is."""
+    rng = rng_for(97)
+    for _ in range(60):
+        n, size = int(rng.integers(1, 13)), int(rng.integers(1, 30))
+        M = rng.standard_normal((n, size))
+        if rng.random() < 0.3:  # a column already reduced (zeros below the diagonal)
+            c = int(rng.integers(0, min(n, size)))
+            M[c + 1:, c] = 0.0
+        g = rng.standard_normal(n)
+        Q, R = np.linalg.qr(M)
+        work, tau = M.copy(), np.zeros(min(n, size))
+        for c in range(min(n, size)):
+            distance = daqp_certificate._distance(work, c)
+            assert distance == pytest.approx(abs(R[c, c]), rel=1e-12, abs=1e-14)
+            daqp_certificate._reflect(work, c, size, tau, distance)
+        np.testing.assert_allclose(np.triu(work[: min(n, size)]), R, rtol=0.0, atol=1e-12)
+        applied = g.copy()
+        for r in range(min(n, size)):  # Q^T g, as the kernel applies the reflections
+            v = np.r_[1.0, work[r + 1:, r]]
+            applied[r:] -= tau[r] * (v @ applied[r:]) * v
+        np.testing.assert_allclose(applied[: min(n, size)], Q.T @ g, rtol=0.0, atol=1e-12)

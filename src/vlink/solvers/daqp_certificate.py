@@ -12,11 +12,16 @@ was dozens of calls of a microsecond each on small arrays; here it is one kernel
 2. the rows' values ``J y - rhs``, the held rows (every equality, the active or violated
    inequalities) and every level's gradient (a column of ``G``; the minimum norm's is ``y``);
 3. the held rows, bounds first, made unit (a zero row holds nothing: dropped), and the
-   rows independent of the earlier ones by a QR in priority order (numba's
-   ``np.linalg.qr``, LAPACK's Householder QR as numpy's): a distance below
-   :data:`DEPENDENT`, or between :data:`UNCERTAIN` and :data:`INDEPENDENT`, drops the row
-   and the QR is made again without it; one between :data:`DEPENDENT` and
-   :data:`UNCERTAIN` refuses (too close to call: ``daqp_hierarchy``'s constants say why);
+   rows independent of the earlier ones by a QR in priority order: LAPACK's unblocked
+   Householder QR (dgeqr2, what LAPACK's dgeqrf runs on a matrix this small) written out in the
+   kernel, column by column (:func:`_distance`, :func:`_reflect`), ``Q`` never formed (``Q^T g``
+   is the reflections applied to ``g``). A distance below :data:`DEPENDENT`, or between
+   :data:`UNCERTAIN` and :data:`INDEPENDENT`, drops the row, and the factorization goes on
+   without it (the rows before it and the reflections already applied to those after are
+   what a QR made again without it gives); one between :data:`DEPENDENT` and
+   :data:`UNCERTAIN` refuses (too close to call: ``daqp_hierarchy``'s constants say why).
+   Calling LAPACK (numba's ``np.linalg.qr``) cost ~25 us more in a control step, in place:
+   its calls, copies and code, not its arithmetic;
 4. every level's multipliers from the triangular factor: ``L^T \lambda = -(Q g)`` cut at
    the level's own rows, by back substitution (the numpy form multiplied by ``inv(L)^T``:
    the same numbers to round-off, and the substitution is the better conditioned);
@@ -63,6 +68,45 @@ def _top(a: float, top: float) -> float:
     if a > top or a != a:
         return a
     return top
+
+
+@kernel
+def _distance(M: np.ndarray, c: int) -> float:
+    """``||M[c:, c]||``: what ``|R_cc|`` of the QR will be (LAPACK's ``dlapy2(alpha, dnrm2(below))``)."""
+    squares = 0.0
+    for j in range(c + 1, M.shape[0]):
+        squares += M[j, c] * M[j, c]
+    return math.hypot(M[c, c], math.sqrt(squares))
+
+
+@kernel
+def _reflect(M: np.ndarray, c: int, size: int, tau: np.ndarray, norm: float) -> None:
+    """Column ``c`` of ``M`` (of its first ``size`` columns) reduced by a Householder reflection, as
+    LAPACK's dlarfg and dlarf do (``norm``: :func:`_distance`): ``M[c, c]`` becomes
+    ``beta = -sign(alpha) norm``, ``M[c+1:, c]`` the reflection's vector (its first entry 1 implied),
+    ``tau[c]`` its factor, and the reflection is applied to columns ``c+1 .. size-1``."""
+    n = M.shape[0]
+    alpha = M[c, c]
+    tau[c] = 0.0
+    below = False
+    for j in range(c + 1, n):
+        below = below or M[j, c] != 0.0
+    if not below:  # nothing below the diagonal (dlarfg's xnorm = 0): no reflection, R_cc = alpha
+        return
+    beta = -math.copysign(norm, alpha)
+    tau[c] = (beta - alpha) / beta
+    scale = 1.0 / (alpha - beta)
+    for j in range(c + 1, n):
+        M[j, c] *= scale
+    M[c, c] = beta
+    for k in range(c + 1, size):
+        w = M[c, k]
+        for j in range(c + 1, n):
+            w += M[j, c] * M[j, k]
+        w *= tau[c]
+        M[c, k] -= w
+        for j in range(c + 1, n):
+            M[j, k] -= w * M[j, c]
 
 
 @kernel
@@ -150,36 +194,49 @@ def _certificate(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarra
     rows = rows[:kept_rows]
     sign = sign[:kept_rows]
     # The rows independent of the earlier ones (the numpy form's _independent_rows): a QR of
-    # J[index]^T = Qt R, |R_jj| row j's distance to the span of the rows before it.
+    # J[index]^T = Q R by Householder reflections, column by column in priority order, |R_jj| row j's
+    # distance to the span of the rows before it (LAPACK's dgeqr2, as numpy's QR, written out: the
+    # reflections stay in M and tau, and Q is never formed; Q^T g is the reflections applied to g).
+    # A column dropped is taken out and the factorization goes on from it: the columns before it and
+    # the reflections already applied to the ones after are what a QR without it would give.
+    M = np.empty((n, kept_rows))
+    for c in range(kept_rows):
+        for j in range(n):
+            M[j, c] = rows[c, j]
     index = np.arange(kept_rows)
+    tau = np.zeros(min(n, kept_rows))
     size = kept_rows
-    rank = 0
-    R = np.zeros((0, 0))  # J[kept] = R[:, :rank]^T Qt^T: L = R^T, Q = Qt^T
-    Qt = np.zeros((n, 0))
-    while size:
-        M = np.empty((n, size))
-        for c in range(size):
-            for j in range(n):
-                M[j, c] = rows[index[c], j]
-        Qt_index, R_index = np.linalg.qr(M)
-        diagonal = min(n, size)
-        first = -1
-        for c in range(diagonal):
-            if not abs(R_index[c, c]) >= INDEPENDENT:
-                first = c
-                break
-        if first < 0:  # every distance decided: the rows past n depend on these
-            rank = diagonal
-            # C-ordered copies (LAPACK's are Fortran-ordered): one array type for R and Qt.
-            R, Qt = np.ascontiguousarray(R_index), np.ascontiguousarray(Qt_index)
-            break
-        distance = abs(R_index[first, first])
-        if DEPENDENT <= distance < UNCERTAIN:  # too close to dependent to call
+    c = 0
+    while c < min(n, size):
+        distance = _distance(M, c)
+        if distance >= INDEPENDENT:
+            _reflect(M, c, size, tau, distance)
+            c += 1
+            continue
+        if DEPENDENT <= distance < UNCERTAIN:  # too close to dependent to call (NaN is not: dropped below)
             return REFUSED, G, no_rows, no_flags, no_ends, no_flags, no_freed
-        # Dependent, or too nearly so for its multiplier to be judged: dropped, multiplier 0.
-        for c in range(first, size - 1):
-            index[c] = index[c + 1]
+        # Dependent, or too nearly so for its multiplier to be judged: dropped, multiplier 0 (the
+        # columns after it have had the reflections 0..c-1 only, as in a QR without it).
+        for k in range(c, size - 1):
+            index[k] = index[k + 1]
+            for j in range(n):
+                M[j, k] = M[j, k + 1]
         size -= 1
+    rank = min(n, size)  # every distance decided: the rows past n depend on these
+    R = M
+    # Q^T G, the reflections 0..rank-1 applied in turn to each gradient.
+    Qt_G = G.copy()
+    for r in range(rank):
+        if tau[r] == 0.0:
+            continue
+        for k in range(levels + 1):
+            w = Qt_G[r, k]
+            for j in range(r + 1, n):
+                w += M[j, r] * Qt_G[j, k]
+            w *= tau[r]
+            Qt_G[r, k] -= w
+            for j in range(r + 1, n):
+                Qt_G[j, k] -= w * M[j, r]
     kept = index[:rank]
     # kept_ends[k]: the kept rows above level k (a search of the sorted kept, as searchsorted).
     kept_ends = np.empty(levels + 1, dtype=np.int64)
@@ -196,10 +253,7 @@ def _certificate(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarra
     for k in range(levels + 1):
         p = kept_ends[k]
         for i in range(p):
-            total = 0.0
-            for j in range(n):
-                total += Qt[j, i] * G[j, k]
-            product[i] = total
+            product[i] = Qt_G[i, k]
         for i in range(p - 1, -1, -1):  # back substitution on L^T = R (upper triangular)
             total = product[i]
             for l in range(i + 1, p):
