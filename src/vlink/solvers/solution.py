@@ -8,7 +8,6 @@ set are computed from its level and the command when first read.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -138,12 +137,14 @@ class LevelResult:
 
         level, x, source, k, y = deferred
         normalized = None if source is None else source[k]
+        # Every computed slot is set here (a deferred result is made without them: _deferred_result).
         object.__setattr__(self, "_equality_residual", equality_residual(level, x))
         if normalized is not None and level.n_in:
             object.__setattr__(self, "_inequality_violation", inequality_violation(level, x))
             object.__setattr__(self, "_active_set", normalized.active_set(cast(np.ndarray, y)))  # given with it
-        elif normalized is not None:
+        else:  # an equality level, or one without inequality rows: no violation, no active row
             object.__setattr__(self, "_inequality_violation", 0.0)
+            object.__setattr__(self, "_active_set", _NO_ROWS)
         object.__setattr__(self, "_deferred", None)
 
     @property
@@ -182,19 +183,16 @@ class LevelResult:
 
 # The slots' own setters (LevelResult refuses setattr): a deferred result is made by a
 # solver for every level of every step, so it is filled slot by slot, not through __init__.
-_SET_NAME, _SET_RESIDUAL, _SET_VIOLATION, _SET_ACTIVE, _SET_STATUS, _SET_ITERATIONS, _SET_DEFERRED = (
-    getattr(LevelResult, slot).__set__ for slot in (
-        "name", "_equality_residual", "_inequality_violation", "_active_set", "status", "iterations", "_deferred"))
+_SET_NAME, _SET_STATUS, _SET_ITERATIONS, _SET_DEFERRED = (
+    getattr(LevelResult, slot).__set__ for slot in ("name", "status", "iterations", "_deferred"))
 
 
 def _deferred_result(cls: type[LevelResult], level: Level, x: np.ndarray, normalized: Sequence[Level] | None,
                      k: int, y: np.ndarray | None, status: Status) -> LevelResult:
-    """What ``cls(level.name, nan, 0 or nan, no rows, status)`` and its ``_deferred`` give, without ``__init__``."""
+    """A result of ``level`` whose residual, violation and active set :meth:`LevelResult._evaluate` sets
+    when first read (those slots are left unset until then), without ``__init__``."""
     result = object.__new__(cls)
     _SET_NAME(result, level.name)
-    _SET_RESIDUAL(result, math.nan)
-    _SET_VIOLATION(result, 0.0 if normalized is None else math.nan)
-    _SET_ACTIVE(result, _NO_ROWS)
     _SET_STATUS(result, status)
     _SET_ITERATIONS(result, 0)
     _SET_DEFERRED(result, (level, x, normalized, k, y))
