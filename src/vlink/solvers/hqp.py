@@ -45,7 +45,7 @@ from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, make_backend
 from vlink.solvers.bounds import FEASIBILITY_TOL, check_bounds
 from vlink.solvers.level_qp import LevelOutcome, meets_hard_rows, solve_level_qp
 from vlink.solvers.levels import Level, check_levels, identity_rows
-from vlink.solvers.solution import LevelResult, Solution, Status
+from vlink.solvers.solution import DeferredLevels, Solution, Status
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
 from vlink.solvers.scaling import (
@@ -425,7 +425,8 @@ class HierarchicalQP:
                 excess = scaled_level.C @ y - scaled_level.d
                 if excess.max() > 0.0 and float(np.linalg.norm(np.maximum(excess, 0.0))) > self.tolerance:
                     statuses[k] = Status.LEVEL_INFEASIBLE
-        results = LevelResult.deferred_levels(levels, seen_x, normalized, seen_y, statuses)
+        # The levels' results are made when first read (a control step reads only the command).
+        results = DeferredLevels(levels, seen_x, normalized, seen_y, statuses)
         if status == Status.OPTIMAL:
             present = {*level_status[: len(levels) + 1], *statuses}
             for candidate in (Status.SOLVER_FAILED, Status.MAX_ITER, Status.LEVEL_INFEASIBLE):

@@ -199,6 +199,37 @@ def _deferred_result(cls: type[LevelResult], level: Level, x: np.ndarray, normal
     return result
 
 
+class DeferredLevels:
+    """What :meth:`LevelResult.deferred_levels` is given, to be made when :attr:`Solution.levels` is first
+    read (issue 15: a control step whose caller reads only the command makes no result object)."""
+
+    __slots__ = ("_arguments",)
+
+    def __init__(self, levels: Sequence[Level], x: np.ndarray, normalized: Sequence[Level], y: np.ndarray,
+                 statuses: Sequence[Status]) -> None:
+        self._arguments = (levels, x, normalized, y, statuses)
+
+    def results(self) -> tuple[LevelResult, ...]:
+        return LevelResult.deferred_levels(*self._arguments)
+
+
+class _LevelResults:
+    """:attr:`Solution.levels`' field: the results as given, or made from a :class:`DeferredLevels` at the
+    first read (then kept). A data descriptor, so the frozen dataclass's ``__init__`` and ``replace`` go
+    through it, and assigning to the field still raises ``FrozenInstanceError``."""
+
+    def __get__(self, solution: Solution | None, owner: type | None = None) -> Any:
+        if solution is None:
+            return ()  # the field's default
+        levels = solution.__dict__["_levels"]
+        if type(levels) is DeferredLevels:
+            levels = solution.__dict__["_levels"] = levels.results()
+        return levels
+
+    def __set__(self, solution: Solution, levels: Any) -> None:
+        solution.__dict__["_levels"] = levels
+
+
 @dataclass(frozen=True)
 class Solution:
     r"""What a solver returns; :func:`vlink.solve_levels` gives ``(solution.x, solution)``.
@@ -225,7 +256,7 @@ class Solution:
     x: np.ndarray
     status: Status
     method: str
-    levels: tuple[LevelResult, ...] = ()
+    levels: tuple[LevelResult, ...] = _LevelResults()  # type: ignore[assignment]  # made when first read
     solve_time: float = 0.0
     iterations: int = 0
     backend: str | None = None
@@ -235,15 +266,16 @@ class Solution:
     active_bounds: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @classmethod
-    def of_solver(cls, x: np.ndarray, status: Status, method: str, levels: tuple[LevelResult, ...],
+    def of_solver(cls, x: np.ndarray, status: Status, method: str, levels: tuple[LevelResult, ...] | DeferredLevels,
                   solve_time: float, iterations: int = 0, backend: str | None = None, qp_solves: int = 0,
                   backend_time: float | None = None, bounds_violation: float = 0.0,
                   active_bounds: np.ndarray | None = None) -> Solution:
         """``Solution(...)`` for a solver's every solve, at a third of its cost (the frozen dataclass's
         ``__init__`` sets each field through ``object.__setattr__``): the fields as given, unchecked, as
-        the constructor takes them (``active_bounds=None``: none, a fresh empty index array)."""
+        the constructor takes them (``active_bounds=None``: none, a fresh empty index array; ``levels`` may be
+        a :class:`DeferredLevels`, made into the results when first read)."""
         solution = object.__new__(cls)
-        solution.__dict__.update(x=x, status=status, method=method, levels=levels, solve_time=solve_time,
+        solution.__dict__.update(x=x, status=status, method=method, _levels=levels, solve_time=solve_time,
                                  iterations=iterations, backend=backend, qp_solves=qp_solves,
                                  backend_time=backend_time, bounds_violation=bounds_violation,
                                  active_bounds=np.zeros(0, dtype=int) if active_bounds is None else active_bounds)
