@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from vlink.geometry.close_pairs import ClosePairs
 from vlink.geometry.distance_query import DistanceQuery
 from vlink.geometry.geometry_model_engine import GeometryModelQuery
-from vlink.geometry.close_pairs import ClosePairs
 from vlink.geometry.obstacles import World, as_world
 from vlink.geometry.proximity import Proximity
 from vlink.model.virtual_link import Chain

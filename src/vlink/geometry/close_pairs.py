@@ -38,33 +38,27 @@ class ClosePairs:
             ``obstacle_rate`` and ``fraction`` (0 where it has none); made when first read.
     """
 
-    __slots__ = ("rows", "_values", "_make_values", "_make", "_records")
+    __slots__ = ("rows", "_values", "_records")
 
     def __init__(self, rows: np.ndarray, values: np.ndarray | Callable[[], np.ndarray],
                  records: Callable[[], Sequence[Proximity]] | Sequence[Proximity]) -> None:
         rows.setflags(write=False)
         self.rows = rows
-        self._values: np.ndarray | None = None
-        self._make_values: Callable[[], np.ndarray] | None = None
-        if callable(values):
-            self._make_values = values
-        else:
+        if isinstance(values, np.ndarray):
             values.setflags(write=False)
-            self._values = values
-        if callable(records):
-            self._make: Callable[[], Sequence[Proximity]] | None = records
-            self._records: tuple[Proximity, ...] | None = None
-        else:
-            self._make, self._records = None, tuple(records)
+        # Each the made value, or the function that makes it (kept until it returns: an interrupted
+        # make is made again at the next read).
+        self._values = values
+        self._records = records if callable(records) else tuple(records)
 
     @property
     def values(self) -> np.ndarray:
-        if self._values is None:
-            make, self._make_values = self._make_values, None
-            values = make() if make is not None else np.zeros((0, 4))
+        values = self._values
+        if not isinstance(values, np.ndarray):
+            values = values()
             values.setflags(write=False)
             self._values = values
-        return self._values
+        return values
 
     @classmethod
     def of_records(cls, records: Sequence[Proximity], nv: int) -> ClosePairs:
@@ -72,7 +66,8 @@ class ClosePairs:
         count = len(records)
         rows = np.array([pair.distance_rate_row for pair in records], dtype=float).reshape(count, nv)
         values = np.array([value for pair in records for value in (
-            KIND_CODES[pair.kind], pair.distance, pair.obstacle_rate, pair.fraction or 0.0)], dtype=float).reshape(count, 4)
+            KIND_CODES[pair.kind], pair.distance, pair.obstacle_rate, pair.fraction or 0.0)], dtype=float)
+        values = values.reshape(count, 4)
         return cls(rows, values, records)
 
     def __len__(self) -> int:
@@ -80,10 +75,10 @@ class ClosePairs:
 
     def records(self) -> tuple[Proximity, ...]:
         """One :class:`~vlink.Proximity` per pair (made at the first call, then the same objects)."""
-        if self._records is None:
-            make, self._make = self._make, None
-            self._records = tuple(make()) if make is not None else ()
-        return self._records
+        records = self._records
+        if not isinstance(records, tuple):
+            records = self._records = tuple(records())
+        return records
 
 
 def no_pairs(nv: int) -> ClosePairs:

@@ -158,8 +158,9 @@ def prepared_stack(levels: Sequence[Level], size: int, minimum_norm: Level, boun
     rhs.setflags(write=False)
     # The normalized levels are made when first read (the fast path reads J and rhs).
     normalized = NormalizedViews(levels, powers.tolist(), variable, J, rhs, plan)
-    return PreparedStack(size, list(levels), normalized, normalized.followed_by(minimum_norm), scaled[0], scaled[1], variable,
-                         Status.OPTIMAL, bounds, lower, upper, finite[0], finite[1], scaled[2], scaled[3], J, rhs, plan)
+    return PreparedStack(size, list(levels), normalized, normalized.followed_by(minimum_norm), scaled[0], scaled[1],
+                         variable, Status.OPTIMAL, bounds, lower, upper, finite[0], finite[1], scaled[2], scaled[3], J,
+                         rhs, plan)
 
 
 def warm_up() -> None:
