@@ -99,14 +99,22 @@ def _reflect(M: np.ndarray, c: int, size: int, tau: np.ndarray, norm: float) -> 
     for j in range(c + 1, n):
         M[j, c] *= scale
     M[c, c] = beta
-    for k in range(c + 1, size):
-        w = M[c, k]
+    _apply_reflection(M, c, tau[c], M, c + 1, size)
+
+
+@kernel
+def _apply_reflection(M: np.ndarray, c: int, factor: float, target: np.ndarray, first: int, end: int) -> None:
+    """Reflection ``c`` (its vector ``(1, M[c+1:, c])``, its factor ``tau[c]``) applied to columns
+    ``first .. end-1`` of ``target`` (dlarf): each column less ``factor (v^T column) v``."""
+    n = M.shape[0]
+    for k in range(first, end):
+        w = target[c, k]
         for j in range(c + 1, n):
-            w += M[j, c] * M[j, k]
-        w *= tau[c]
-        M[c, k] -= w
+            w += M[j, c] * target[j, k]
+        w *= factor
+        target[c, k] -= w
         for j in range(c + 1, n):
-            M[j, k] -= w * M[j, c]
+            target[j, k] -= w * M[j, c]
 
 
 @kernel
@@ -227,16 +235,8 @@ def _certificate(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarra
     # Q^T G, the reflections 0..rank-1 applied in turn to each gradient.
     Qt_G = G.copy()
     for r in range(rank):
-        if tau[r] == 0.0:
-            continue
-        for k in range(levels + 1):
-            w = Qt_G[r, k]
-            for j in range(r + 1, n):
-                w += M[j, r] * Qt_G[j, k]
-            w *= tau[r]
-            Qt_G[r, k] -= w
-            for j in range(r + 1, n):
-                Qt_G[j, k] -= w * M[j, r]
+        if tau[r] != 0.0:  # (no reflection: nothing to apply)
+            _apply_reflection(M, r, tau[r], Qt_G, 0, levels + 1)
     kept = index[:rank]
     # kept_ends[k]: the kept rows above level k (a search of the sorted kept, as searchsorted).
     kept_ends = np.empty(levels + 1, dtype=np.int64)
