@@ -23,6 +23,18 @@ from vlink.solvers import daqp_certificate
 from vlink.solvers.daqp_hierarchy import DaqpHierarchicalQP, StackedRows, certified
 
 
+def daqp_answers(solver, prepared):
+    """DAQP's answers to ``prepared``, uncertified: the first call's, then the second's from it (the
+    one a solve certifies when it refuses the first); a failed call's is left out."""
+    stacked = StackedRows.of(prepared)
+    problem = solver._problem(prepared, stacked)
+    first = solver._call(problem, stacked.layout, None)[0]
+    if first is None:
+        return []
+    second = solver._call(problem, stacked.layout, first)[0]
+    return [first] if second is None else [first, second]
+
+
 def _kernel_verdict(prepared, y):
     stacked = StackedRows.of(prepared)
     return int(daqp_certificate.verdict(stacked.J, stacked.rhs, np.array(y, dtype=float), prepared.lower,
@@ -49,10 +61,7 @@ class Verdicts:
         """DAQP's answer, the cascade's, and both moved (far: refused; near: the same verdict)."""
         if not prepared.size:
             return
-        answers = []
-        y = self.solver._answer(prepared, StackedRows.of(prepared))[0]
-        if y is not None:
-            answers.append(y)
+        answers = daqp_answers(self.solver, prepared)
         optimum = self.solver.cascade.solve_prepared(prepared, start=0.0)
         answers.append(np.ldexp(optimum.x, -prepared.variable))
         for y in answers:
@@ -202,11 +211,13 @@ def test_two_held_rows_nearly_parallel(apart: float) -> None:
     solver = DaqpHierarchicalQP()
     prepared = solver.cascade.prepare(levels, bounds=bounds)
     stacked = StackedRows.of(prepared)
-    y = solver._answer(prepared, stacked)[0]
-    held = stacked.J @ y - stacked.rhs >= -1e-9
-    assert held[0] and held[3]  # both near rows are held: the case is exercised
-    fast = certified(prepared, y, stacked)
-    assert fast == certified_numpy(prepared, y, stacked) == (apart > UNCERTAIN)
+    answers = daqp_answers(solver, prepared)
+    assert len(answers) == 2
+    for y in answers:  # each call's answer: a solve certifies the first, or else the second
+        held = stacked.J @ y - stacked.rhs >= -1e-9
+        assert held[0] and held[3]  # both near rows are held: the case is exercised
+        fast = certified(prepared, y, stacked)
+        assert fast == certified_numpy(prepared, y, stacked) == (apart > UNCERTAIN)
     _, cascade = vlink.solve_levels(levels, bounds=bounds, backend="proxsuite")
     _, daqp = vlink.solve_levels(levels, bounds=bounds, backend="daqp")
     assert_same(cascade, daqp, apart, bounds)

@@ -250,14 +250,15 @@ def test_a_fallback_counts_the_daqp_calls_that_ran() -> None:
     np.testing.assert_allclose(solution.x, cascade.x, atol=1e-9)
 
 
-@pytest.mark.parametrize(("name", "steps", "most"), [("samm-visibility", 620, 0), ("planar-visibility", 1200, 36)])
-def test_the_visibility_loops_stay_on_the_fast_path(name: str, steps: int, most: int) -> None:
+@pytest.mark.parametrize(("name", "steps"), [("samm-visibility", 620), ("planar-visibility", 1200)])
+def test_the_visibility_loops_stay_on_the_fast_path(name: str, steps: int) -> None:
     """The closed loops whose stacks fell back most (samm-visibility: 228 of its 1400 steps, all
     within its first 620; planar-visibility: 511 of 1200) are certified on DAQP's answer: the
     kept rows' multipliers of a wrong sign where others balance (dependent rows), a line of
     sight held by a lower level's optimum (a free multiplier below it), and DAQP's exit flag 3
-    (a success) no longer refuse them. At most ``most`` steps fall back (18 of planar's do, its
-    answers 1e-9 apart from the cascade's, past the certificate's tolerance)."""
+    (a success) no longer refuse them. No step falls back: 18 of planar's did while the
+    certificate saw DAQP's second answer only (1e-9 apart from the cascade's, past its tolerance);
+    it now sees the first, and the second only if it refuses the first."""
     from vlink.scenario import bundled_scenario
     from vlink.scenario.build import build
 
@@ -267,7 +268,7 @@ def test_the_visibility_loops_stay_on_the_fast_path(name: str, steps: int, most:
     for k in range(steps):
         built.simulation.step(k)
         paths.append(built.controller.last_command.solution.backend)
-    assert sum(path == FALLBACK for path in paths) <= most
+    assert sum(path == FALLBACK for path in paths) == 0
 
 
 def test_the_certificate_refuses_an_answer_moved_off_the_optimum() -> None:

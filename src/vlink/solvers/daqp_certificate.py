@@ -322,7 +322,7 @@ def detail(J: np.ndarray, rhs: np.ndarray, y: np.ndarray, lower: np.ndarray, upp
 @kernel
 def daqp_problem(J: np.ndarray, rhs: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  is_in: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(A, high, low)`` of DAQP's first call (:meth:`~vlink.solvers.daqp_hierarchy.DaqpHierarchicalQP._answer`):
+    """``(A, high, low)`` of DAQP's call (:meth:`~vlink.solvers.daqp_hierarchy.DaqpHierarchicalQP._problem`):
     ``A`` the levels' rows then the minimum norm's ``I``; ``high``, ``low`` the bounds (DAQP's simple
     bounds), the rows' right-hand sides (an inequality's no lower one) and the minimum norm's 0,
     each side past DAQP's infinity :data:`INF` at it. Fresh arrays: DAQP takes writable buffers."""

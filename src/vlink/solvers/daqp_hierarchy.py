@@ -9,10 +9,11 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
   (:meth:`HierarchicalQP.prepare`, here one compiled call: :mod:`vlink.solvers.scaling_kernels`) goes to DAQP's hierarchical least-distance solver
   (Arnström, Bemporad & Axehill 2022), each level in one C call's hierarchy: the hard bounds as the first
   level, every task level soft, and a last level :math:`y = 0` for the minimum norm.
-  DAQP relaxes each soft row by :math:`\rho\lambda` with :math:`\rho = 10^{-8}`, which
-  pulls the answer towards the origin by about :math:`\rho` relative; a second call
-  with the origin moved to the first answer leaves :math:`\rho` times that first
-  error (~1e-16 relative).
+  DAQP relaxes each soft row by :math:`\rho\lambda` (its ``rho_soft``), which pulls the
+  answer towards the origin by a little; on the bundled loops' stacks the first answer is
+  ~1e-12 (relative) from the one below, and certified on every step. Only an answer the
+  certificate refuses gets a second call, with the origin moved to it, which leaves
+  :math:`\rho` times that first error (~1e-16 relative), and the certificate again.
 - **Certificate.** DAQP's answer is then *checked* to be the lexicographic optimum of
   the cascade's problem, in the cascade's own metric: for every level :math:`k`, the
   gradient of its objective :math:`\|A_k y - b_k\|^2 + \|\max(0, C_k y - d_k)\|^2`
@@ -211,45 +212,58 @@ class DaqpHierarchicalQP:
     # -- the fast path ---------------------------------------------------------------
     def _fast(self, prepared: PreparedStack) -> tuple[np.ndarray | None, int, int, float]:
         """``(y, iterations, calls, DAQP's own time)``: ``y`` the answer if DAQP's is certified, else
-        ``None`` (with the DAQP calls that did run and what they cost)."""
+        ``None`` (with the DAQP calls that did run and what they cost).
+
+        One DAQP call, then the certificate. Only an answer it refuses gets the second call, from
+        that answer (module docstring: it takes DAQP's relaxation of the soft rows out), and the
+        certificate again: the first answer is certified on every step of the bundled loops, and a
+        call costs about as much as the certificate."""
         stacked = StackedRows.of(prepared)
-        y, iterations, calls, backend_time = self._answer(prepared, stacked)
-        if y is None or not certified(prepared, y, stacked):
-            return None, iterations, calls, backend_time
-        return y, iterations, calls, backend_time
+        problem = self._problem(prepared, stacked)
+        y, iterations, backend_time = self._call(problem, stacked.layout, None)
+        calls = 1
+        if y is not None and certified(prepared, y, stacked):
+            return y, iterations, calls, backend_time
+        if y is not None:
+            calls += 1
+            y, more, spent = self._call(problem, stacked.layout, y)
+            iterations, backend_time = iterations + more, backend_time + spent
+            if y is not None and certified(prepared, y, stacked):
+                return y, iterations, calls, backend_time
+        return None, iterations, calls, backend_time
+
+    @staticmethod
+    @interruptible
+    def _problem(prepared: PreparedStack, stacked: StackedRows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """DAQP's ``(A, high, low)``: the levels' rows, then the minimum norm y = 0 (W = I); the bounds
+        are DAQP's simple bounds; fresh arrays (DAQP takes writable buffers only), in one compiled call."""
+        return _certificate_kernels().daqp_problem(stacked.J, stacked.rhs, prepared.lower, prepared.upper,
+                                                   stacked.layout.is_in)
 
     @interruptible
-    def _answer(self, prepared: PreparedStack, stacked: StackedRows) -> tuple[np.ndarray | None, int, int, float]:
-        """DAQP's answer, not yet certified: :meth:`_fast`'s tuple, ``y`` ``None`` when DAQP failed."""
-        kernels = _certificate_kernels()
-        layout = stacked.layout
-        # The levels' rows, then the minimum norm y = 0 (W = I); the bounds are DAQP's simple bounds;
-        # fresh arrays (DAQP takes writable buffers only), in one compiled call.
-        A, high, low = kernels.daqp_problem(stacked.J, stacked.rhs, prepared.lower, prepared.upper, layout.is_in)
-        y = np.zeros(prepared.size)
-        iterations = calls = 0
-        backend_time = 0.0
-        for call in range(2):  # the second call from the first answer: see the module docstring
-            if call:  # the origin moved to the first answer (from y = 0 the sides are as built: b - 0 is b)
-                high, low = kernels.shifted(y, A @ y, high, low)
-            calls += 1
-            try:
-                step, _, flag, info = self._daqp.solve(None, None, A, high, low, layout.sense.copy(),
-                                                       break_points=layout.break_points, primal_tol=PRIMAL_TOL)
-            except Exception:  # noqa: BLE001 - any DAQP error means: the cascade decides
-                return None, iterations, calls, backend_time
-            iterations += int(info.get("iterations", 0))
-            backend_time += float(info.get("solve_time", 0.0)) + float(info.get("setup_time", 0.0))
-            # DAQP's exit flags: > 0 a success (1 optimal, 2 optimal with soft rows violated, a
-            # conflicting level; daqp 0.11 also gives 3 on some planar-visibility stacks, whose
-            # answers the certificate then proves), < 0 a failure. The certificate decides.
-            if not flag > 0:
-                return None, iterations, calls, backend_time
-            step = np.asarray(step, dtype=float)
-            if not all_finite(step):
-                return None, iterations, calls, backend_time
-            y = y + step
-        return y, iterations, calls, backend_time
+    def _call(self, problem: tuple[np.ndarray, np.ndarray, np.ndarray], layout: Layout,
+              origin: np.ndarray | None) -> tuple[np.ndarray | None, int, float]:
+        """One DAQP call on ``problem``, its origin moved to ``origin`` if given (the second call):
+        ``(y, iterations, DAQP's own time)``, ``y`` ``None`` when DAQP failed."""
+        A, high, low = problem
+        if origin is not None:  # from y = 0 the sides are as built: b - 0 is b
+            high, low = _certificate_kernels().shifted(origin, A @ origin, high, low)
+        try:
+            step, _, flag, info = self._daqp.solve(None, None, A, high, low, layout.sense.copy(),
+                                                   break_points=layout.break_points, primal_tol=PRIMAL_TOL)
+        except Exception:  # noqa: BLE001 - any DAQP error means: the cascade decides
+            return None, 0, 0.0
+        iterations = int(info.get("iterations", 0))
+        spent = float(info.get("solve_time", 0.0)) + float(info.get("setup_time", 0.0))
+        # DAQP's exit flags: > 0 a success (1 optimal, 2 optimal with soft rows violated, a
+        # conflicting level; daqp 0.11 also gives 3 on some planar-visibility stacks, whose
+        # answers the certificate then proves), < 0 a failure. The certificate decides.
+        if not flag > 0:
+            return None, iterations, spent
+        step = np.asarray(step, dtype=float)
+        if not all_finite(step):
+            return None, iterations, spent
+        return (step if origin is None else origin + step), iterations, spent
 
 
 class Layout(NamedTuple):
