@@ -53,7 +53,15 @@ from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
 from vlink.geometry.close_pairs import ClosePairs
 from vlink.geometry.compiled_rows import Close, Found, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
-from vlink.geometry.narrow_phase import NarrowPair, branch_and_bound, checked, configure, pair_distance
+from vlink.geometry.narrow_phase import (
+    COAL_CLOSED_FORMS,
+    WITNESS_TOLERANCE,
+    NarrowPair,
+    branch_and_bound,
+    checked,
+    configure,
+    pair_distance,
+)
 from vlink.geometry.obstacles import World
 from vlink.geometry.placements import Placement, placed_at
 from vlink.geometry.proximity import Proximity
@@ -180,6 +188,21 @@ class GeometryModelQuery(DistanceQuery):
         self._column_solids = [closed_forms.solid(shape.kind, shape.params) for shape in self._obstacles] + \
             [closed_forms.solid(body.shape.kind, body.shape.params) for body in self._bodies]
         self._body_params = [body.shape.params for body in self._bodies]
+        # Coal's answers for the robot shapes checked in one kernel (witness_kernels): every robot
+        # shape's and obstacle's kind and size, and per robot shape x obstacle whether Coal solves it in
+        # closed form (its points then need no check).
+        from vlink.geometry import witness_kernels
+
+        self._witness = witness_kernels
+        self._body_checks = np.array([witness_kernels.shape_row(body.shape) for body in self._bodies]).reshape(bodies, 4)
+        self._obstacle_checks = np.array([witness_kernels.shape_row(shape) for shape in self._obstacles]).reshape(
+            obstacles, 4)
+        self._body_checks.setflags(write=False)
+        self._obstacle_checks.setflags(write=False)
+        self._coal_closed = [[(body.shape.kind, shape.kind) in COAL_CLOSED_FORMS for shape in self._obstacles]
+                             for body in self._bodies]
+        if bodies and obstacles:
+            witness_kernels.warm_up(self._body_checks, self._obstacle_poses)
         # The collision pair of each row x column (-1: none; the order of the loops above).
         self._pair_index = [[i * obstacles + j for j in range(obstacles)] + [-1] * bodies for i in range(bodies)]
         self._pair_index += [[(bodies + k) * obstacles + j for j in range(obstacles)]
@@ -361,12 +384,23 @@ class GeometryModelQuery(DistanceQuery):
                     return found[1], found[5:8], found[2:5], (-found[8], -found[9], -found[10])
             return self._reference_pair(row, column)
         self._sync(row, column)
-        if row < bodies:
-            a, rotation_a, translation_a = self._bodies[row].shape, placement.poses[row, :3, :3], \
-                placement.poses[row, :3, 3]
-        else:
-            pose = self._los_pose(row - bodies)
-            a, rotation_a, translation_a = self._los_checks[row - bodies], pose.rotation, pose.translation
+        if row < bodies:  # a robot shape against an obstacle (never another robot shape: _pair_index)
+            try:
+                result = pin.computeDistance(self.geometry_model, self.geometry_data, self._pair_index[row][column])
+            except Exception:  # noqa: BLE001 - Coal raises its own types; the reference retries
+                return self._reference_pair(row, column)
+            # narrow_phase.checked's checks in one kernel, on the placement's poses (witness_kernels).
+            found = self._witness.checked_pair(result.min_distance, result.getNearestPoint1(),
+                                               result.getNearestPoint2(), result.normal, self._body_checks, row,
+                                               placement.poses, row, self._obstacle_checks, column,
+                                               placement.obstacle_poses, column, self._coal_closed[row][column],
+                                               WITNESS_TOLERANCE)
+            if not found[0]:
+                return self._reference_pair(row, column)
+            return found[1], found[2:5], found[5:8], found[8:11]
+        # A line of sight (its pose is not a full 4 x 4 in the placement): narrow_phase.checked.
+        pose = self._los_pose(row - bodies)
+        a, rotation_a, translation_a = self._los_checks[row - bodies], pose.rotation, pose.translation
         if column < obstacles:
             b, rotation_b, translation_b = self._obstacles[column], self._obstacle_rotations[column], \
                 self._obstacle_positions_t[column]

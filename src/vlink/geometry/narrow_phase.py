@@ -97,7 +97,7 @@ def checked(
         and abs(length - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)
     ):
         return None
-    if distance > 0.0 and (a.kind, b.kind) not in _CLOSED_FORMS and (
+    if distance > 0.0 and (a.kind, b.kind) not in COAL_CLOSED_FORMS and (
         _gap_to_solid(a, rotation_a, translation_a, point_a) > WITNESS_TOLERANCE
         or _gap_to_solid(b, rotation_b, translation_b, point_b) > WITNESS_TOLERANCE
     ):
@@ -116,7 +116,7 @@ def checked(
 
 
 # Pairs Coal solves in closed form (no GJK): their witness points need no check.
-_CLOSED_FORMS = frozenset(
+COAL_CLOSED_FORMS = frozenset(
     {("sphere", "sphere"), ("sphere", "capsule"), ("capsule", "sphere"), ("capsule", "capsule"),
      ("sphere", "box"), ("box", "sphere")}
 )
