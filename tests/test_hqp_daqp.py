@@ -138,6 +138,26 @@ def test_infeasible_level_status_and_strict():
     assert solver.solve(levels, bounds=bounds, strict=False).status == "level_infeasible"
 
 
+def test_one_call_gives_the_minimum_norm_answer():
+    """DAQP's first call has no minimum-norm level (its least-distance objective is that norm): on
+    under-determined levels, free and bounded, with a conflicting level and an inequality held, the
+    fast path's answer is certified after that one call and is the smallest x of the levels' optimal
+    set (the cascade's, and Moore-Penrose's where no bound or inequality is held)."""
+    # x0 + x1 = 2 in three variables: the smallest x is (1, 1, 0).
+    levels = [vlink.Level(A=np.array([[1.0, 1.0, 0.0]]), b=[2.0])]
+    solution = make_solver("hqp", backend="daqp").solve(levels, n=3)
+    assert solution.backend == FAST and solution.qp_solves == 1
+    np.testing.assert_allclose(solution.x, [1.0, 1.0, 0.0], atol=1e-12)
+    # Then x0 - x1 = 4 and x1 - x0 = -2 below it, conflicting rows of equal norms (least squares:
+    # x0 - x1 = 3), and x2 >= 1 held by a bound.
+    levels.append(vlink.Level(A=np.array([[1.0, -1.0, 0.0], [-1.0, 1.0, 0.0]]), b=[4.0, -2.0]))
+    bounds = (np.array([-10.0, -10.0, 1.0]), np.full(3, 10.0))
+    cascade, daqp = _both(levels, bounds)
+    assert daqp.backend == FAST and daqp.qp_solves == 1
+    assert_same(cascade, daqp, "under-determined", bounds)
+    np.testing.assert_allclose(daqp.x, [2.5, -0.5, 1.0], atol=1e-9)
+
+
 def test_a_conflicting_level_of_unequal_row_norms_falls_back():
     """DAQP weighs a soft row by 1/|row|^2: a conflicting level of unequal norms is not
     its least-squares answer; the certificate sees it and the cascade answers. With

@@ -194,7 +194,8 @@ class GeometryModelQuery(DistanceQuery):
         from vlink.geometry import witness_kernels
 
         self._witness = witness_kernels
-        self._body_checks = np.array([witness_kernels.shape_row(body.shape) for body in self._bodies]).reshape(bodies, 4)
+        self._body_checks = np.array([witness_kernels.shape_row(body.shape) for body in self._bodies]).reshape(
+            bodies, 4)
         self._obstacle_checks = np.array([witness_kernels.shape_row(shape) for shape in self._obstacles]).reshape(
             obstacles, 4)
         self._body_checks.setflags(write=False)

@@ -85,7 +85,8 @@ def checked_pair(distance: float, point_a: np.ndarray, point_b: np.ndarray, norm
     nx, ny, nz = normal[0], normal[1], normal[2]
     length = math.sqrt(gx * gx + gy * gy + gz * gz)
     rejected = (False, distance, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    if not (math.isfinite(distance) and abs(distance) < 1e299 and math.isfinite(ax + ay + az + gx + gy + gz + nx + ny + nz)
+    if not (math.isfinite(distance) and abs(distance) < 1e299
+            and math.isfinite(ax + ay + az + gx + gy + gz + nx + ny + nz)
             and abs(length - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)):
         return rejected
     if distance > 0.0 and not closed and (_gap(shapes_a, index_a, poses_a, pose_a, ax, ay, az) > tolerance

@@ -8,11 +8,15 @@ answer is always the one of the lexicographic cascade of docs/design.md section 
 - **Fast path.** The same checked, scale-normalized stack as the cascade
   (:meth:`HierarchicalQP.prepare`, here one compiled call: :mod:`vlink.solvers.scaling_kernels`) goes to DAQP's hierarchical least-distance solver
   (Arnström, Bemporad & Axehill 2022), each level in one C call's hierarchy: the hard bounds as the first
-  level, every task level soft, and a last level :math:`y = 0` for the minimum norm.
+  level, every task level soft. Its objective is the least distance :math:`\tfrac12\|y\|^2`, so its
+  answer is the smallest :math:`y` on the levels' optimal set: the minimum norm needs no level of its own
+  (with a last level :math:`y = 0` the answers were the same to ~1e-17 on samm-visibility's stacks, and
+  DAQP had n more rows to solve).
   DAQP relaxes each soft row by :math:`\rho\lambda` (its ``rho_soft``), which pulls the
   answer towards the origin by a little; on the bundled loops' stacks the first answer is
   ~1e-12 (relative) from the one below, and certified on every step. Only an answer the
-  certificate refuses gets a second call, with the origin moved to it, which leaves
+  certificate refuses gets a second call, with the origin moved to it and a last level
+  :math:`y = 0` (the norm is of the answer, not of the step from the first one), which leaves
   :math:`\rho` times that first error (~1e-16 relative), and the certificate again.
 - **Certificate.** DAQP's answer is then *checked* to be the lexicographic optimum of
   the cascade's problem, in the cascade's own metric: for every level :math:`k`, the
@@ -235,8 +239,8 @@ class DaqpHierarchicalQP:
     @staticmethod
     @interruptible
     def _problem(prepared: PreparedStack, stacked: StackedRows) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """DAQP's ``(A, high, low)``: the levels' rows, then the minimum norm y = 0 (W = I); the bounds
-        are DAQP's simple bounds; fresh arrays (DAQP takes writable buffers only), in one compiled call."""
+        """DAQP's ``(A, high, low)``: the levels' rows, then the minimum norm y = 0 (W = I; the second call's);
+        the bounds are DAQP's simple bounds; fresh arrays (DAQP takes writable buffers only), in one compiled call."""
         return _certificate_kernels().daqp_problem(stacked.J, stacked.rhs, prepared.lower, prepared.upper,
                                                    stacked.layout.is_in)
 
@@ -246,11 +250,19 @@ class DaqpHierarchicalQP:
         """One DAQP call on ``problem``, its origin moved to ``origin`` if given (the second call):
         ``(y, iterations, DAQP's own time)``, ``y`` ``None`` when DAQP failed."""
         A, high, low = problem
-        if origin is not None:  # from y = 0 the sides are as built: b - 0 is b
+        points, sense = layout.break_points, layout.sense
+        if origin is not None:  # the origin moved to the first answer, y = 0 the last level (module docstring)
             high, low = _certificate_kernels().shifted(origin, A @ origin, high, low)
+        elif layout.rows.size:
+            # The first call without the last level: DAQP solves least-distance problems, so its answer is
+            # already the smallest y on the levels' optimal set (the same y to ~1e-17 on samm-visibility's
+            # stacks, a level of n rows less to solve); the certificate checks that minimum norm too.
+            # Views of the first rows and sides, C-contiguous (DAQP reads them and writes none).
+            rows, sides = layout.rows.size, layout.rows.size + A.shape[1]
+            A, high, low, points, sense = A[:rows], high[:sides], low[:sides], layout.first_points, sense[:sides]
         try:
-            step, _, flag, info = self._daqp.solve(None, None, A, high, low, layout.sense.copy(),
-                                                   break_points=layout.break_points, primal_tol=PRIMAL_TOL)
+            step, _, flag, info = self._daqp.solve(None, None, A, high, low, sense.copy(), break_points=points,
+                                                   primal_tol=PRIMAL_TOL)
         except Exception:  # noqa: BLE001 - any DAQP error means: the cascade decides
             return None, 0, 0.0
         iterations = int(info.get("iterations", 0))
@@ -274,6 +286,7 @@ class Layout(NamedTuple):
         owner: Per row, the index of its level.
         levels: Number of levels.
         break_points: DAQP's level ends: the bounds, then each level with rows, then the minimum norm.
+        first_points: ``break_points`` but the minimum norm's (DAQP's first call, :meth:`DaqpHierarchicalQP._call`).
         sense: DAQP's per-row state (all zero: nothing active, nothing soft yet); pass a copy (DAQP writes it).
         any_in: Whether any row is an inequality.
         all_held: Per row, True (the rows the certificate holds when there is no inequality).
@@ -285,6 +298,7 @@ class Layout(NamedTuple):
     owner: np.ndarray
     levels: int
     break_points: np.ndarray
+    first_points: np.ndarray
     sense: np.ndarray
     any_in: bool
     all_held: np.ndarray
@@ -332,7 +346,8 @@ def _layout(size: int, counts: list[tuple[int, int]]) -> Layout:
     rows = int(is_in.size)
     break_points = np.array([size, *ends, size + rows + size], dtype=np.intc)
     starts = np.concatenate([[0], np.cumsum([n_eq + n_in for n_eq, n_in in counts])]).astype(np.intp)
-    return Layout(is_in, owner, len(counts), break_points, np.zeros(size + rows + size, dtype=np.intc),
+    return Layout(is_in, owner, len(counts), break_points, break_points[:-1].copy(),
+                  np.zeros(size + rows + size, dtype=np.intc),
                   bool(is_in.any()), np.ones(rows, dtype=bool), np.arange(rows), starts)
 
 
