@@ -342,3 +342,18 @@ def test_a_state_keeps_the_pairs_of_its_own_update(samm_chain):
     assert compiled.close_pairs is pairs and len(pairs) == len(expected) > 0
     # The reference's records and the compiled ones: the same pairs (test_samm_pairs_match_the_reference's tolerances).
     assert [_key(p) for p in reference.proximities] == [_key(p) for p in expected]
+
+
+def test_a_data_of_another_model_is_refused_after_a_good_one(samm_chain, planar_chain):
+    """place checks a given pin.Data once (its joint count is fixed): the same one again is not checked,
+    and any other one is, so a Data of another model is still refused after a good one."""
+    query = GeometryModelQuery(samm_chain, _samm_world(False))
+    q = _samm_states(samm_chain, 3, count=1)[0]
+    good = samm_chain.model.createData()
+    pin.computeJointJacobians(samm_chain.model, good, q)
+    query.update(q, data=good)
+    query.update(q, data=good)
+    with pytest.raises(vlink.ModelMismatch, match="does not belong"):
+        query.update(q, data=planar_chain.model.createData())
+    with pytest.raises(vlink.ModelMismatch, match="does not belong"):
+        query.update(q, data="not a Data")

@@ -63,3 +63,8 @@ def test_all_finite_finds_one_nan_or_inf_anywhere(shape):
             broken.flat[index] = bad
             assert not all_finite(broken)
     assert all_finite(np.zeros(0))
+    # Finite entries whose sum overflows (a short array is tested by its sum first), and +inf with -inf.
+    assert all_finite(np.full(shape, 1.7e308))
+    opposite = np.ones(shape)
+    opposite.flat[0], opposite.flat[-1] = math.inf, -math.inf
+    assert not all_finite(opposite)

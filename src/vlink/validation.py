@@ -41,8 +41,15 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
 
 
 def all_finite(array: np.ndarray) -> bool:
-    """Whether every entry of the float ``array`` is finite (a short one tested on its floats: numpy's call costs more)."""
-    return all(map(math.isfinite, array.ravel().tolist())) if array.size <= _FEW else bool(np.isfinite(array).all())
+    """Whether every entry of the float ``array`` is finite (a short one tested on its floats: numpy's call costs more).
+
+    A short one's sum first: a NaN or an infinity makes it NaN or infinite (``total - total`` not 0);
+    finite entries make it finite unless it overflows, and then each entry is tested."""
+    if array.size > _FEW:
+        return bool(np.isfinite(array).all())
+    values = array.tolist() if array.ndim == 1 else array.ravel().tolist()
+    total = sum(values)
+    return total - total == 0.0 or all(map(math.isfinite, values))
 
 
 def as_matrix(name: str, value: Any, cols: int | None = None, rows: int | None = None) -> np.ndarray:

@@ -224,6 +224,7 @@ class GeometryModelQuery(DistanceQuery):
         self._held_lines: Any = None
         self._placement: Placement | None = None
         self._q_shape = (int(self.model.nq),)
+        self._checked_data: pin.Data | None = None  # the last data given to place, checked
         self._before: Placement | None = None
 
     # -- placement ------------------------------------------------------------------
@@ -237,8 +238,10 @@ class GeometryModelQuery(DistanceQuery):
                 and q.shape == self._q_shape and q.tobytes() == current.key):
             q = self.chain.check_q(q)
         t = as_float("t", t)
-        if data is not None and (not isinstance(data, pin.Data) or len(data.oMi) != self.model.njoints):
-            raise ModelMismatch(f"data does not belong to chain.model ({self.model.njoints} joints)")
+        if data is not None and data is not self._checked_data:  # a Data's joint count is fixed: checked once
+            if not isinstance(data, pin.Data) or len(data.oMi) != self.model.njoints:
+                raise ModelMismatch(f"data does not belong to chain.model ({self.model.njoints} joints)")
+            self._checked_data = data
         # Placed again at the same q, t and radius (the simulator's occlusion test, then its
         # log), or at the one before (the controller at the measured q between the two, the
         # reference's rule), only the kinematics the Jacobians come from are brought up to date.

@@ -63,10 +63,12 @@ class TargetClosure(Task):
 
     def set_target_velocity(self, target_velocity: Any) -> None:
         r"""Set :math:`\dot X_t` [m/s] for the next steps."""
-        velocity = as_vector("target_velocity", target_velocity)
+        velocity = as_vector("target_velocity", target_velocity)  # a fresh finite vector
         if velocity.shape[0] == 3 and self.dim == 2:
-            velocity = velocity[:2]
-        self.target_velocity = as_vector("target_velocity", velocity, self.dim)
+            velocity = velocity[:2].copy()
+        elif velocity.shape[0] != self.dim:
+            as_vector("target_velocity", velocity, self.dim)  # raises: the wrong length, named
+        self.target_velocity = velocity
 
     def compute_error(self, state: State) -> np.ndarray:
         """Closure error [m]: the chain's end minus the target position set by
