@@ -19,6 +19,7 @@ import pytest
 import vlink
 from vlink.geometry.distance_query import DistanceQuery
 from vlink.geometry.geometry_model_engine import GeometryModelQuery
+from vlink.geometry.tolerances import REFINE_CONTACT
 from vlink.scenario import bundled_scenario
 from vlink.scenario.build import build
 
@@ -357,3 +358,39 @@ def test_a_data_of_another_model_is_refused_after_a_good_one(samm_chain, planar_
         query.update(q, data=planar_chain.model.createData())
     with pytest.raises(vlink.ModelMismatch, match="does not belong"):
         query.update(q, data="not a Data")
+
+
+def test_the_closed_forms_of_an_update_in_one_call_are_each_pair_s(samm_chain, planar_chain):
+    """refresh evaluates every closed-form pair of the cull in one kernel call (closed_forms.closed_pairs);
+    each answer is _evaluate's for that pair alone, bit for bit (lines of sight, of radius 0 and > 0, against
+    boxes, cylinders, spheres and the robot's shapes; the robot's boxes and cylinders against a capsule), and a
+    pair in contact is left to Coal (found[i, 0] = 0)."""
+    cases = [(samm_chain, _samm_world(moving), _samm_states(samm_chain, seed=31 + int(moving), count=8))
+             for moving in (False, True)]
+    cases.append((planar_chain, _planar_world(True), _planar_states(planar_chain, seed=33)))
+    counts = {"closed": 0, "coal or contact": 0, "the column a capsule": 0}
+    for chain, world, states in cases:
+        for radius in (0.0, 0.03):
+            query = GeometryModelQuery(chain, world, influence=math.inf, line_of_sight_radius=radius)
+            for q in states:
+                query.place(q, jacobians=True)
+                placement = query._placement
+                rows_, columns_ = np.nonzero(query._codes != 0)
+                rows_, columns_ = np.ascontiguousarray(rows_, dtype=np.intp), np.ascontiguousarray(columns_, dtype=np.intp)
+                found = np.empty((rows_.size, 11))
+                query._closed_forms.closed_pairs(rows_, columns_, rows_.size, query._codes, len(query._bodies),
+                                                 len(query._obstacles), placement.poses, placement.line_poses,
+                                                 placement.obstacle_poses, query._row_capsules, placement.radius,
+                                                 placement.half_lengths, query._row_solid_array,
+                                                 query._column_solid_array, REFINE_CONTACT, found)
+                for answer, row, column in zip(found.tolist(), rows_.tolist(), columns_.tolist()):
+                    alone = query._evaluate(row, column)
+                    if answer[0]:
+                        counts["closed"] += 1
+                        counts["the column a capsule"] += int(query._codes[row, column] < 0)
+                        assert (answer[1], answer[2:5], answer[5:8], answer[8:11]) == (
+                            alone[0], list(alone[1]), list(alone[2]), list(alone[3])), (row, column)
+                    else:
+                        counts["coal or contact"] += 1
+    # samm's boxes and cylinders against the pipe (a capsule); a few pairs in contact.
+    assert counts["closed"] > 200 and counts["the column a capsule"] > 0 and counts["coal or contact"] > 0, counts

@@ -177,10 +177,10 @@ class Controller:
         self.last_command: Command | None = None
         saturates = self.joint_limits and not self.solver.uses_bounds  # _saturate's check runs
         # The kernels this controller runs (the command's limits always), compiled or loaded now.
-        from vlink.control.joint_box import limited_rates, warm_up
+        from vlink.control.joint_box import limited_rates, step_bounds, warm_up
 
         warm_up(bounds=self.solver.uses_bounds, check=saturates)
-        self._limited_rates = limited_rates
+        self._limited_rates, self._step_bounds = limited_rates, step_bounds
 
     @property
     def velocity_limit(self) -> np.ndarray:
@@ -394,9 +394,8 @@ class Controller:
         coordinate already outside its limits may not move further out (bound 0),
         rather than be asked to jump back in one step, so the bounds stay feasible.
         """
-        # One compiled pass (vlink.control.joint_box.step_bounds; its numpy form is in tests/test_joint_box.py).
-        from vlink.control.joint_box import step_bounds
-
+        # One compiled pass (vlink.control.joint_box.step_bounds, kept at construction; its numpy form is in
+        # tests/test_joint_box.py).
         if not (type(q) is np.ndarray and q.dtype == np.float64 and not q.flags.writeable
                 and q.shape == (self.chain.model.nq,) and all_finite(q)):
             q = self.chain.check_q(q)  # a copy, made read-only: the kernel takes one type of q (the state's)
@@ -404,7 +403,8 @@ class Controller:
         _, q_index, v_index, low, high, finite_low, finite_high = self._bounded_joints_of(self.bound_virtual_joints)
         nv = int(self.chain.model.nv)
         lower, upper = np.empty(nv), np.empty(nv)
-        step_bounds(q, q_index, v_index, low, high, finite_low, finite_high, self.dt, self.velocity_limit, lower, upper)
+        self._step_bounds(q, q_index, v_index, low, high, finite_low, finite_high, self.dt, self.velocity_limit, lower,
+                          upper)
         return lower, upper
 
     # -- helpers ----------------------------------------------------------------------

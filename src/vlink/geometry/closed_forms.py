@@ -17,6 +17,10 @@ centre (column 3) are read. A kernel returns ``(found, L, H, P, v)`` flattened t
 ``found`` False when the shapes touch or overlap within ``contact`` [m] (the caller then
 asks Coal for the signed depth; the other numbers are then meaningless).
 
+:func:`closed_pairs` runs the compiled engine's closed-form pairs of one update in one call (the
+single-pair kernels on the placement's pose arrays, each pair as the engine's ``_evaluate`` would),
+so that a step's few pairs do not pay a kernel call and its Python each.
+
 This module imports numba: it is imported by the code that first evaluates a closed form
 (:mod:`vlink.geometry.narrow_phase`'s functions, the compiled engine's construction), never
 by ``import vlink``. ``contact`` is an argument, not a global: a cached kernel freezes a
@@ -200,6 +204,56 @@ def capsule_sphere(radius: float, half: float, capsule: np.ndarray, sphere_radiu
             ox + sphere_radius * nx, oy + sphere_radius * ny, oz + sphere_radius * nz, nx, ny, nz)
 
 
+@kernel
+def closed_pairs(rows: np.ndarray, columns: np.ndarray, count: int, codes: np.ndarray, bodies: int, obstacles: int,
+                 body_poses: np.ndarray, line_poses: np.ndarray, obstacle_poses: np.ndarray, row_capsules: np.ndarray,
+                 line_radius: float, half_lengths: np.ndarray, row_solids: np.ndarray, column_solids: np.ndarray,
+                 contact: float, found: np.ndarray) -> None:
+    """The compiled engine's closed-form pairs of one placement in one call (its ``_evaluate``, pair by pair).
+
+    Pair ``i < count`` is row ``rows[i]`` (a robot shape, then the lines of sight) against column
+    ``columns[i]`` (an obstacle, then the robot shapes); ``codes[row, column]`` says which form: 1 the row a
+    capsule and the column a box or cylinder (:func:`capsule_solid`), 2 a sphere (:func:`capsule_sphere`),
+    negative the other way round, 0 none (Coal's). The poses: a robot shape's ``body_poses[i]``, a line of
+    sight's ``line_poses[k]``, an obstacle's ``obstacle_poses[j]``; a capsule row's (radius, half-length):
+    a robot shape's ``row_capsules[i]``, a line's ``(line_radius, half_lengths[row])``; every row's and
+    column's solid as :func:`solid` gives it (the box flag 1 or 0). ``found[i]`` is ``(1, L, H, P, v)``,
+    H on the row's shape, P on the column's, v from P to H, or ``found[i, 0] = 0`` where the pair has no
+    closed form or the shapes touch (the caller then asks Coal)."""
+    for i in range(count):
+        row, column = rows[i], columns[i]
+        code = codes[row, column]
+        found[i, 0] = 0.0
+        if code == 0:
+            continue
+        row_pose = body_poses[row] if row < bodies else line_poses[row - bodies]
+        column_pose = obstacle_poses[column] if column < obstacles else body_poses[column - obstacles]
+        if code > 0:  # the row is the capsule
+            if row < bodies:
+                radius, half = row_capsules[row, 0], row_capsules[row, 1]
+            else:
+                radius, half = line_radius, half_lengths[row]
+            box, p0, p1, p2 = column_solids[column, 0] != 0.0, column_solids[column, 1], column_solids[column, 2], \
+                column_solids[column, 3]
+            result = capsule_solid(radius, half, row_pose, box, p0, p1, p2, column_pose, True, contact) if code == 1 \
+                else capsule_sphere(radius, half, row_pose, p0, column_pose, contact)
+            if result[0]:
+                found[i, 0], found[i, 1] = 1.0, result[1]
+                found[i, 2], found[i, 3], found[i, 4] = result[2], result[3], result[4]
+                found[i, 5], found[i, 6], found[i, 7] = result[5], result[6], result[7]
+                found[i, 8], found[i, 9], found[i, 10] = result[8], result[9], result[10]
+        else:  # the column is the capsule: its (radius, half-length) as its solid holds them
+            radius, half = column_solids[column, 1], column_solids[column, 2]
+            box, p0, p1, p2 = row_solids[row, 0] != 0.0, row_solids[row, 1], row_solids[row, 2], row_solids[row, 3]
+            result = capsule_solid(radius, half, column_pose, box, p0, p1, p2, row_pose, True, contact) if code == -1 \
+                else capsule_sphere(radius, half, column_pose, p0, row_pose, contact)
+            if result[0]:  # H on the row's shape (the solid's point), v from the capsule to it
+                found[i, 0], found[i, 1] = 1.0, result[1]
+                found[i, 2], found[i, 3], found[i, 4] = result[5], result[6], result[7]
+                found[i, 5], found[i, 6], found[i, 7] = result[2], result[3], result[4]
+                found[i, 8], found[i, 9], found[i, 10] = -result[8], -result[9], -result[10]
+
+
 def read_only(pose: np.ndarray) -> np.ndarray:
     """``pose`` as the kernels take every pose: read-only (numba compiles one version per array type,
     and the engine's poses are read-only views of its placement)."""
@@ -208,6 +262,16 @@ def read_only(pose: np.ndarray) -> np.ndarray:
     view = pose.view()
     view.setflags(write=False)
     return view
+
+
+def warm_up_pairs(codes: np.ndarray, row_capsules: np.ndarray, row_solids: np.ndarray,
+                  column_solids: np.ndarray) -> None:
+    """Compile (or load from numba's cache) :func:`closed_pairs` with an engine's argument types (its
+    tables read-only, the placement's poses read-only, ``found`` writable), on no pair."""
+    poses = read_only(np.zeros((0, 4, 4)))
+    pairs = np.zeros(0, dtype=np.intp)
+    closed_pairs(pairs, pairs, 0, codes, 0, 0, poses, poses, poses, row_capsules, 0.0, np.zeros(0), row_solids,
+                 column_solids, REFINE_CONTACT, np.empty((0, 11)))
 
 
 def warm_up() -> None:

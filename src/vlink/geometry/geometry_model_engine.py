@@ -188,6 +188,15 @@ class GeometryModelQuery(DistanceQuery):
         self._column_solids = [closed_forms.solid(shape.kind, shape.params) for shape in self._obstacles] + \
             [closed_forms.solid(body.shape.kind, body.shape.params) for body in self._bodies]
         self._body_params = [body.shape.params for body in self._bodies]
+        # The same as arrays, for every closed-form pair of an update in one call (closed_forms.closed_pairs):
+        # the codes of _refine, the capsule rows' (radius, half-length), the solids (box flag 1 or 0).
+        self._codes = _read_only(np.array(self._refine, dtype=np.int64).reshape(bodies + links, obstacles + bodies))
+        self._row_capsules = _read_only(np.array([body.shape.params[:2] if body.shape.kind == "capsule" else (0.0, 0.0)
+                                                  for body in self._bodies], dtype=float).reshape(bodies, 2))
+        self._row_solid_array = _read_only(np.array(self._row_solids, dtype=float).reshape(bodies + links, 4))
+        self._column_solid_array = _read_only(np.array(self._column_solids, dtype=float).reshape(obstacles + bodies,
+                                                                                                   4))
+        closed_forms.warm_up_pairs(self._codes, self._row_capsules, self._row_solid_array, self._column_solid_array)
         # Coal's answers for the robot shapes checked in one kernel (witness_kernels): every robot
         # shape's and obstacle's kind and size, and per robot shape x obstacle whether Coal solves it in
         # closed form (its points then need no check).
@@ -523,8 +532,23 @@ class GeometryModelQuery(DistanceQuery):
         close: list[Close] = []
         robot_count = 0
         if kept:
-            for row, column in zip(rows[:kept].tolist(), columns[:kept].tolist()):
-                found = self._pair(row, column)
+            # Every closed-form pair in one call (each as _evaluate gives it); the others, and those in
+            # contact, pair by pair (_pair: Coal). While recording, every pair is asked for (the reference's).
+            closed = np.empty((kept, 11))
+            if not self.record_pairs:
+                self._closed_forms.closed_pairs(rows, columns, kept, self._codes, bodies, obstacles, placement.poses,
+                                                placement.line_poses, placement.obstacle_poses, self._row_capsules,
+                                                placement.radius, placement.half_lengths, self._row_solid_array,
+                                                self._column_solid_array, REFINE_CONTACT, closed)
+            else:
+                closed[:, 0] = 0.0
+            answers, evaluated = closed.tolist(), placement.found
+            found: Found
+            for row, column, answer in zip(rows[:kept].tolist(), columns[:kept].tolist(), answers):
+                if answer[0]:
+                    found = evaluated[row, column] = (answer[1], answer[2:5], answer[5:8], answer[8:11])
+                else:
+                    found = self._pair(row, column)
                 if found[0] < limit:
                     if row < bodies:
                         close.append((None, row, column, False, found))
@@ -537,6 +561,11 @@ class GeometryModelQuery(DistanceQuery):
         close = sorted(close[:robot_count], key=_by_distance) + sorted(close[robot_count:], key=_by_distance)
         pairs = self._close_pairs = self._rows.pairs(close, placement, self._data_step)
         return pairs
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)  # one array type for the kernels
+    return array
 
 
 def _arrays(found: Found) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
