@@ -1,7 +1,8 @@
 r"""The close pairs' records the compiled engine builds from a placement (:mod:`vlink.geometry.placements`).
 
-:class:`RowBuilder` turns the close pairs of an update into their rate rows and values
-(:class:`~vlink.geometry.close_pairs.ClosePairs`), and their :class:`~vlink.Proximity`
+:class:`RowBuilder` turns the evaluated pairs of an update into its close pairs, in the
+reference's order, with their rate rows and values (:class:`~vlink.geometry.close_pairs.ClosePairs`,
+one call of :func:`vlink.geometry.row_kernels.gathered`), and their :class:`~vlink.Proximity`
 records when first read. The velocity of a point H fixed on a joint's body is :math:`J_{lin} - [H]_\times J_{ang}`
 over the columns of the joints that move it (``data.J``, the WORLD joint Jacobians that
 ``computeJointJacobians`` leaves, masked by the joint's support), so a pair's rate row is
@@ -19,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.geometry.close_pairs import LINE_OF_SIGHT_PAIR, ROBOT_PAIR, ClosePairs, no_pairs
+
 from vlink.geometry.proximity import PointJacobians, Proximity, made_proximity
 
 if TYPE_CHECKING:  # placements imports this module's Found
@@ -26,8 +28,8 @@ if TYPE_CHECKING:  # placements imports this module's Found
 
 # A pair's (L, H, P, v), the points and the normal as float triples.
 Found = tuple[float, Sequence[float], Sequence[float], Sequence[float]]
-# A close pair: (link or None, body or link index, obstacle or robot-shape index, on the robot, found).
-Close = tuple[int | None, int, int, bool, Found]
+# A pair's kind as row_kernels.gathered writes it (values[:, 0]).
+_ROBOT, _LINE = float(ROBOT_PAIR), float(LINE_OF_SIGHT_PAIR)
 
 
 class RowBuilder:
@@ -63,59 +65,47 @@ class RowBuilder:
         row_kernels.warm_up()
         self._range_columns = np.array(self.range_columns, dtype=np.intp)
         self._no_lines = np.zeros((0, 9))
+        self._body_joints = np.array(self.body_joints, dtype=np.intp)
+        self._link_joints = np.array(self.link_joints, dtype=np.intp)
+        self._velocities = np.array(obstacle_velocities, dtype=float).reshape(len(self.obstacle_names), 3)
 
-    def pairs(self, close: list[Close], placement: Placement, data: pin.Data) -> ClosePairs:
-        """The close pairs, in order, as arrays now and :class:`Proximity` records when first read
-        (:mod:`vlink.geometry.close_pairs`; ``data``: the placement's kinematics and Jacobians)."""
-        if not close:
-            return no_pairs(self.nv)
-        count, nv, body_joints, link_joints = len(close), self.nv, self.body_joints, self.link_joints
-        joints: list[int] = []
-        others: list[int] = []
-        links: list[int] = []
-        # Flat lists of floats: numpy makes an array of them several times faster than of tuples.
-        points: list[float] = []
-        obstacle_points: list[float] = []
-        normals: list[float] = []
-        values: list[float] = []  # per pair: kind, distance, obstacle rate (the fraction after the kernel)
-        velocities = self.velocities
-        for k, i, j, robot, (distance, point, obstacle_point, normal) in close:
-            points.extend(point)
-            obstacle_points.extend(obstacle_point)
-            normals.extend(normal)
-            joints.append(body_joints[i] if k is None else link_joints[k])
-            others.append(body_joints[j] if robot else -1)  # P's joint on a self-occlusion pair
-            links.append(-1 if k is None else k)
-            if robot:
-                rate = 0.0
-            else:  # -v^T P_dot, the obstacle's own velocity
-                vx, vy, vz = normal
-                wx, wy, wz = velocities[j]
-                rate = -(vx * wx + vy * wy + vz * wz)
-            values += (ROBOT_PAIR if k is None else LINE_OF_SIGHT_PAIR, distance, rate)
+    def pairs(self, found: np.ndarray, pair_rows: np.ndarray, pair_columns: np.ndarray, kept: int, limit: float,
+              bodies: int, obstacles: int, placement: Placement, data: pin.Data) -> ClosePairs:
+        """The close pairs of an update, in order, as arrays now and :class:`Proximity` records when first read
+        (:mod:`vlink.geometry.close_pairs`): of the ``kept`` pairs ``(pair_rows[i], pair_columns[i])`` (a robot
+        shape or line of sight against an obstacle or robot shape) evaluated as ``found[i, 1:]`` = ``(L, H, P, v)``,
+        those closer than ``limit`` (``row_kernels.gathered``: the order and every number in one call;
+        ``data``: the placement's kinematics and Jacobians)."""
+        nv = self.nv
+        if not kept:
+            return no_pairs(nv)
         # A copy: data.J is the kinematics' own buffer, and the point Jacobians are built later.
         world = data.J.copy()
-        stacked = np.array(points + obstacle_points + normals).reshape(-1, 3)
         lines, radius = placement.lines, placement.radius
         terms = np.array([_link_terms(line, radius) for line in lines]) if lines else self._no_lines
-        rows, coefficients, fractions = np.empty((count, nv)), np.empty(count), np.empty(count)
-        self._kernels.rate_rows(stacked, np.array(joints), np.array(others), np.array(links), world, self.supports,
-                                terms, radius, self._range_columns, rows, coefficients, fractions)
-        return ClosePairs(rows, lambda: _table(values, fractions),
-                          lambda: self._records(close, world, stacked, rows, values, coefficients, fractions, joints,
-                                                others, lines))
+        stacked, indices = np.empty((3 * kept, 3)), np.empty((kept, 6), dtype=np.intp)
+        rows, values, coefficients = np.empty((kept, nv)), np.empty((kept, 4)), np.empty(kept)
+        count = self._kernels.gathered(found, pair_rows, pair_columns, kept, limit, bodies, obstacles,
+                                       self._body_joints, self._link_joints, self._velocities, _ROBOT, _LINE, world,
+                                       self.supports, terms, radius, self._range_columns, stacked, indices, rows,
+                                       values, coefficients)
+        if not count:
+            return no_pairs(nv)
+        stacked, rows, values, coefficients = stacked[:3 * count], rows[:count], values[:count], coefficients[:count]
+        return ClosePairs(rows, values, lambda: self._records(indices[:count].tolist(), world, stacked, rows, values,
+                                                              coefficients, lines))
 
-    def _records(self, close: list[Close], world: np.ndarray, stacked: np.ndarray, rows: np.ndarray,
-                 values: list[float], coefficients: np.ndarray, fractions: np.ndarray, joints: list[int],
-                 others: list[int], lines: list[Any]) -> list[Proximity]:
+    def _records(self, indices: list[list[int]], world: np.ndarray, stacked: np.ndarray, rows: np.ndarray,
+                 values: np.ndarray, coefficients: np.ndarray, lines: list[Any]) -> list[Proximity]:
         """:meth:`pairs`' records, from what it computed."""
-        count, nv = len(close), self.nv
+        count, nv = len(indices), self.nv
         proximities = []
         fraction: float | None
-        for n, ((k, i, j, robot, (distance, point_body, point_obstacle, _)), coefficient, along) in enumerate(
-                zip(close, coefficients.tolist(), fractions.tolist())):
-            joint = joints[n]
-            if k is None:
+        points = stacked.tolist()
+        for n, ((k, i, j, robot, joint, other), (_, distance, rate, along), coefficient) in enumerate(
+                zip(indices, values.tolist(), coefficients.tolist())):
+            point_body, point_obstacle = points[n], points[count + n]
+            if k < 0:
                 body, obstacle, column, fraction = self.body_names[i], self.obstacle_names[j], None, None
             else:
                 fraction = along
@@ -124,26 +114,16 @@ class RowBuilder:
                 ax, ay, az = lines[k][2]  # the line's axis u: dH/dr = c u
                 column = (self.range_columns[k], (coefficient * ax, coefficient * ay, coefficient * az))
             if robot:
-                other = others[n]
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column,
                                            world if other else None, point_obstacle, self.supports[joint],
                                            self.supports[other])
             else:
                 jacobians = PointJacobians(None, None, nv, world if joint else None, point_body, column, None, None,
                                            self.supports[joint])
-            proximities.append(made_proximity("robot" if k is None else "line_of_sight", body, obstacle, k, distance,
-                                              stacked[n], stacked[count + n], stacked[2 * count + n], rows[n],
-                                              values[3 * n + 2], robot, fraction, jacobians))
+            proximities.append(made_proximity("robot" if k < 0 else "line_of_sight", body, obstacle,
+                                              None if k < 0 else k, distance, stacked[n], stacked[count + n],
+                                              stacked[2 * count + n], rows[n], rate, bool(robot), fraction, jacobians))
         return proximities
-
-
-def _table(values: list[float], fractions: np.ndarray) -> np.ndarray:
-    """:attr:`ClosePairs.values`: per pair its kind, distance and obstacle rate (``values``), and its fraction."""
-    count = fractions.size
-    table = np.empty((count, 4))
-    table[:, :3] = np.array(values).reshape(count, 3)
-    table[:, 3] = fractions  # 0 for a robot pair (the kernel's)
-    return table
 
 
 def _link_terms(line: tuple[Any, ...], radius: float) -> tuple[float, ...]:

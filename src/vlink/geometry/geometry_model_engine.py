@@ -51,7 +51,7 @@ import pinocchio as pin
 
 from vlink.exceptions import CollisionError, InvalidInput, ModelMismatch
 from vlink.geometry.close_pairs import ClosePairs
-from vlink.geometry.compiled_rows import Close, Found, RowBuilder
+from vlink.geometry.compiled_rows import Found, RowBuilder
 from vlink.geometry.distance_query import DistanceQuery
 from vlink.geometry.narrow_phase import (
     COAL_CLOSED_FORMS,
@@ -529,37 +529,30 @@ class GeometryModelQuery(DistanceQuery):
                                       placement.half_lengths, limit, CULL_MARGIN, first, last, obstacles,
                                       len(self.chain.links) > 1, placement.poses, self._body_hulls,
                                       self._obstacle_hulls, placement.radius, rows, columns)
-        close: list[Close] = []
-        robot_count = 0
+        # Every closed-form pair in one call (each as _evaluate gives it); the others, and those in
+        # contact, pair by pair (_pair: Coal). While recording, every pair is asked for (the reference's).
+        # found[i] = (1, L, H, P, v): its answers kept for the placement's other askers too (_pair's).
+        found = np.empty((kept, 11))
         if kept:
-            # Every closed-form pair in one call (each as _evaluate gives it); the others, and those in
-            # contact, pair by pair (_pair: Coal). While recording, every pair is asked for (the reference's).
-            closed = np.empty((kept, 11))
             if not self.record_pairs:
                 self._closed_forms.closed_pairs(rows, columns, kept, self._codes, bodies, obstacles, placement.poses,
                                                 placement.line_poses, placement.obstacle_poses, self._row_capsules,
                                                 placement.radius, placement.half_lengths, self._row_solid_array,
-                                                self._column_solid_array, REFINE_CONTACT, closed)
+                                                self._column_solid_array, REFINE_CONTACT, found)
             else:
-                closed[:, 0] = 0.0
-            answers, evaluated = closed.tolist(), placement.found
-            found: Found
-            for row, column, answer in zip(rows[:kept].tolist(), columns[:kept].tolist(), answers):
+                found[:, 0] = 0.0
+            evaluated = placement.found
+            for i, (row, column, answer) in enumerate(zip(rows[:kept].tolist(), columns[:kept].tolist(),
+                                                          found.tolist())):
                 if answer[0]:
-                    found = evaluated[row, column] = (answer[1], answer[2:5], answer[5:8], answer[8:11])
+                    evaluated[row, column] = (answer[1], answer[2:5], answer[5:8], answer[8:11])
                 else:
-                    found = self._pair(row, column)
-                if found[0] < limit:
-                    if row < bodies:
-                        close.append((None, row, column, False, found))
-                        robot_count += 1
-                    elif column < obstacles:
-                        close.append((row - bodies, row - bodies, column, False, found))
-                    else:
-                        close.append((row - bodies, row - bodies, column - obstacles, True, found))
-        # The robot's pairs, then the lines of sight's, each by distance (a stable sort: the reference's order).
-        close = sorted(close[:robot_count], key=_by_distance) + sorted(close[robot_count:], key=_by_distance)
-        pairs = self._close_pairs = self._rows.pairs(close, placement, self._data_step)
+                    distance, point, other, normal = self._pair(row, column)
+                    found[i, 1:] = [distance, *point, *other, *normal]
+        # The close pairs, the robot's then the lines of sight's, each by distance (a stable sort: the
+        # reference's order), their rows and values in one call (RowBuilder.pairs).
+        pairs = self._close_pairs = self._rows.pairs(found, rows, columns, kept, limit, bodies, obstacles, placement,
+                                                     self._data_step)
         return pairs
 
 
@@ -571,7 +564,3 @@ def _read_only(array: np.ndarray) -> np.ndarray:
 def _arrays(found: Found) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     distance, point_a, point_b, normal = found
     return distance, np.array(point_a), np.array(point_b), np.array(normal)
-
-
-def _by_distance(pair: Close) -> float:
-    return pair[4][0]
