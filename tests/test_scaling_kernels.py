@@ -164,3 +164,50 @@ def test_a_bundled_run_s_stacks_and_one_compiled_version():
     for levels, options in seen:
         assert_same_prepared(solver, levels, **options)
     assert len(scaling_kernels._normalize.signatures) == 1
+
+
+def _stacked(rng, n):
+    """A StackedLevels as a task stack builds it: every equality row, then every inequality row, read-only."""
+    from vlink.solvers.levels import stacked_levels
+
+    sizes = [(int(rng.integers(0, 4)), int(rng.integers(0, 4)), False) for _ in range(int(rng.integers(1, 6)))]
+    equalities, inequalities = sum(m for m, _, _ in sizes), sum(p for _, p, _ in sizes)
+    rows = rng.standard_normal((equalities + inequalities, n)) * 10.0 ** rng.uniform(-5, 5)
+    rhs = rng.standard_normal(equalities + inequalities)
+    rows.setflags(write=False)
+    rhs.setflags(write=False)
+    return stacked_levels(rows, rhs, equalities, [f"level {k}" for k in range(len(sizes))], sizes)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_a_stack_s_own_levels_are_prepared_from_its_rows_the_same(seed):
+    """The levels a task stack built (StackedLevels) are prepared from its one stacked array (a gather into
+    level order, the levels' checks skipped), the same arrays bit for bit as the same levels in a plain list
+    and as the numpy form; a list changed since it was made, or an n it does not have, takes the checked
+    path (the same error)."""
+    from vlink.solvers.levels import StackedLevels
+
+    rng = np.random.default_rng(2600 + seed)
+    solver = _solver()
+    for _ in range(20):
+        n = int(rng.integers(1, 7))
+        levels = _stacked(rng, n)
+        assert type(levels) is StackedLevels and levels.stacked() is not None
+        bounds = _random_bounds(rng, n, int(rng.integers(0, 5)))
+        got = assert_same_prepared(solver, levels, bounds=bounds, n=n)
+        plain = solver.cascade.prepare(list(levels), bounds=bounds, n=n)
+        if got is not None:
+            for field in plain._fields:
+                if field not in ("plan", "levels", "stack", "normalized"):
+                    _same(getattr(got, field), getattr(plain, field), field)
+            _same(list(got.normalized), list(plain.normalized), "normalized")
+        # Changed: another level in its place, or one more; then it is prepared as any list.
+        changed = StackedLevels(list(levels), levels.rows, levels.rhs, levels.counts)
+        changed[0] = Level(A=np.ones((1, n)), b=[1.0])
+        assert changed.stacked() is None
+        assert_same_prepared(solver, changed, bounds=bounds)
+        longer = StackedLevels(list(levels), levels.rows, levels.rhs, levels.counts)
+        longer.append(Level(C=np.ones((1, n)), d=[2.0]))
+        assert longer.stacked() is None
+        assert_same_prepared(solver, longer, bounds=bounds)
+        assert_same_prepared(solver, levels, bounds=None, n=n + 1)  # the checked path's error

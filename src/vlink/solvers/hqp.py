@@ -44,7 +44,7 @@ from vlink.exceptions import InfeasibleProblem, InvalidInput, SolverError
 from vlink.solvers.backends import DEFAULT_BACKEND, QPBackend, make_backend
 from vlink.solvers.bounds import FEASIBILITY_TOL, check_bounds
 from vlink.solvers.level_qp import LevelOutcome, meets_hard_rows, solve_level_qp
-from vlink.solvers.levels import Level, check_levels, identity_rows
+from vlink.solvers.levels import Level, StackedLevels, check_levels, identity_rows
 from vlink.solvers.solution import DeferredLevels, Solution, Status
 from vlink.solvers.solver import fixed_variables_level, register_solver
 from vlink.solvers.pseudo_inverse import RCOND, check_rcond, weight_factor
@@ -208,8 +208,10 @@ class HierarchicalQP:
         """Every task form is allowed: equalities, inequalities, both."""
 
     def assemble(self, stack: Any, state: Any, dt: float) -> list[Level]:
-        """One level per priority group; tasks with an inequality form give it."""
-        return list(stack.build(state, dt, inequalities=True))
+        """One level per priority group; tasks with an inequality form give it (the stack's
+        :class:`~vlink.solvers.levels.StackedLevels` as it is: :meth:`prepare` reads its rows)."""
+        levels = stack.build(state, dt, inequalities=True)
+        return levels if type(levels) is StackedLevels else list(levels)
 
     def saturated(self, levels: Sequence[Level], indices: Sequence[int], values: Sequence[float]) -> list[Level]:
         """The saturated joints as a first level (hqp keeps limits as hard bounds and needs none of this)."""
@@ -338,7 +340,11 @@ class HierarchicalQP:
         Raises:
             InvalidInput: malformed levels, bounds or weights.
         """
-        size = check_levels(levels, n)
+        stacked = levels.stacked() if type(levels) is StackedLevels else None
+        if stacked is not None and (n is None or (type(n) is int and n == stacked[0].shape[1])):
+            size = stacked[0].shape[1]  # the levels a stack built, as it built them: checked then (StackedLevels)
+        else:
+            size = check_levels(levels, n)
         minimum_norm = self._minimum_norm_level(self.weights if weights is None else weights, size)
         given_lower, given_upper = lower, upper = check_bounds(bounds, size)
         if self._compiled_prepare is not None:

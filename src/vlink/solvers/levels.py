@@ -21,7 +21,7 @@ from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.validation import as_matrix, as_vector
 
 __all__ = ["ACTIVE_TOL", "Level", "LevelResult", "Solution", "Status", "check_levels", "empty_part", "fully_active",
-           "identity_rows", "shared_ones", "stacked_levels"]
+           "identity_rows", "shared_ones", "stacked_levels", "StackedLevels"]
 
 # Rows of C x <= d with C x - d above -ACTIVE_TOL count as active (at or past the bound).
 ACTIVE_TOL = 1e-7
@@ -290,21 +290,46 @@ def _empty_like_rows(A: np.ndarray) -> np.ndarray:
     return empty_part(A.shape[1] if isinstance(A, np.ndarray) and A.ndim == 2 else 0)[0]
 
 
+class StackedLevels(list):  # type: ignore[type-arg]  # a list of Level
+    """A step's levels (a ``list`` of :class:`Level`) that knows the one stacked array they are views of.
+
+    :func:`stacked_levels` makes it: ``rows`` and ``rhs`` (read-only) hold every equality row, then every
+    inequality row, and ``counts`` each level's ``(m, p)``. hqp's prepare stacks a list's levels again
+    (each level's ``A``, then its ``C``); from these it takes the rows in that order in one gather, and
+    skips the levels' checks, while :meth:`stacked` says the list still holds the levels it was made
+    with (a list may be changed: then it is a list like any other).
+    """
+
+    def __init__(self, levels: list[Level], rows: np.ndarray, rhs: np.ndarray,
+                 counts: tuple[tuple[int, int], ...]) -> None:
+        super().__init__(levels)
+        self.rows, self.rhs, self.counts = rows, rhs, counts
+        self._made = tuple(levels)
+
+    def stacked(self) -> tuple[np.ndarray, np.ndarray, tuple[tuple[int, int], ...]] | None:
+        """``(rows, rhs, counts)`` while the list holds the levels it was made with, else ``None``."""
+        made = self._made
+        if len(self) != len(made) or any(level is not original for level, original in zip(self, made)):
+            return None
+        return self.rows, self.rhs, self.counts
+
+
 def stacked_levels(rows: np.ndarray, rhs: np.ndarray, equalities: int, names: Sequence[str],
-                   sizes: Sequence[tuple[int, int, bool]], activation: np.ndarray | None = None) -> list[Level]:
+                   sizes: Sequence[tuple[int, int, bool]], activation: np.ndarray | None = None) -> StackedLevels:
     """One step's levels as views of its stacked rows: ``rows`` and ``rhs`` read-only, every equality row
     (the first ``equalities``) then every inequality row, in stack order; per level ``(m, p, weighted)`` in
     ``sizes``, its activation a view of ``activation`` (the equality rows') when ``weighted``, else the
     shared ones. The caller has verified the rows (:meth:`Level.from_verified`)."""
     A, b, C, d = rows[:equalities], rhs[:equalities], rows[equalities:], rhs[equalities:]
-    built = []
+    built, counts = [], []
     row = column = 0
     for name, (m, p, weighted) in zip(names, sizes):
         h = activation[row:row + m] if weighted and activation is not None else None  # None: the shared ones
         built.append(Level.from_verified(A[row:row + m], b[row:row + m], C[column:column + p], d[column:column + p],
                                          name, h))
+        counts.append((m, p))
         row, column = row + m, column + p
-    return built
+    return StackedLevels(built, rows, rhs, tuple(counts))
 
 
 def empty_part(n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -207,6 +207,8 @@ class _Plan(NamedTuple):
     owners: np.ndarray  # owner, as int64
     level_rows: np.ndarray  # views, as an int64 array (levels x 3: vlink.solvers.report_kernels)
     counts: tuple[tuple[int, int], ...]  # per level (m, p): the shape this plan is of
+    # Where each row of that order is in a StackedLevels' rows (every equality row, then every inequality row).
+    gather: np.ndarray
 
 
 _PLANS: dict[tuple[tuple[int, int], ...], _Plan] = {}
@@ -228,9 +230,15 @@ def stack_plan(counts: tuple[tuple[int, int], ...]) -> _Plan:
             views.append((row, row + m, row + m + p))
             row += m + p
         starts = ends - np.array(rows, dtype=np.intp)
+        equalities = sum(m for m, _ in counts)
+        gather, done = [], [0, 0]
+        for m, p in counts:
+            gather += [*range(done[0], done[0] + m), *range(equalities + done[1], equalities + done[1] + p)]
+            done = [done[0] + m, done[1] + p]
         plan = _PLANS[counts] = _Plan(owner, np.repeat(np.arange(len(rows)), rows), starts, views,
                                       np.append(starts, row).astype(np.int64), np.array(owner, dtype=np.int64),
-                                      np.array(views, dtype=np.int64).reshape(len(counts), 3), counts)
+                                      np.array(views, dtype=np.int64).reshape(len(counts), 3), counts,
+                                      np.array(gather, dtype=np.intp))
     return plan
 
 

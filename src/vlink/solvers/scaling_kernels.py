@@ -41,7 +41,7 @@ import numpy as np
 
 from vlink.compiled import interruptible, kernel
 from vlink.solvers.hqp import PreparedStack
-from vlink.solvers.levels import Level
+from vlink.solvers.levels import Level, StackedLevels
 from vlink.solvers.scaling import MAX_EXPONENT, NormalizedViews, stack_plan, stacked_parts
 from vlink.solvers.solution import Status
 
@@ -140,15 +140,23 @@ def prepared_stack(levels: Sequence[Level], size: int, minimum_norm: Level, boun
     ``lower``, ``upper`` (fresh float vectors, as :func:`~vlink.solvers.bounds.check_bounds` gives), the
     same arrays bit for bit; ``None`` where the numpy form decides: crossed bounds, no rows or no
     variables, a product past the largest double (it raises)."""
-    matrices, vectors, counts = stacked_parts(levels)
-    if not size or not matrices:
-        return None
-    plan = stack_plan(tuple(counts))
-    J = np.concatenate(matrices)
-    if not J.flags.c_contiguous:  # one array type for the kernel (columns of Fortran-ordered levels)
-        J = np.ascontiguousarray(J)
-    rhs = np.concatenate(vectors)
-    powers = np.empty(len(counts), dtype=np.int64)
+    stacked = levels.stacked() if type(levels) is StackedLevels else None
+    if stacked is not None:  # views of one array (every equality row, then every inequality row): one gather
+        rows, vectors, counts = stacked
+        if not size or not rows.shape[0]:
+            return None
+        plan = stack_plan(counts)
+        J, rhs = rows.take(plan.gather, axis=0), vectors.take(plan.gather)
+    else:
+        matrices, parts, counted = stacked_parts(levels)
+        if not size or not matrices:
+            return None
+        plan = stack_plan(tuple(counted))
+        J = np.concatenate(matrices)
+        if not J.flags.c_contiguous:  # one array type for the kernel (columns of Fortran-ordered levels)
+            J = np.ascontiguousarray(J)
+        rhs = np.concatenate(parts)
+    powers = np.empty(len(plan.counts), dtype=np.int64)
     scaled = np.empty((4, size))
     finite = np.empty((2, size), dtype=bool)
     answer, variable = _normalize(J, rhs, plan.bounds, plan.owners, lower, upper, powers, scaled, finite)
