@@ -20,8 +20,20 @@ from vlink.exceptions import InvalidInput
 from vlink.solvers.solution import LevelResult, Solution, Status
 from vlink.validation import as_matrix, as_vector
 
-__all__ = ["ACTIVE_TOL", "Level", "LevelResult", "Solution", "Status", "check_levels", "empty_part", "fully_active",
-           "identity_rows", "shared_ones", "stacked_levels", "StackedLevels"]
+__all__ = [
+    "ACTIVE_TOL",
+    "Level",
+    "LevelResult",
+    "Solution",
+    "StackedLevels",
+    "Status",
+    "check_levels",
+    "empty_part",
+    "fully_active",
+    "identity_rows",
+    "shared_ones",
+    "stacked_levels",
+]
 
 # Rows of C x <= d with C x - d above -ACTIVE_TOL count as active (at or past the bound).
 ACTIVE_TOL = 1e-7
