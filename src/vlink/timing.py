@@ -18,8 +18,8 @@ so they are not summed. Without a timer the controller pays for none of this.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Iterator
-from contextlib import AbstractContextManager, contextmanager, nullcontext
+from collections.abc import Iterable
+from contextlib import AbstractContextManager, nullcontext
 
 from vlink.exceptions import InvalidInput
 
@@ -58,19 +58,13 @@ class PhaseTimer:
     def phase(self, name: str) -> AbstractContextManager[None]:
         """Time the block as phase ``name`` (a no-op context if ``name`` is not timed)."""
         if name not in self.phases:
-            return nullcontext()
-        return self._timed(name)
+            return _UNTIMED
+        return _Timed(self, name)
 
-    @contextmanager
-    def _timed(self, name: str) -> Iterator[None]:
-        wall, cpu = time.perf_counter(), time.thread_time()
-        try:
-            yield
-        finally:
-            wall, cpu = time.perf_counter() - wall, time.thread_time() - cpu
-            self.last_wall[name], self.last_cpu[name] = wall, cpu
-            self.wall.setdefault(name, []).append(wall)
-            self.cpu.setdefault(name, []).append(cpu)
+    def _record(self, name: str, wall: float, cpu: float) -> None:
+        self.last_wall[name], self.last_cpu[name] = wall, cpu
+        self.wall.setdefault(name, []).append(wall)
+        self.cpu.setdefault(name, []).append(cpu)
 
     def clear(self) -> None:
         """Forget every recorded time."""
@@ -80,3 +74,26 @@ class PhaseTimer:
     def __repr__(self) -> str:
         shown = ", ".join(f"{name}={1e6 * value:.0f}us" for name, value in self.last_wall.items())
         return f"PhaseTimer({shown})"
+
+
+class _Timed:
+    """One timed run of a phase: the clocks read on entry and on exit (an exception too), then recorded.
+
+    A small class rather than a generator-based context manager: the step's own time carries less
+    of its timer's bookkeeping (a benchmark reads it)."""
+
+    __slots__ = ("timer", "name", "wall", "cpu")
+
+    def __init__(self, timer: PhaseTimer, name: str) -> None:
+        self.timer, self.name = timer, name
+
+    def __enter__(self) -> None:
+        self.wall, self.cpu = time.perf_counter(), time.thread_time()
+
+    def __exit__(self, *exception: object) -> None:
+        wall, cpu = time.perf_counter() - self.wall, time.thread_time() - self.cpu
+        self.timer._record(self.name, wall, cpu)
+
+
+# A phase not timed: one shared no-op context (nullcontext can be entered any number of times).
+_UNTIMED: AbstractContextManager[None] = nullcontext()

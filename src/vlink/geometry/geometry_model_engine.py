@@ -68,7 +68,7 @@ from vlink.geometry.proximity import Proximity
 from vlink.geometry.shapes import ShapeInfo
 from vlink.geometry.tolerances import CULL_MARGIN, DEFAULT_INFLUENCE, REFINE_CONTACT
 from vlink.model.virtual_link import Chain
-from vlink.validation import as_float
+from vlink.validation import all_finite, as_float
 
 # Close pairs the reference refines in closed form (a capsule against a box or cylinder).
 _REFINED = frozenset({("capsule", "box"), ("capsule", "cylinder"), ("box", "capsule"), ("cylinder", "capsule")})
@@ -243,8 +243,11 @@ class GeometryModelQuery(DistanceQuery):
         current, before = self._placement, self._before
         # The q of the current placement again (the simulator's camera, log and controller place
         # one q up to four times a step): its bytes were checked when it was placed.
-        if not (current is not None and type(q) is np.ndarray and q.dtype == np.float64
-                and q.shape == self._q_shape and q.tobytes() == current.key):
+        # A read-only float vector that owns its memory (a State's q: it cannot change under the placement)
+        # is kept as it is once finite; anything else is checked and copied.
+        if not (type(q) is np.ndarray and q.dtype == np.float64 and q.shape == self._q_shape and (
+                (current is not None and q.tobytes() == current.key)
+                or (not q.flags.writeable and q.base is None and all_finite(q)))):
             q = self.chain.check_q(q)
         t = as_float("t", t)
         if data is not None and data is not self._checked_data:  # a Data's joint count is fixed: checked once

@@ -418,14 +418,15 @@ class HierarchicalQP:
         seen_x, seen_y = x.copy(), y
         seen_x.setflags(write=False)
         seen_y.setflags(write=False)
+        decided = verdicts.tolist() if verdicts is not None else None
         for k in range(len(levels)):
             # Feasibility relative to the level's scale: in normalized units. The
             # violation ||max(0, C y - d)|| is 0 exactly when no row is past its bound,
             # so it is only formed when one is (the compiled report decided all but the
             # levels too close to the tolerance for its round-off to, vlink.solvers.report_kernels;
             # the normalized level is read only then).
-            if verdicts is not None and verdicts[k] != _UNDECIDED:
-                if verdicts[k] == _INFEASIBLE:
+            if decided is not None and decided[k] != _UNDECIDED:
+                if decided[k] == _INFEASIBLE:
                     statuses[k] = Status.LEVEL_INFEASIBLE
             elif statuses[k] == Status.OPTIMAL and (scaled_level := normalized[k]).n_in:
                 excess = scaled_level.C @ y - scaled_level.d
