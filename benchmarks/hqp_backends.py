@@ -115,7 +115,8 @@ def report(result: dict[str, Any], short: bool) -> str:
         f"- ratio proxsuite / daqp per repeat: {ratios} (median {result['ratio_median']:.2f})",
         f"- daqp paths: {result['paths']} ({fallbacks} fallbacks to the cascade of {result['stacks']})",
         f"- largest |x_daqp - x_proxsuite|: {result['max_abs_difference']:.2g}",
-        f"- DAQP's own time per solve (its two calls, `Solution.backend_time`), median: "
+        f"- DAQP's own time per solve (one call, a second only where the certificate refuses the first; "
+        f"`Solution.backend_time`), median: "
         f"{common.fmt(result['daqp_own_median_us'])} us",
     ]
     return "\n".join(lines)
