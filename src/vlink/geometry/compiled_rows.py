@@ -20,7 +20,6 @@ import numpy as np
 import pinocchio as pin
 
 from vlink.geometry.close_pairs import LINE_OF_SIGHT_PAIR, ROBOT_PAIR, ClosePairs, no_pairs
-
 from vlink.geometry.proximity import PointJacobians, Proximity, made_proximity
 
 if TYPE_CHECKING:  # placements imports this module's Found

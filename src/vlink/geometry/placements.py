@@ -30,7 +30,6 @@ FEW = 32
 _NO_PAIRS = np.zeros(0, dtype=np.intp)
 _NO_GAPS = np.zeros(0)
 _NO_POSES = np.zeros((0, 4, 4))
-_NO_POSES.setflags(write=False)  # read-only, as every pose the kernels take
 _NO_POSES.setflags(write=False)
 _EMPTY = np.zeros(0)
 

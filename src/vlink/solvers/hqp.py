@@ -341,7 +341,7 @@ class HierarchicalQP:
             InvalidInput: malformed levels, bounds or weights.
         """
         stacked = levels.stacked() if type(levels) is StackedLevels else None
-        if stacked is not None and (n is None or (type(n) is int and n == stacked[0].shape[1])):
+        if stacked is not None and stacked[2] and (n is None or (type(n) is int and n == stacked[0].shape[1])):
             size = stacked[0].shape[1]  # the levels a stack built, as it built them: checked then (StackedLevels)
         else:
             size = check_levels(levels, n)
