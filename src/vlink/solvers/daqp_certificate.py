@@ -36,9 +36,10 @@ called from Python. Sums run in loop order, not BLAS's: the numbers agree with t
 form to round-off, and the verdicts are the same (tests/test_daqp_certificate.py, against
 the numpy form kept in tests/daqp_certificate_reference.py).
 
-Around DAQP's two calls, :func:`daqp_problem` builds the first call's arrays and
-:func:`shifted` the second's sides (numpy's ``A @ y`` passed in: the sides are the numpy
-form's bit for bit, as DAQP's answer depends on their round-off).
+Around DAQP's calls (one; a second only where the certificate refuses the first answer),
+:func:`daqp_problem` builds the arrays (the first call reads their first rows and sides: no
+minimum-norm level) and :func:`shifted` the second's sides (numpy's ``A @ y`` passed in: the sides
+are the numpy form's bit for bit, as DAQP's answer depends on their round-off).
 
 Argument types, one compiled version each: ``J`` and ``rhs`` read-only (the prepared
 stack's, :func:`vlink.solvers.scaling.normalized_stack`), ``y``, ``lower``, ``upper``
