@@ -1,4 +1,4 @@
-"""The compiled checks of a Coal result (vlink.geometry.witness_kernels.checked_pair) are narrow_phase.checked's.
+"""The compiled checks of a Coal result (vlink.geometry.closed_forms.checked_pair) are narrow_phase.checked's.
 
 Coal's answers for random pairs of robot shapes (box, cylinder, sphere, capsule, a mesh-like
 "other") and obstacles, at random poses and distances, contact included, go through both:
@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 from factories import rng_for
 
-from vlink.geometry import witness_kernels
+from vlink.geometry import closed_forms
 from vlink.geometry.narrow_phase import COAL_CLOSED_FORMS, WITNESS_TOLERANCE, checked
 from vlink.geometry.shapes import describe_shape
 
@@ -69,12 +69,12 @@ def _compare(a, pose_a, b, pose_b, distance, result, counts) -> None:
     expected = checked(a, pose_a.rotation, pose_a.translation, b, pose_b.rotation, pose_b.translation, distance,
                        result)
     # The engine's tables: a few rows, the pair's anywhere in them.
-    shapes_a = _table([0.0, 0.0, 0.0, 0.0], witness_kernels.shape_row(a))
-    shapes_b = _table(witness_kernels.shape_row(b), [3.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0])
+    shapes_a = _table([0.0, 0.0, 0.0, 0.0], closed_forms.shape_row(a.kind, a.params))
+    shapes_b = _table(closed_forms.shape_row(b.kind, b.params), [3.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0])
     poses_a, poses_b = _poses(pin.SE3.Identity(), pose_a), _poses(pose_b, pin.SE3.Identity())
-    found = witness_kernels.checked_pair(distance, result.getNearestPoint1(), result.getNearestPoint2(),
-                                         result.normal, shapes_a, 1, poses_a, 1, shapes_b, 0, poses_b, 0,
-                                         (a.kind, b.kind) in COAL_CLOSED_FORMS, WITNESS_TOLERANCE)
+    found = closed_forms.checked_pair(distance, result.getNearestPoint1(), result.getNearestPoint2(),
+                                      result.normal, shapes_a, 1, poses_a, 1, shapes_b, 0, poses_b, 0,
+                                      (a.kind, b.kind) in COAL_CLOSED_FORMS, WITNESS_TOLERANCE)
     assert found[0] == (expected is not None), (a.kind, b.kind, distance)
     if expected is None:
         counts["refused"] += 1

@@ -19,7 +19,11 @@ asks Coal for the signed depth; the other numbers are then meaningless).
 
 :func:`closed_pairs` runs the compiled engine's closed-form pairs of one update in one call (the
 single-pair kernels on the placement's pose arrays, each pair as the engine's ``_evaluate`` would),
-so that a step's few pairs do not pay a kernel call and its Python each.
+so that a step's few pairs do not pay a kernel call and its Python each. :func:`checked_pair` checks
+one of Coal's answers as ``narrow_phase.checked`` does (finite, the witness points as far apart as the
+distance, each on its solid, by :func:`point_gap` and :func:`project`, and a normal), for the pairs the
+closed forms leave to Coal. (Kernels that call each other live in one module: numba's cache does not
+notice a change to a kernel another file's kernel calls.)
 
 This module imports numba: it is imported by the code that first evaluates a closed form
 (:mod:`vlink.geometry.narrow_phase`'s functions, the compiled engine's construction), never
@@ -254,6 +258,82 @@ def closed_pairs(rows: np.ndarray, columns: np.ndarray, count: int, codes: np.nd
                 found[i, 8], found[i, 9], found[i, 10] = -result[8], -result[9], -result[10]
 
 
+# The witness check of a Coal answer (checked_pair): a shape is a row (code, p0, p1, p2); a shape of
+# another kind is not checked (gap 0), as in narrow_phase._gap_to_solid.
+OTHER, SPHERE, CAPSULE, BOX, CYLINDER = 0.0, 1.0, 2.0, 3.0, 4.0
+_CODES = {"sphere": SPHERE, "capsule": CAPSULE, "box": BOX, "cylinder": CYLINDER}
+
+# (accepted, L, Hx, Hy, Hz, Px, Py, Pz, vx, vy, vz): v from the second shape to the first.
+Checked = tuple[bool, float, float, float, float, float, float, float, float, float, float]
+
+
+def shape_row(kind: str, params: tuple[float, ...]) -> list[float]:
+    """A shape as :func:`checked_pair` reads it: its code, then its first three parameters (zero-padded, as
+    :func:`solid` pads them)."""
+    return [_CODES.get(kind, OTHER), *solid(kind, params)[1:]]
+
+
+@kernel
+def point_gap(shapes: np.ndarray, index: int, poses: np.ndarray, pose: int, px: float, py: float, pz: float) -> float:
+    """:func:`~vlink.geometry.narrow_phase._gap_to_solid`: the distance [m] from the world point ``p`` to
+    the solid ``shapes[index]`` at ``poses[pose]``, 0 inside or on it (and for a shape of another kind)."""
+    code = shapes[index, 0]
+    if code == OTHER:
+        return 0.0
+    r00, r01, r02, tx = poses[pose, 0, 0], poses[pose, 0, 1], poses[pose, 0, 2], poses[pose, 0, 3]
+    r10, r11, r12, ty = poses[pose, 1, 0], poses[pose, 1, 1], poses[pose, 1, 2], poses[pose, 1, 3]
+    r20, r21, r22, tz = poses[pose, 2, 0], poses[pose, 2, 1], poses[pose, 2, 2], poses[pose, 2, 3]
+    dx, dy, dz = px - tx, py - ty, pz - tz
+    x, y, z = dx * r00 + dy * r10 + dz * r20, dx * r01 + dy * r11 + dz * r21, dx * r02 + dy * r12 + dz * r22
+    p0, p1, p2 = shapes[index, 1], shapes[index, 2], shapes[index, 3]
+    if code == SPHERE:
+        return max(math.sqrt(x * x + y * y + z * z) - p0, 0.0)
+    if code == CAPSULE:
+        zc = min(max(z, -p1), p1)
+        return max(math.sqrt(x * x + y * y + (z - zc) ** 2) - p0, 0.0)
+    qx, qy, qz = project(code == BOX, p0, p1, p2, x, y, z)  # a box, or a cylinder (radius p0, half-length p1)
+    return math.sqrt((x - qx) ** 2 + (y - qy) ** 2 + (z - qz) ** 2)
+
+
+@kernel
+def checked_pair(distance: float, point_a: np.ndarray, point_b: np.ndarray, normal: np.ndarray,
+                 shapes_a: np.ndarray, index_a: int, poses_a: np.ndarray, pose_a: int, shapes_b: np.ndarray,
+                 index_b: int, poses_b: np.ndarray, pose_b: int, closed: bool, tolerance: float) -> Checked:
+    """:func:`~vlink.geometry.narrow_phase.checked` of a Coal result (its distance, nearest points and
+    normal) for shape ``shapes_a[index_a]`` at ``poses_a[pose_a]`` against ``shapes_b[index_b]`` at
+    ``poses_b[pose_b]``: ``accepted`` False where it answers None; else the distance, the witness
+    points and the unit normal from b's side to a's (the engine's ``v``, ``checked``'s normal negated).
+    ``closed``: a pair Coal solves in closed form (its points need no check); ``tolerance``: the
+    witness points' (:data:`~vlink.geometry.narrow_phase.WITNESS_TOLERANCE`).
+
+    The same operations in the same order as ``checked``, so the same verdicts and numbers; only a
+    cylinder's ``math.hypot`` is libm's, which may differ in the last bit of a gap that is only compared
+    with the tolerance (tests/test_witness_kernels.py). For a pair whose shapes both have their full 4 x 4
+    pose at hand (the compiled engine's robot shapes against its obstacles)."""
+    ax, ay, az = point_a[0], point_a[1], point_a[2]
+    bx, by, bz = point_b[0], point_b[1], point_b[2]
+    gx, gy, gz = bx - ax, by - ay, bz - az
+    nx, ny, nz = normal[0], normal[1], normal[2]
+    length = math.sqrt(gx * gx + gy * gy + gz * gz)
+    rejected = (False, distance, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if not (math.isfinite(distance) and abs(distance) < 1e299
+            and math.isfinite(ax + ay + az + gx + gy + gz + nx + ny + nz)
+            and abs(length - abs(distance)) <= 1e-6 + 1e-6 * abs(distance)):
+        return rejected
+    if distance > 0.0 and not closed and (point_gap(shapes_a, index_a, poses_a, pose_a, ax, ay, az) > tolerance
+                                          or point_gap(shapes_b, index_b, poses_b, pose_b, bx, by, bz) > tolerance):
+        return rejected
+    if length > 1e-12:
+        sign = 1.0 if distance >= 0.0 else -1.0
+        ux, uy, uz = sign * gx / length, sign * gy / length, sign * gz / length
+    else:
+        norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if norm < 1e-12:
+            return rejected
+        ux, uy, uz = nx / norm, ny / norm, nz / norm
+    return True, distance, ax, ay, az, bx, by, bz, -ux, -uy, -uz
+
+
 def read_only(pose: np.ndarray) -> np.ndarray:
     """``pose`` as the kernels take every pose: read-only (numba compiles one version per array type,
     and the engine's poses are read-only views of its placement)."""
@@ -272,6 +352,13 @@ def warm_up_pairs(codes: np.ndarray, row_capsules: np.ndarray, row_solids: np.nd
     pairs = np.zeros(0, dtype=np.intp)
     closed_pairs(pairs, pairs, 0, codes, 0, 0, poses, poses, poses, row_capsules, 0.0, np.zeros(0), row_solids,
                  column_solids, REFINE_CONTACT, np.empty((0, 11)))
+
+
+def warm_up_checks(shapes: np.ndarray, poses: np.ndarray) -> None:
+    """Compile (or load from numba's cache) :func:`checked_pair` with the engine's argument types:
+    ``shapes`` and ``poses`` read-only, as the engine's (a first compile takes seconds)."""
+    point = np.zeros(3)
+    checked_pair(1.0, point, point, point, shapes, 0, poses, 0, shapes, 0, poses, 0, False, 1e-6)
 
 
 def warm_up() -> None:

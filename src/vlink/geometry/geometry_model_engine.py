@@ -197,22 +197,17 @@ class GeometryModelQuery(DistanceQuery):
         self._column_solid_array = _read_only(np.array(self._column_solids, dtype=float).reshape(obstacles + bodies,
                                                                                                    4))
         closed_forms.warm_up_pairs(self._codes, self._row_capsules, self._row_solid_array, self._column_solid_array)
-        # Coal's answers for the robot shapes checked in one kernel (witness_kernels): every robot
+        # Coal's answers for the robot shapes checked in one kernel (closed_forms.checked_pair): every robot
         # shape's and obstacle's kind and size, and per robot shape x obstacle whether Coal solves it in
         # closed form (its points then need no check).
-        from vlink.geometry import witness_kernels
-
-        self._witness = witness_kernels
-        self._body_checks = np.array([witness_kernels.shape_row(body.shape) for body in self._bodies]).reshape(
-            bodies, 4)
-        self._obstacle_checks = np.array([witness_kernels.shape_row(shape) for shape in self._obstacles]).reshape(
-            obstacles, 4)
-        self._body_checks.setflags(write=False)
-        self._obstacle_checks.setflags(write=False)
+        self._body_checks = _read_only(np.array([closed_forms.shape_row(body.shape.kind, body.shape.params)
+                                                 for body in self._bodies]).reshape(bodies, 4))
+        self._obstacle_checks = _read_only(np.array([closed_forms.shape_row(shape.kind, shape.params)
+                                                     for shape in self._obstacles]).reshape(obstacles, 4))
         self._coal_closed = [[(body.shape.kind, shape.kind) in COAL_CLOSED_FORMS for shape in self._obstacles]
                              for body in self._bodies]
         if bodies and obstacles:
-            witness_kernels.warm_up(self._body_checks, self._obstacle_poses)
+            closed_forms.warm_up_checks(self._body_checks, self._obstacle_poses)
         # The collision pair of each row x column (-1: none; the order of the loops above).
         self._pair_index = [[i * obstacles + j for j in range(obstacles)] + [-1] * bodies for i in range(bodies)]
         self._pair_index += [[(bodies + k) * obstacles + j for j in range(obstacles)]
@@ -405,12 +400,12 @@ class GeometryModelQuery(DistanceQuery):
                 result = pin.computeDistance(self.geometry_model, self.geometry_data, self._pair_index[row][column])
             except Exception:  # noqa: BLE001 - Coal raises its own types; the reference retries
                 return self._reference_pair(row, column)
-            # narrow_phase.checked's checks in one kernel, on the placement's poses (witness_kernels).
-            found = self._witness.checked_pair(result.min_distance, result.getNearestPoint1(),
-                                               result.getNearestPoint2(), result.normal, self._body_checks, row,
-                                               placement.poses, row, self._obstacle_checks, column,
-                                               placement.obstacle_poses, column, self._coal_closed[row][column],
-                                               WITNESS_TOLERANCE)
+            # narrow_phase.checked's checks in one kernel, on the placement's poses (closed_forms.checked_pair).
+            found = self._closed_forms.checked_pair(result.min_distance, result.getNearestPoint1(),
+                                                    result.getNearestPoint2(), result.normal, self._body_checks, row,
+                                                    placement.poses, row, self._obstacle_checks, column,
+                                                    placement.obstacle_poses, column,
+                                                    self._coal_closed[row][column], WITNESS_TOLERANCE)
             if not found[0]:
                 return self._reference_pair(row, column)
             return found[1], found[2:5], found[5:8], found[8:11]
